@@ -1,0 +1,1 @@
+"""Dataset cards (Hugging Face style) for dataset versions."""

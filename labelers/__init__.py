@@ -1,0 +1,1 @@
+"""Declarative labelers (ds, ir, ss, ec) that turn score grids into direction labels."""

@@ -1,0 +1,68 @@
+"""`make dataset`: sweep scenes into a versioned dataset.
+
+    python -m pipelines.cli --config configs/smoke.toml --workers 2 --out data
+    python -m pipelines.cli --config configs/default.toml --set grid.cols=10 --set grid.rows=10
+
+The last line printed is the path of the version written (also linked as
+<out>/<name>/latest). Rerunning the same command resumes an interrupted sweep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("LP_NUM_THREADS", "1")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from pipelines.config import ConfigError, load_config  # noqa: E402
+from pipelines.gallery import GalleryError  # noqa: E402
+from pipelines.humans import HumanPackError  # noqa: E402
+from pipelines.occluders import OccluderPoolError  # noqa: E402
+from pipelines.splits import SplitError  # noqa: E402
+from schemas.info import DatasetError  # noqa: E402
+from schemas.tables import SchemaError  # noqa: E402
+
+USER_ERRORS = (ConfigError, HumanPackError, OccluderPoolError, DatasetError, SchemaError, SplitError, GalleryError)
+
+
+def get_args_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="activeface-dataset", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default="configs/default.toml", help="sweep config TOML (default: %(default)s)")
+    parser.add_argument("--out", help="output root; the version goes to <out>/<dataset.name>/<version> (default: output.root of the config, 'data')")
+    parser.add_argument("--workers", type=int, help="worker processes, one scene each (default: engine.workers of the config)")
+    parser.add_argument("--humans", help="human pack folder (default: assets.humans, $ACTIVEFACE_HUMANS, ../shared/assets/humans)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override any config key, e.g. --set grid.cols=6 (repeatable)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars (logs only)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = get_args_parser().parse_args(argv)
+    overrides = list(args.overrides)
+    if args.out is not None:
+        overrides.append(f"output.root={args.out!r}".replace("'", '"'))
+    if args.workers is not None:
+        overrides.append(f"engine.workers={args.workers}")
+    if args.humans is not None:
+        overrides.append(f"assets.humans={args.humans!r}".replace("'", '"'))
+    try:
+        config = load_config(args.config, overrides)
+        from pipelines.dataset import build_dataset
+
+        path = build_dataset(config, progress=not args.no_progress)
+    except USER_ERRORS as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: rerun the same command to resume the sweep", file=sys.stderr)
+        return 130
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

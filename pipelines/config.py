@@ -1,0 +1,309 @@
+"""Sweep configuration: TOML files parsed into frozen dataclasses.
+
+    from pipelines.config import load_config
+    config = load_config("configs/smoke.toml", overrides=["engine.workers=1"])
+
+Defaults equal the method of THESIS.md (20x20 grid, 2 cm, 2.0 m, camera straight
+ahead). Unknown keys and bad values raise ConfigError naming the key, the value and
+what is allowed, before any rendering starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_type_hints
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+HUMANS_ENV = "ACTIVEFACE_HUMANS"
+CACHE_ENV = "ACTIVEFACE_CACHE"
+
+
+class ConfigError(ValueError):
+    """A configuration key or value is invalid (the message names it and the fix)."""
+
+
+@dataclass(frozen=True)
+class DatasetSection:
+    name: str = "default"
+    version: str = "1.0.0"  # semantic version of the dataset recipe
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SplitSection:
+    train_scenes: int = 12
+    val_scenes: int = 4
+    test_scenes: int = 0
+    val_humans: int = 7  # humans held out for val (test draws from the same held-out pool)
+    val_objects: int = 13
+    duplicate_distance: float = 0.12  # mean same-view gallery distance below which two humans are one identity
+    # Pairs the pack README names as the same face (measured apart by dlib, kept together anyway).
+    known_duplicates: tuple[tuple[int, ...], ...] = ((7, 8), (11, 12), (34, 35))
+
+
+@dataclass(frozen=True)
+class GridSection:
+    cols: int = 20
+    rows: int = 20
+    spacing: float = 0.02  # m between neighbouring cells
+    distance: float = 2.0  # m from the face to the grid plane
+    aim: str = "straight"  # "straight": the drone translates; "face": the camera re-aims at the face
+
+
+@dataclass(frozen=True)
+class CameraSection:
+    width: int = 640
+    height: int = 480
+    fovy: float = 20.0  # vertical field of view, degrees (face box ~90-130 px at 2 m)
+    near: float = 0.05  # m; explicit so that close occluders are not clipped
+    far: float = 50.0
+
+
+@dataclass(frozen=True)
+class SceneSection:
+    scenario: str = "indoor"
+    occluders: int = 1
+    occlusion_range: tuple[float, float] = (0.1, 0.7)  # target occlusion seen from the grid centre
+    distance_range: tuple[float, float] = (0.4, 1.2)  # occluder distance in front of the face (m)
+    scale_jitter: float = 0.15  # occluder size multiplied by U(1 - j, 1 + j)
+    placement_steps: int = 12  # bisection steps when sliding the occluder to the target
+
+
+@dataclass(frozen=True)
+class FaceSection:
+    backend: str = "dlib"
+    upsample: int = 0  # HOG pyramid upsampling
+    roi_scale: float = 3.0  # detection window, in projected face sizes, around the projected face
+    crop_height: int = 160
+    crop_width: int = 128
+    crop_margin: float = 0.25  # crop = box grown by this fraction on each side
+    jpeg_quality: int = 90
+
+
+@dataclass(frozen=True)
+class GallerySection:
+    distance: float = 2.0
+    elevation: float = 15.0  # degrees for the above/below views
+    azimuth: float = 20.0  # degrees for the left/right views
+
+
+@dataclass(frozen=True)
+class AssetSection:
+    humans: str = ""  # empty: $ACTIVEFACE_HUMANS, else ../shared/assets/humans next to the repo
+    objects: str = ""  # empty: <cache>/objects (built by `make assets`)
+    cache: str = ""  # empty: $ACTIVEFACE_CACHE, else <repo>/.cache
+
+
+@dataclass(frozen=True)
+class OutputSection:
+    root: str = "data"
+    shard_max_count: int = 1000
+    shard_max_bytes: int = 200_000_000
+
+
+@dataclass(frozen=True)
+class EngineSection:
+    kind: str = "local"
+    workers: int = 2
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    dataset: DatasetSection = field(default_factory=DatasetSection)
+    splits: SplitSection = field(default_factory=SplitSection)
+    grid: GridSection = field(default_factory=GridSection)
+    camera: CameraSection = field(default_factory=CameraSection)
+    scene: SceneSection = field(default_factory=SceneSection)
+    face: FaceSection = field(default_factory=FaceSection)
+    gallery: GallerySection = field(default_factory=GallerySection)
+    assets: AssetSection = field(default_factory=AssetSection)
+    output: OutputSection = field(default_factory=OutputSection)
+    engine: EngineSection = field(default_factory=EngineSection)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def recipe(self) -> dict[str, Any]:
+        """The part of the config that changes the data (what the version hash covers)."""
+        recipe = self.to_dict()
+        for section in ("assets", "output", "engine"):
+            recipe.pop(section)
+        return recipe
+
+    # resolved paths
+    def humans_dir(self) -> Path:
+        if self.assets.humans:
+            return _resolve(self.assets.humans)
+        if os.environ.get(HUMANS_ENV):
+            return Path(os.environ[HUMANS_ENV]).expanduser()
+        return REPO_ROOT.parent / "shared" / "assets" / "humans"
+
+    def cache_dir(self) -> Path:
+        if self.assets.cache:
+            return _resolve(self.assets.cache)
+        return Path(os.environ.get(CACHE_ENV) or REPO_ROOT / ".cache").expanduser()
+
+    def objects_dir(self) -> Path:
+        return _resolve(self.assets.objects) if self.assets.objects else self.cache_dir() / "objects"
+
+    def output_root(self) -> Path:
+        return _resolve(self.output.root)
+
+
+def _resolve(value: str) -> Path:
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else Path.cwd() / path
+
+
+SCENARIOS = ("indoor",)
+AIMS = ("straight", "face")
+ENGINES = ("local",)
+BACKENDS = ("dlib",)
+
+
+def validate(config: SweepConfig) -> SweepConfig:
+    """Check value ranges and choices; raise ConfigError with the key and the fix."""
+    c = config
+    checks = [
+        ("grid.cols", c.grid.cols >= 1, "a positive integer"),
+        ("grid.rows", c.grid.rows >= 1, "a positive integer"),
+        ("grid.cols", c.grid.cols <= 99, "at most 99 (sample keys hold two digits)"),
+        ("grid.rows", c.grid.rows <= 99, "at most 99 (sample keys hold two digits)"),
+        ("grid.spacing", c.grid.spacing > 0, "> 0 metres"),
+        ("grid.distance", c.grid.distance > 0, "> 0 metres"),
+        ("grid.aim", c.grid.aim in AIMS, f"one of {list(AIMS)}"),
+        ("camera.width", 32 <= c.camera.width <= 4096, "between 32 and 4096 pixels"),
+        ("camera.height", 32 <= c.camera.height <= 4096, "between 32 and 4096 pixels"),
+        ("camera.fovy", 1 <= c.camera.fovy <= 120, "between 1 and 120 degrees"),
+        ("camera.near", 0 < c.camera.near < c.camera.far, "> 0 and below camera.far"),
+        ("scene.scenario", c.scene.scenario in SCENARIOS, f"one of {list(SCENARIOS)}"),
+        ("scene.occluders", 0 <= c.scene.occluders <= 8, "between 0 and 8"),
+        ("scene.occlusion_range", 0 <= c.scene.occlusion_range[0] <= c.scene.occlusion_range[1] <= 1, "[lo, hi] with 0 <= lo <= hi <= 1"),
+        ("scene.distance_range", 0 < c.scene.distance_range[0] <= c.scene.distance_range[1] < c.grid.distance, "[lo, hi] with 0 < lo <= hi < grid.distance"),
+        ("scene.scale_jitter", 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
+        ("scene.placement_steps", 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
+        ("face.backend", c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
+        ("face.upsample", 0 <= c.face.upsample <= 2, "0, 1 or 2"),
+        ("face.roi_scale", c.face.roi_scale >= 1.2, ">= 1.2"),
+        ("face.crop_height", 16 <= c.face.crop_height <= 1024, "between 16 and 1024"),
+        ("face.crop_width", 16 <= c.face.crop_width <= 1024, "between 16 and 1024"),
+        ("face.crop_margin", 0 <= c.face.crop_margin <= 1, "in [0, 1]"),
+        ("face.jpeg_quality", 1 <= c.face.jpeg_quality <= 100, "between 1 and 100"),
+        ("splits.train_scenes", c.splits.train_scenes >= 0, ">= 0"),
+        ("splits.val_scenes", c.splits.val_scenes >= 0, ">= 0"),
+        ("splits.test_scenes", c.splits.test_scenes >= 0, ">= 0"),
+        ("splits", c.splits.train_scenes + c.splits.val_scenes + c.splits.test_scenes > 0, "at least one scene in some split"),
+        ("splits.val_humans", c.splits.val_humans >= 1, ">= 1"),
+        ("splits.val_objects", c.splits.val_objects >= 1, ">= 1"),
+        ("splits.duplicate_distance", c.splits.duplicate_distance >= 0, ">= 0"),
+        ("output.shard_max_count", c.output.shard_max_count >= 1, ">= 1"),
+        ("output.shard_max_bytes", c.output.shard_max_bytes >= 1_000_000, ">= 1000000"),
+        ("engine.kind", c.engine.kind in ENGINES, f"one of {list(ENGINES)}"),
+        ("engine.workers", 1 <= c.engine.workers <= 256, "between 1 and 256"),
+        ("dataset.name", c.dataset.name.replace("-", "").replace("_", "").isalnum(), "letters, digits, '-' and '_'"),
+        ("dataset.version", _is_semver(c.dataset.version), "a semantic version like 1.0.0"),
+    ]
+    for key, ok, allowed in checks:
+        if not ok:
+            raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}")
+    return config
+
+
+def _is_semver(text: str) -> bool:
+    parts = text.split(".")
+    return len(parts) == 3 and all(p.isdigit() for p in parts)
+
+
+def _lookup(config: SweepConfig, key: str) -> Any:
+    value: Any = config
+    for part in key.split("."):
+        value = getattr(value, part)
+    return dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
+
+
+def _build(cls: type, data: dict[str, Any], where: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"config section {where!r} must be a table, got {data!r}")
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key {where + '.' if where else ''}{unknown[0]!r}; valid keys here: {sorted(fields)}"
+        )
+    kwargs = {}
+    for name, value in data.items():
+        key = f"{where}.{name}" if where else name
+        hint = hints[name]
+        if dataclasses.is_dataclass(hint):
+            kwargs[name] = _build(hint, value, key)
+        else:
+            kwargs[name] = _coerce(value, hint, key)
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, hint: Any, key: str) -> Any:
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+    elif hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif hint is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif hint is str:
+        if isinstance(value, str):
+            return value
+    elif getattr(hint, "__origin__", None) is tuple and hint.__args__[-1] is Ellipsis:
+        if isinstance(value, (list, tuple)):
+            return tuple(_coerce(v, hint.__args__[0], key) for v in value)
+    elif getattr(hint, "__origin__", None) is tuple:
+        if isinstance(value, (list, tuple)) and len(value) == len(hint.__args__):
+            return tuple(_coerce(v, t, key) for v, t in zip(value, hint.__args__))
+    raise ConfigError(f"config key {key!r}: value {value!r} is not a valid {_type_name(hint)}")
+
+
+def _type_name(hint: Any) -> str:
+    if getattr(hint, "__origin__", None) is tuple and hint.__args__[-1] is Ellipsis:
+        return f"list of {_type_name(hint.__args__[0])}"
+    if getattr(hint, "__origin__", None) is tuple:
+        return f"list of {len(hint.__args__)} numbers"
+    return hint.__name__
+
+
+def _parse_override(text: str) -> tuple[list[str], Any]:
+    if "=" not in text:
+        raise ConfigError(f"override {text!r} must look like section.key=value (e.g. grid.cols=6)")
+    key, raw = text.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # bare strings need no quotes on the command line
+    return key.strip().split("."), value
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:
+    """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"config file {str(path)!r} not found; pass an existing file such as configs/default.toml")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+    for text in overrides or []:
+        keys, value = _parse_override(text)
+        node = data
+        for part in keys[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {text!r}: {part!r} is not a section")
+        node[keys[-1]] = value
+    return validate(_build(SweepConfig, data, ""))

@@ -1,0 +1,180 @@
+"""Build a versioned dataset: resolve inputs, sweep every scene, finalise atomically.
+
+    from pipelines.config import load_config
+    from pipelines.dataset import build_dataset
+    path = build_dataset(load_config("configs/smoke.toml"))   # data/smoke/v1.0.0-<hash8>
+
+The version id hashes (config recipe, human pack, occluder pool, face models,
+codebase_version): the same inputs give the same id. Until `info.json` is written the
+folder holds `.in_progress.json` and readers refuse it; rerunning resumes it.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from pipelines.config import SweepConfig
+from pipelines.engine import RunStats, WorkerContext, run_local
+from pipelines.face import get_backend, model_hashes
+from pipelines.gallery import build_gallery, duplicate_check
+from pipelines.grid import cell_offsets
+from pipelines.humans import HumanPack
+from pipelines.observe import Observer
+from pipelines.occluders import load_pool, pool_hash
+from pipelines.quality import format_report, realism_report
+from pipelines.render import Renderer
+from pipelines.splits import split_assets
+from pipelines.sweep import plan_scenes
+from pipelines.writers import finalize_tables, finished_scenes, shard_sample_count
+from schemas.info import (CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, SCENES_FILE, SCORES_DIR, WORK_DIR, DatasetInfo,
+                          open_version, sha256_file, write_text_atomic)
+from schemas.tables import SCENES, SCORES, read_table
+
+HUMAN_LICENSE = ("research-only: MakeHuman characters from the thesis author's public repository (no licence file); "
+                 "most assets CC0, some community assets unverifiable (see the human pack README)")
+
+
+@dataclass(frozen=True)
+class Inputs:
+    pack: HumanPack
+    objects_dir: Path
+    objects_hash: str
+    object_ids: list[str]
+    object_sources: dict
+    version_id: str
+
+    @property
+    def hashes(self) -> dict:
+        return {"humans": self.pack.pack_hash, "objects": self.objects_hash, "face_models": model_hashes()}
+
+
+def resolve_inputs(config: SweepConfig) -> Inputs:
+    """Check every input exists before anything renders; derive the version id."""
+    pack = HumanPack(config.humans_dir())
+    objects_dir = config.objects_dir()
+    objects = load_pool(objects_dir)
+    catalog = json.loads((objects_dir / "catalog.json").read_text())
+    recipe = {"recipe": config.recipe(), "humans": pack.pack_hash, "objects": pool_hash(objects_dir),
+              "face_models": model_hashes(), "codebase_version": CODEBASE_VERSION}
+    digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()
+    return Inputs(pack, objects_dir, recipe["objects"], [o.object_id for o in objects], catalog.get("sources", {}),
+                  f"v{config.dataset.version}-{digest[:8]}")
+
+
+def code_version() -> str:
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty"], cwd=Path(__file__).parent, capture_output=True, text=True, timeout=10)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def update_latest(version_dir: Path) -> None:
+    link = version_dir.parent / "latest"
+    tmp = version_dir.parent / f".latest-{os.getpid()}"
+    tmp.unlink(missing_ok=True)
+    tmp.symlink_to(version_dir.name)
+    os.replace(tmp, link)
+
+
+def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path:
+    inputs = resolve_inputs(config)
+    version_dir = config.output_root() / config.dataset.name / inputs.version_id
+    if (version_dir / INFO_FILE).is_file() and not (version_dir / IN_PROGRESS_FILE).exists():
+        open_version(version_dir)  # validates info.json
+        log(f"dataset version already complete: {version_dir}")
+        update_latest(version_dir)
+        return version_dir
+    version_dir.mkdir(parents=True, exist_ok=True)
+    marker = version_dir / IN_PROGRESS_FILE
+    if not marker.exists():
+        write_text_atomic(marker, json.dumps({"config": config.to_dict(), "started_at": _now()}, indent=2, sort_keys=True))
+
+    backend = get_backend(config.face.backend, upsample=config.face.upsample)
+    renderer = Renderer(config.camera.width, config.camera.height)
+    with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
+        gallery = build_gallery(inputs.pack, Observer(renderer, backend, config.camera, config.face), config, bar)
+    renderer.close()
+    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
+    plans = plan_scenes(config)
+    done = finished_scenes(version_dir)
+    todo = [p for p in plans if p.scene_id not in done]
+    if done:
+        log(f"resuming {version_dir.name}: {len(done)} of {len(plans)} scenes already done")
+    stats = run_local(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress, len(plans) - len(todo))
+
+    files = finalize_tables(version_dir, config, [p.scene_id for p in plans])
+    scenes = read_table(version_dir / SCENES_FILE, SCENES)
+    scores = pa.concat_tables([read_table(p, SCORES) for p in sorted((version_dir / SCORES_DIR).glob("*.parquet"))])
+    quality = realism_report(scores, scenes)
+    info = DatasetInfo(
+        codebase_version=CODEBASE_VERSION, name=config.dataset.name, version=inputs.version_id,
+        config=config.to_dict(), seed=config.dataset.seed,
+        assets={
+            "humans": {"path": str(inputs.pack.root), "hash": inputs.pack.pack_hash, "count": len(inputs.pack.ids), "license": HUMAN_LICENSE},
+            "objects": {"path": str(inputs.objects_dir), "hash": inputs.objects_hash, "count": len(inputs.object_ids), "sources": inputs.object_sources},
+        },
+        face_backend=backend.describe(),
+        grid=_grid_info(config),
+        splits={**pools.to_dict(), "disjoint": pools.check(), "duplicates": duplicate_check(gallery, config.splits.duplicate_distance)},
+        counts=_counts(scenes, scores, files),
+        quality=quality,
+        files=[_file_entry(version_dir, p) for p in files],
+        created_at=_now(), code_version=code_version(),
+        extra={"last_run": _run_summary(stats)},
+    )
+    write_text_atomic(version_dir / INFO_FILE, info.to_json())
+    marker.unlink()
+    shutil.rmtree(version_dir / WORK_DIR, ignore_errors=True)
+    update_latest(version_dir)
+    log(format_report(quality))
+    return version_dir
+
+
+def _grid_info(config: SweepConfig) -> dict:
+    h, v = cell_offsets(config.grid.cols, config.grid.rows, config.grid.spacing)
+    return {"cols": config.grid.cols, "rows": config.grid.rows, "spacing": config.grid.spacing,
+            "distance": config.grid.distance, "aim": config.grid.aim,
+            "offset_h": [round(float(x), 6) for x in h], "offset_v": [round(float(x), 6) for x in v],
+            "axes": "gx grows to the drone's right (world +y), gy grows upward (world +z); the drone looks along -x"}
+
+
+def _counts(scenes: pa.Table, scores: pa.Table, files: list[Path]) -> dict:
+    counts = {"scenes": scenes.num_rows, "cells": scores.num_rows,
+              "detected": int(pc.sum(scores.column("detected")).as_py() or 0),
+              "shards": sum(1 for p in files if p.suffix == ".tar")}
+    for split in sorted(set(scenes.column("split").to_pylist())):
+        counts[f"scenes_{split}"] = scenes.column("split").to_pylist().count(split)
+    return counts
+
+
+def _file_entry(version_dir: Path, path: Path) -> dict:
+    entry = {"path": str(path.relative_to(version_dir)), "sha256": sha256_file(path), "bytes": path.stat().st_size}
+    if path.suffix == ".parquet":
+        entry["rows"] = pq.ParquetFile(path).metadata.num_rows
+    elif path.suffix == ".tar":
+        entry["samples"] = shard_sample_count(path)
+    return entry
+
+
+def _run_summary(stats: RunStats) -> dict:
+    return {"scenes": stats.scenes, "cells": stats.cells, "seconds": round(stats.seconds, 2),
+            "cells_per_second": round(stats.cells / stats.seconds, 3) if stats.seconds else None,
+            "seconds_by_stage": {k: round(v, 2) for k, v in sorted(stats.timings.items())}}
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.timezone.utc).replace(microsecond=0).isoformat()
+

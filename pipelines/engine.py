@@ -1,0 +1,106 @@
+"""Engines that run scenes: `local` = a process pool, one scene per task, one GL context per worker.
+
+    stats = run_local(plans, context, version_dir, workers=2)
+
+Workers are started with the `spawn` method so that no GL or dlib state is inherited;
+each builds its renderer, face models and occluder meshes once, then writes every
+finished scene itself (atomically), so a killed sweep loses at most the scenes in flight.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from pipelines.config import SweepConfig
+from pipelines.gallery import Gallery
+from pipelines.occluders import load_pool
+from pipelines.splits import AssetPools
+from pipelines.sweep import ScenePlan, SceneWorker
+from pipelines.writers import write_scene_result
+
+
+@dataclass(frozen=True)
+class WorkerContext:
+    config: SweepConfig
+    gallery: Gallery
+    pools: AssetPools
+
+
+@dataclass
+class RunStats:
+    scenes: int = 0
+    cells: int = 0
+    detected: int = 0
+    seconds: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def add(self, cells: int, detected: int, timings: dict[str, float]) -> None:
+        self.scenes += 1
+        self.cells += cells
+        self.detected += detected
+        for name, seconds in timings.items():
+            self.timings[name] = self.timings.get(name, 0.0) + seconds
+
+
+_WORKER: SceneWorker | None = None
+_VERSION_DIR: Path | None = None
+
+
+def _init_worker(context: WorkerContext, version_dir: Path) -> None:
+    os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa llvmpipe: one render thread per worker
+    global _WORKER, _VERSION_DIR
+    objects = {o.object_id: o for o in load_pool(context.config.objects_dir())}
+    _WORKER = SceneWorker(context.config, context.gallery, context.pools, objects)
+    _VERSION_DIR = version_dir
+
+
+def _run_scene(plan: ScenePlan) -> tuple[int, int, int, dict[str, float]]:
+    start = time.perf_counter()
+    result = _WORKER.run(plan)
+    write_start = time.perf_counter()
+    write_scene_result(_VERSION_DIR, result)
+    timings = dict(result.timings)
+    timings["write"] = time.perf_counter() - write_start
+    timings["total"] = time.perf_counter() - start
+    detected = sum(1 for row in result.scores if row["detected"])
+    return plan.scene_id, len(result.scores), detected, timings
+
+
+def run_local(plans: list[ScenePlan], context: WorkerContext, version_dir: Path, workers: int,
+              progress: bool = True, already_done: int = 0) -> RunStats:
+    stats = RunStats()
+    if not plans:
+        return stats
+    bar = tqdm(total=len(plans) + already_done, initial=already_done, unit="scene", desc="sweep", disable=not progress, dynamic_ncols=True)
+    start = time.perf_counter()
+
+    def record(outcome: tuple[int, int, int, dict[str, float]]) -> None:
+        _, cells, detected, timings = outcome
+        stats.add(cells, detected, timings)
+        elapsed = time.perf_counter() - start
+        bar.set_postfix(cells_per_s=f"{stats.cells / elapsed:.2f}", detected=f"{stats.detected}/{stats.cells}")
+        bar.update(1)
+
+    try:
+        if workers == 1:
+            _init_worker(context, version_dir)
+            for plan in plans:
+                record(_run_scene(plan))
+        else:
+            with mp.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=(context, version_dir)) as pool:
+                for outcome in pool.imap_unordered(_run_scene, plans):
+                    record(outcome)
+    finally:
+        bar.close()
+        global _WORKER
+        if _WORKER is not None:
+            _WORKER.close()
+            _WORKER = None
+    stats.seconds = time.perf_counter() - start
+    return stats

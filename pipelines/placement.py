@@ -1,0 +1,85 @@
+"""Occluder placement that reliably hides part of the face (DESIGN.md "Occluder placement").
+
+    drawn = draw_placements(occluders, human, config.scene, rng)      # random draws only
+    placed = place_occluders(scene, renderer, drawn, human, camera_position, config.scene)
+
+For each occluder: draw a target occlusion seen from the grid centre, a distance in
+front of the face, a direction in the face plane and a random 3-axis rotation; then
+slide the object along that direction (bisection on the rendered occlusion) until
+the target is met. Naive box placement often misses the face.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pipelines.config import SceneSection
+from pipelines.grid import FORWARD, RIGHT, UP
+from pipelines.humans import Human
+from pipelines.render import Renderer
+from pipelines.scene import Placement, Scene
+
+PARKED = np.array([50.0, 50.0, -50.0])  # far out of view, used while another occluder is placed
+
+
+@dataclass(frozen=True)
+class DrawnPlacement:
+    placement: Placement  # initial pose: on the line of sight (maximum occlusion)
+    target: float
+    direction: np.ndarray  # unit vector in the face plane
+    reach: float  # slide distance at which the object surely clears the face
+
+
+def random_quaternion(rng: np.random.Generator) -> np.ndarray:
+    """Uniform random rotation (normalised 4-d Gaussian), w >= 0, wxyz."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def draw_placements(occluders: list, human: Human, scene: SceneSection, rng: np.random.Generator) -> list[DrawnPlacement]:
+    drawn = []
+    for occluder in occluders:
+        target = float(rng.uniform(*scene.occlusion_range))
+        distance = float(rng.uniform(*scene.distance_range))
+        angle = float(rng.uniform(0.0, 2.0 * np.pi))
+        quaternion = random_quaternion(rng)
+        scale = float(rng.uniform(1.0 - scene.scale_jitter, 1.0 + scene.scale_jitter))
+        direction = np.cos(angle) * RIGHT + np.sin(angle) * UP
+        position = human.face_center - distance * FORWARD
+        reach = 0.9 * occluder.size_m * scale + human.face_height
+        drawn.append(DrawnPlacement(Placement(occluder, position, quaternion, scale), target, direction, reach))
+    return drawn
+
+
+def place_occluders(scene: Scene, renderer: Renderer, drawn: list[DrawnPlacement], human: Human,
+                    camera: np.ndarray, config: SceneSection) -> list[Placement]:
+    """Slide each occluder (the others parked) until its own occlusion meets its target."""
+    scene.set_camera(camera)
+    for k in range(len(drawn)):
+        scene.move_occluder(k, PARKED, np.array([1.0, 0, 0, 0]))
+    placed = []
+    for k, item in enumerate(drawn):
+        base, quat = item.placement.position, item.placement.quaternion
+
+        def occlusion_at(shift: float) -> float:
+            scene.move_occluder(k, base + shift * item.direction, quat)
+            return renderer.face_occlusion()[0]
+
+        lo, hi = 0.0, item.reach
+        centred = occlusion_at(0.0)
+        best = (abs(centred - item.target), 0.0)
+        if centred > item.target:  # otherwise the object is too small: keep it centred
+            for _ in range(config.placement_steps):
+                mid = 0.5 * (lo + hi)
+                occ = occlusion_at(mid)
+                best = min(best, (abs(occ - item.target), mid))
+                lo, hi = (mid, hi) if occ > item.target else (lo, mid)
+        shift = best[1]
+        placed.append(replace(item.placement, position=base + shift * item.direction))
+        scene.move_occluder(k, PARKED, quat)
+    for k, placement in enumerate(placed):
+        scene.move_occluder(k, placement.position, placement.quaternion)
+    return placed

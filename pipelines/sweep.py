@@ -1,0 +1,188 @@
+"""One scene: draw it from its seed, place the occluders, sweep the camera grid, score every cell.
+
+    from pipelines.sweep import plan_scenes, SceneWorker
+    plans = plan_scenes(config, pools)                    # deterministic, one seed per scene
+    worker = SceneWorker(config, gallery, pools, objects) # one per process (GL context, models)
+    result = worker.run(plans[0])                         # SceneResult: scene row, score rows, samples
+
+Every random draw of a scene comes from `numpy.random.default_rng(plan.seed)`; the
+seed is stored in the scenes table, so any scene can be regenerated alone.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from PIL import Image
+
+from pipelines.config import SweepConfig
+from pipelines.face import get_backend
+from pipelines.gallery import Gallery
+from pipelines.grid import FORWARD, camera_position, cell_offsets, sample_key
+from pipelines.humans import Human, HumanPack
+from pipelines.observe import Observer, View
+from pipelines.occluders import Occluder
+from pipelines.placement import draw_placements, place_occluders
+from pipelines.render import Renderer
+from pipelines.scene import build_scene
+from pipelines.splits import AssetPools
+from schemas.info import SPLITS
+
+
+@dataclass(frozen=True)
+class ScenePlan:
+    scene_id: int
+    split: str
+    seed: int
+
+
+@dataclass
+class SceneResult:
+    scene: dict
+    scores: list[dict]
+    samples: list[dict]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def scene_seed(dataset_seed: int, scene_id: int) -> int:
+    """A 63-bit seed per scene, derived from the dataset seed (stream 2) and the scene id."""
+    state = np.random.SeedSequence([dataset_seed, 2, scene_id]).generate_state(2, np.uint32)
+    return int((int(state[0]) << 31) ^ int(state[1])) & (2**63 - 1)
+
+
+def plan_scenes(config: SweepConfig) -> list[ScenePlan]:
+    counts = {"train": config.splits.train_scenes, "val": config.splits.val_scenes, "test": config.splits.test_scenes}
+    plans, scene_id = [], 0
+    for split in SPLITS:
+        for _ in range(counts[split]):
+            plans.append(ScenePlan(scene_id, split, scene_seed(config.dataset.seed, scene_id)))
+            scene_id += 1
+    return plans
+
+
+def crop_box(box: tuple[int, int, int, int], margin: float, height: int, width: int) -> tuple[float, float, float, float]:
+    """The detector box grown by `margin` per side, then widened to the crop's aspect ratio."""
+    x0, y0, x1, y1 = box
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    w, h = (x1 - x0) * (1 + 2 * margin), (y1 - y0) * (1 + 2 * margin)
+    if h / w < height / width:
+        h = w * height / width
+    else:
+        w = h * width / height
+    return cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2
+
+
+def encode_crops(view: View, config: SweepConfig) -> tuple[bytes, bytes]:
+    """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
+    face = config.face
+    region = tuple(int(round(v)) for v in crop_box(view.detection.box, face.crop_margin, face.crop_height, face.crop_width))
+    size = (face.crop_width, face.crop_height)
+    rgb = Image.fromarray(view.frame.rgb).crop(region).resize(size, Image.BILINEAR)
+    depth_m = Image.fromarray(view.frame.depth, mode="F").crop(region).resize(size, Image.NEAREST)
+    depth_mm = np.clip(np.asarray(depth_m) * 1000.0, 0, 65535).astype(np.uint16)
+    jpg, png = io.BytesIO(), io.BytesIO()
+    rgb.save(jpg, format="JPEG", quality=face.jpeg_quality)
+    Image.fromarray(depth_mm).save(png, format="PNG")
+    return jpg.getvalue(), png.getvalue()
+
+
+class SceneWorker:
+    """Holds one GL context, the face models and the gallery; runs scenes one after another."""
+
+    def __init__(self, config: SweepConfig, gallery: Gallery, pools: AssetPools, objects: dict[str, Occluder]):
+        self.config = config
+        self.gallery = gallery
+        self.pools = pools
+        self.objects = objects
+        self.pack = HumanPack(config.humans_dir())
+        self.renderer = Renderer(config.camera.width, config.camera.height)
+        self.observer = Observer(self.renderer, get_backend(config.face.backend, upsample=config.face.upsample), config.camera, config.face)
+
+    def run(self, plan: ScenePlan) -> SceneResult:
+        config = self.config
+        timings: dict[str, float] = {}
+        start = time.perf_counter()
+        rng = np.random.default_rng(plan.seed)
+        humans, object_ids = self.pools.for_split(plan.split)
+        human_id = int(humans[rng.integers(len(humans))])
+        human = self.pack.load(human_id)
+        picks = rng.choice(len(object_ids), size=min(config.scene.occluders, len(object_ids)), replace=False)
+        occluders = [self.objects[object_ids[i]] for i in sorted(picks)]
+        drawn = draw_placements(occluders, human, config.scene, rng)
+        scene = build_scene(human, [d.placement for d in drawn], config.camera)
+        self.renderer.bind(scene)
+        center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
+        placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene)
+        scene.set_camera(center)
+        center_occlusion, _ = self.renderer.face_occlusion()
+        timings["build"] = time.perf_counter() - start
+        scene_row = {
+            "scene_id": plan.scene_id, "split": plan.split, "scenario": config.scene.scenario,
+            "human_id": human_id, "identity": self.gallery.identity[human_id],
+            "occluders": [{"object_id": p.occluder.object_id, "position": [float(v) for v in p.position],
+                           "quaternion": [float(v) for v in p.quaternion], "scale": float(p.scale)} for p in placed],
+            "human_position": [0.0, 0.0, 0.0], "human_yaw_deg": human.yaw_deg,
+            "face_center": [float(v) for v in human.face_center],
+            "target_occlusion": float(drawn[0].target) if drawn else 0.0,
+            "center_occlusion": center_occlusion,
+            "grid_cols": config.grid.cols, "grid_rows": config.grid.rows,
+            "grid_spacing": config.grid.spacing, "grid_distance": config.grid.distance, "seed": plan.seed,
+        }
+        scores, samples = self.sweep(plan, scene, human, timings)
+        return SceneResult(scene_row, scores, samples, timings)
+
+    def sweep(self, plan: ScenePlan, scene, human: Human, timings: dict[str, float]) -> tuple[list[dict], list[dict]]:
+        config = self.config
+        offsets_h, offsets_v = cell_offsets(config.grid.cols, config.grid.rows, config.grid.spacing)
+        scores, samples = [], []
+        for gy, off_v in enumerate(offsets_v):
+            for gx, off_h in enumerate(offsets_h):
+                position = camera_position(human.face_center, config.grid.distance, off_h, off_v)
+                forward = FORWARD if config.grid.aim == "straight" else human.face_center - position
+                scene.set_camera(position, forward)
+                view = self.observer.look(scene, human)
+                for name, seconds in view.timings.items():
+                    timings[name] = timings.get(name, 0.0) + seconds
+                row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, view, human.human_id)
+                scores.append(row)
+                if row["detected"]:
+                    start = time.perf_counter()
+                    jpg, png = encode_crops(view, config)
+                    samples.append({"__key__": row["key"], "face.jpg": jpg, "depth.png": png,
+                                    "json": json.dumps(row, sort_keys=True).encode()})
+                    timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
+        return scores, samples
+
+    def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int) -> dict:
+        row = {
+            "scene_id": scene_id, "gx": gx, "gy": gy,
+            "cam_x": float(position[0]), "cam_y": float(position[1]), "cam_z": float(position[2]),
+            "offset_h": float(off_h), "offset_v": float(off_v),
+            "detected": view.embedding is not None,
+            "det_confidence": None, "box_x0": None, "box_y0": None, "box_x1": None, "box_y1": None,
+            "score": None, "distance": None, "nearest_id": None, "true_distance": None, "true_score": None,
+            "correct": None, "occlusion": float(view.occlusion), "face_pixels": int(view.face_pixels), "key": None,
+        }
+        if view.embedding is not None:
+            match = self.gallery.match(view.embedding, human_id)
+            x0, y0, x1, y1 = view.detection.box
+            row.update({
+                "det_confidence": float(view.detection.confidence), "box_x0": x0, "box_y0": y0, "box_x1": x1, "box_y1": y1,
+                "score": match.score, "distance": match.distance, "nearest_id": match.nearest_id,
+                "true_distance": match.true_distance, "true_score": match.true_score,
+                "correct": match.correct, "key": sample_key(scene_id, gy, gx),
+            })
+        return {k: _f32(v) if isinstance(v, float) else v for k, v in row.items()}
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _f32(value: float) -> float:
+    """Round through float32 so that the JSON in a shard equals the Parquet value."""
+    return float(np.float32(value)) if math.isfinite(value) else value

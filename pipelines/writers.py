@@ -1,0 +1,133 @@
+"""Writers of a dataset version: per-scene work outputs, then the final tables and shards.
+
+    write_scene_result(version_dir, result)    # atomic: a scene is done iff its folder exists
+    done = finished_scenes(version_dir)
+    files = finalize_tables(version_dir, config)  # scenes.parquet, scores/*.parquet, shards/*.tar
+
+A sweep writes each scene into `.work/scene-NNNNNN/` (temp folder, then rename), so a
+killed sweep resumes at the first unfinished scene. Finalisation merges the scenes in
+scene_id order, so the final files do not depend on worker count or finishing order.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tarfile
+from pathlib import Path
+
+import pyarrow as pa
+import webdataset as wds
+
+from pipelines.config import SweepConfig
+from pipelines.sweep import SceneResult
+from schemas.info import SCENES_FILE, SCORES_DIR, SCORES_FILE, SHARD_PATTERN, SHARDS_DIR, SPLITS, WORK_DIR, DatasetError
+from schemas.tables import SCENES, SCORES, read_table, write_table
+
+SCORES_PART_ROWS = 500_000
+TAR_MTIME = 0.0  # fixed, so that equal content gives byte-identical shards
+
+
+def scene_dir(version_dir: Path, scene_id: int) -> Path:
+    return version_dir / WORK_DIR / f"scene-{scene_id:06d}"
+
+
+def write_scene_result(version_dir: Path, result: SceneResult) -> Path:
+    final = scene_dir(version_dir, result.scene["scene_id"])
+    tmp = final.with_name(f".tmp-{final.name}-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    write_table(SCENES.from_rows([result.scene]), tmp / "scene.parquet", SCENES)
+    write_table(SCORES.from_rows(result.scores), tmp / "scores.parquet", SCORES)
+    with wds.TarWriter(str(tmp / "samples.tar"), mtime=TAR_MTIME) as sink:
+        for sample in result.samples:
+            sink.write(sample)
+    if final.exists():  # a rerun of an already finished scene: keep the first copy
+        shutil.rmtree(tmp)
+    else:
+        os.replace(tmp, final)
+    return final
+
+
+def finished_scenes(version_dir: Path) -> set[int]:
+    work = version_dir / WORK_DIR
+    if not work.is_dir():
+        return set()
+    return {int(p.name.split("-")[1]) for p in work.iterdir() if p.name.startswith("scene-") and (p / "samples.tar").is_file()}
+
+
+def read_samples(path: Path) -> list[dict]:
+    """Samples of a tar in file order, grouped by key (the part of a name before its first dot)."""
+    samples: list[dict] = []
+    try:
+        with tarfile.open(path) as tar:
+            for member in tar:
+                if not member.isfile():
+                    continue
+                key, ext = member.name.split(".", 1)
+                if not samples or samples[-1]["__key__"] != key:
+                    samples.append({"__key__": key})
+                samples[-1][ext] = tar.extractfile(member).read()
+    except (tarfile.TarError, OSError, ValueError) as exc:
+        raise DatasetError(f"{path}: corrupt sample tar ({exc}); delete its scene folder and rerun to redo the scene") from exc
+    return samples
+
+
+def finalize_tables(version_dir: Path, config: SweepConfig, scene_ids: list[int]) -> list[Path]:
+    """Merge per-scene outputs into the final tables and shards; returns the written files."""
+    scene_tables = [read_table(scene_dir(version_dir, i) / "scene.parquet", SCENES) for i in scene_ids]
+    scenes = pa.concat_tables(scene_tables).replace_schema_metadata(None)
+    written = [write_table(scenes, version_dir / SCENES_FILE, SCENES)]
+    splits = scenes.column("split").to_pylist()
+    shards_dir = version_dir / SHARDS_DIR
+    shards_dir.mkdir(exist_ok=True)
+    (version_dir / SCORES_DIR).mkdir(exist_ok=True)
+    for split in SPLITS:
+        ids = [i for i, s in zip(scene_ids, splits) if s == split]
+        if not ids:
+            continue
+        scores = pa.concat_tables([read_table(scene_dir(version_dir, i) / "scores.parquet", SCORES) for i in ids])
+        scores = scores.replace_schema_metadata(None)
+        for part, offset in enumerate(range(0, scores.num_rows, SCORES_PART_ROWS)):
+            path = version_dir / SCORES_FILE.format(split=split, part=part)
+            written.append(write_table(scores.slice(offset, SCORES_PART_ROWS), path, SCORES))
+        shards = _write_shards(version_dir, split, ids, config)
+        written.extend(shards)
+    keep = set(written)
+    for stale in list(shards_dir.glob("*.tar")) + list((version_dir / SCORES_DIR).glob("*.parquet")):
+        if stale not in keep:
+            stale.unlink()
+    return written
+
+
+def _write_shards(version_dir: Path, split: str, scene_ids: list[int], config: SweepConfig) -> list[Path]:
+    final_pattern = str(version_dir / SHARD_PATTERN.format(split=split))
+    tmp_pattern = str(version_dir / SHARDS_DIR / f".tmp-{split}-%06d.tar")
+    count = 0
+    with wds.ShardWriter(tmp_pattern, maxcount=config.output.shard_max_count, maxsize=config.output.shard_max_bytes,
+                         verbose=0, mtime=TAR_MTIME) as sink:
+        for scene_id in scene_ids:
+            for sample in read_samples(scene_dir(version_dir, scene_id) / "samples.tar"):
+                sink.write(sample)
+                count += 1
+        shard_count = sink.shard
+    paths = []
+    for index in range(shard_count):
+        tmp = Path(tmp_pattern % index)
+        if count == 0:  # ShardWriter opens one shard even when nothing is written
+            tmp.unlink(missing_ok=True)
+            continue
+        final = Path(final_pattern % index)
+        os.replace(tmp, final)
+        paths.append(final)
+    return paths
+
+
+def shard_sample_count(path: Path) -> int:
+    with tarfile.open(path) as tar:
+        return len({m.name.split(".", 1)[0] for m in tar if m.isfile()})
+
+
+def read_shard_keys(path: Path) -> list[str]:
+    return [s["__key__"] for s in read_samples(path)]
+

@@ -1,0 +1,1 @@
+"""Data contracts of activeface: Arrow table schemas and dataset-version metadata."""

@@ -1,0 +1,210 @@
+"""Arrow schemas of every table of a dataset version, and their validation.
+
+    from schemas.tables import SCORES, write_table, read_table
+    write_table(table, path, SCORES)      # validates, then writes atomically
+    table = read_table(path, SCORES)      # reads, then validates
+
+Each column is declared once here (name, type, nullability, bounds, doc); writers,
+readers, dataset cards and tests all take them from this module.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+
+class SchemaError(ValueError):
+    """A table does not match its declared schema (the message names file and column)."""
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    type: pa.DataType
+    doc: str
+    nullable: bool = False
+    bounds: tuple[float, float] | None = None  # inclusive, checked on non-null values
+
+    def field(self) -> pa.Field:
+        return pa.field(self.name, self.type, nullable=self.nullable, metadata={"doc": self.doc})
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    name: str
+    columns: tuple[Column, ...]
+    key: tuple[str, ...]  # columns whose combination is unique
+
+    @property
+    def schema(self) -> pa.Schema:
+        return pa.schema([c.field() for c in self.columns])
+
+    @property
+    def names(self) -> list[str]:
+        return [c.name for c in self.columns]
+
+    def column(self, name: str) -> Column:
+        for c in self.columns:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def from_rows(self, rows: list[dict]) -> pa.Table:
+        """Build a validated table from row dicts (keys must be exactly the columns)."""
+        for i, row in enumerate(rows):
+            if set(row) != set(self.names):
+                missing = sorted(set(self.names) - set(row))
+                extra = sorted(set(row) - set(self.names))
+                raise SchemaError(f"{self.name} row {i}: missing columns {missing}, unknown columns {extra}")
+        table = pa.Table.from_pylist(rows, schema=self.schema)
+        self.validate(table, f"<{self.name} rows>")
+        return table
+
+    def validate(self, table: pa.Table, source: str | os.PathLike) -> None:
+        """Raise SchemaError naming `source` and the column if `table` breaks the contract."""
+        where = f"{source} ({self.name} table)"
+        if table.schema.names != self.names:
+            missing = [n for n in self.names if n not in table.schema.names]
+            extra = [n for n in table.schema.names if n not in self.names]
+            raise SchemaError(
+                f"{where}: columns differ from schemas/tables.py: missing {missing}, unexpected {extra}"
+                + ("" if missing or extra else ", order differs")
+            )
+        for col in self.columns:
+            actual = table.schema.field(col.name).type
+            if actual != col.type:
+                raise SchemaError(f"{where}: column {col.name!r} has type {actual}, expected {col.type}")
+            values = table.column(col.name)
+            if not col.nullable and values.null_count:
+                raise SchemaError(f"{where}: column {col.name!r} has {values.null_count} nulls but is not nullable")
+            _check_values(values, col, where)
+        if self.key and table.num_rows:
+            counts = table.group_by(list(self.key)).aggregate([([], "count_all")])
+            dup = counts.filter(pc.greater(counts["count_all"], 1))
+            if dup.num_rows:
+                first = {k: dup.column(k)[0].as_py() for k in self.key}
+                raise SchemaError(f"{where}: {dup.num_rows} duplicate keys {self.key}, first {first}")
+
+
+def _check_values(values: pa.ChunkedArray, col: Column, where: str) -> None:
+    flat = values
+    while pa.types.is_list(flat.type) or pa.types.is_fixed_size_list(flat.type):
+        flat = pc.list_flatten(flat)
+    if not pa.types.is_floating(flat.type) and not pa.types.is_integer(flat.type):
+        return
+    if pa.types.is_floating(flat.type):
+        nan = pc.sum(pc.cast(pc.is_nan(flat), pa.int64())).as_py() or 0
+        if nan:
+            raise SchemaError(f"{where}: column {col.name!r} holds {nan} NaN values")
+    if col.bounds is not None and len(flat) - flat.null_count > 0:
+        lo, hi = pc.min_max(flat).values()
+        lo, hi = lo.as_py(), hi.as_py()
+        if lo < col.bounds[0] or hi > col.bounds[1] or (isinstance(hi, float) and math.isinf(hi)):
+            raise SchemaError(f"{where}: column {col.name!r} has values in [{lo}, {hi}], allowed {list(col.bounds)}")
+
+
+def write_table(table: pa.Table, path: str | os.PathLike, spec: TableSpec, metadata: dict[str, str] | None = None) -> Path:
+    """Validate `table` against `spec`, then write it as Parquet atomically (temp file + rename)."""
+    spec.validate(table, path)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if metadata:
+        merged = dict(table.schema.metadata or {})
+        merged.update({k.encode(): v.encode() for k, v in metadata.items()})
+        table = table.replace_schema_metadata(merged)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def read_table(path: str | os.PathLike, spec: TableSpec) -> pa.Table:
+    """Read a Parquet file and validate it; a missing or corrupt file raises SchemaError naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise SchemaError(f"{path}: missing {spec.name} table; rebuild the dataset version (make dataset)")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as exc:
+        raise SchemaError(f"{path}: not a readable Parquet file ({exc}); the file is corrupt, rebuild it") from exc
+    spec.validate(table.replace_schema_metadata(None), path)
+    return table
+
+
+f32, i8, i16, i32, i64 = pa.float32(), pa.int8(), pa.int16(), pa.int32(), pa.int64()
+VEC3 = pa.list_(f32, 3)
+QUAT = pa.list_(f32, 4)
+
+OCCLUDER = pa.struct(
+    [
+        pa.field("object_id", pa.string(), nullable=False),
+        pa.field("position", VEC3, nullable=False),
+        pa.field("quaternion", QUAT, nullable=False),
+        pa.field("scale", f32, nullable=False),
+    ]
+)
+
+SCENES = TableSpec(
+    name="scenes",
+    key=("scene_id",),
+    columns=(
+        Column("scene_id", i32, "Scene index, unique within the version", bounds=(0, 2**31 - 1)),
+        Column("split", pa.string(), "train / val / test"),
+        Column("scenario", pa.string(), "Scenario pack the scene was drawn from"),
+        Column("human_id", i16, "Character number in the human pack (human_XX)", bounds=(0, 999)),
+        Column("identity", i16, "Identity group of the human (near-duplicates share one)", bounds=(0, 999)),
+        Column("occluders", pa.list_(OCCLUDER), "Occluding objects: id, world position (m), quaternion wxyz, scale"),
+        Column("human_position", VEC3, "World position of the human's feet (m)"),
+        Column("human_yaw_deg", f32, "Rotation applied about z so the human faces +x (degrees)", bounds=(-360, 360)),
+        Column("face_center", VEC3, "World position of the face centre the grid is centred on (m)"),
+        Column("target_occlusion", f32, "Occlusion drawn for placement, seen from the grid centre", bounds=(0, 1)),
+        Column("center_occlusion", f32, "Occlusion reached at the grid centre after placement", bounds=(0, 1)),
+        Column("grid_cols", i16, "Grid cells along the horizontal axis", bounds=(1, 1000)),
+        Column("grid_rows", i16, "Grid cells along the vertical axis", bounds=(1, 1000)),
+        Column("grid_spacing", f32, "Distance between neighbouring cells (m)", bounds=(0, 10)),
+        Column("grid_distance", f32, "Distance from the grid plane to the face (m)", bounds=(0, 100)),
+        Column("seed", i64, "Seed of every random draw of this scene"),
+    ),
+)
+
+SCORES = TableSpec(
+    name="scores",
+    key=("scene_id", "gy", "gx"),
+    columns=(
+        Column("scene_id", i32, "Scene index (scenes.scene_id)", bounds=(0, 2**31 - 1)),
+        Column("gx", i8, "Grid column, grows to the drone's right", bounds=(0, 127)),
+        Column("gy", i8, "Grid row, grows upward", bounds=(0, 127)),
+        Column("cam_x", f32, "Camera position x, world (m)"),
+        Column("cam_y", f32, "Camera position y, world (m)"),
+        Column("cam_z", f32, "Camera position z, world (m)"),
+        Column("offset_h", f32, "Horizontal offset from the grid centre, + = drone's right (m)"),
+        Column("offset_v", f32, "Vertical offset from the grid centre, + = up (m)"),
+        Column("detected", pa.bool_(), "A face was detected near the projected face centre"),
+        Column("det_confidence", f32, "Detector score of the chosen detection", nullable=True),
+        Column("box_x0", i16, "Face box left (pixels)", nullable=True),
+        Column("box_y0", i16, "Face box top (pixels)", nullable=True),
+        Column("box_x1", i16, "Face box right (pixels)", nullable=True),
+        Column("box_y1", i16, "Face box bottom (pixels)", nullable=True),
+        Column("score", f32, "Thesis score exp(-distance to the nearest gallery embedding)", nullable=True, bounds=(0, 1)),
+        Column("distance", f32, "Distance to the nearest gallery embedding", nullable=True, bounds=(0, 10)),
+        Column("nearest_id", i16, "Human id of the nearest gallery embedding", nullable=True, bounds=(0, 999)),
+        Column("true_distance", f32, "Distance to the nearest gallery view of the true identity", nullable=True, bounds=(0, 10)),
+        Column("true_score", f32, "exp(-true_distance)", nullable=True, bounds=(0, 1)),
+        Column("correct", pa.bool_(), "Rank-1 identification is the true identity", nullable=True),
+        Column("occlusion", f32, "Ground-truth fraction of face pixels hidden by occluders", bounds=(0, 1)),
+        Column("face_pixels", i32, "Face pixels in view without occluders", bounds=(0, 2**31 - 1)),
+        Column("key", pa.string(), "WebDataset sample key (null when not detected)", nullable=True),
+    ),
+)
+
+TABLES = {spec.name: spec for spec in (SCENES, SCORES)}

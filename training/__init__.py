@@ -1,0 +1,1 @@
+"""HydraNet training on dataset versions, and the closed-loop evaluator."""
