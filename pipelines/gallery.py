@@ -79,9 +79,11 @@ def view_directions(config: SweepConfig) -> dict[str, np.ndarray]:
 
 
 def cache_key(pack: HumanPack, human_id: int, config: SweepConfig, backend_info: dict) -> str:
+    human = pack.load(human_id)  # pose as placed by this code, so a change of facing invalidates the cache
     recipe = {
         "codebase": CODEBASE_VERSION,
         "human": pack.human_hash(human_id),
+        "pose": [round(human.yaw_deg, 4)] + [round(float(v), 5) for v in human.face_center],
         "gallery": config.to_dict()["gallery"],
         "camera": config.to_dict()["camera"],
         "face": config.to_dict()["face"],

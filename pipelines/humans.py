@@ -132,8 +132,7 @@ def facing_yaw(body_vert: np.ndarray, eye_center: np.ndarray) -> float:
     head = body_vert[near & (np.abs(body_vert[:, 2] - eye_center[2]) < 0.1)]
     if len(head) < 50:
         raise HumanPackError("cannot find the head vertices around eye_center; is meta.json eye_center in metres?")
-    lo, hi = head.min(axis=0), head.max(axis=0)
-    direction = eye_center[:2] - (lo[:2] + hi[:2]) / 2
+    direction = eye_center[:2] - head[:, :2].mean(axis=0)  # the mean rotates with the mesh, a bbox would not
     return math.atan2(direction[1], direction[0])
 
 

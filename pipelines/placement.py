@@ -48,6 +48,8 @@ def draw_placements(occluders: list, human: Human, scene: SceneSection, rng: np.
         quaternion = random_quaternion(rng)
         scale = float(rng.uniform(1.0 - scene.scale_jitter, 1.0 + scene.scale_jitter))
         direction = np.cos(angle) * RIGHT + np.sin(angle) * UP
+        # large objects keep clear of the head: at least half their size (+10 cm) in front of the face
+        distance = max(distance, min(0.55 * occluder.size_m * scale + 0.1, scene.distance_range[1]))
         position = human.face_center - distance * FORWARD
         reach = 0.9 * occluder.size_m * scale + human.face_height
         drawn.append(DrawnPlacement(Placement(occluder, position, quaternion, scale), target, direction, reach))

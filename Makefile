@@ -1,0 +1,55 @@
+# activeface — every target sets up what it needs.
+#   make dataset                      # small default sweep (configs/default.toml)
+#   make dataset CONFIG=configs/smoke.toml OUT=/tmp/data WORKERS=2
+#   make test                         # the whole suite (slow end-to-end tests included)
+
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+CONFIG ?= configs/default.toml
+OUT ?= data
+WORKERS ?=
+CACHE ?= .cache
+export MUJOCO_GL ?= egl
+export LP_NUM_THREADS ?= 1
+export OMP_WAIT_POLICY ?= PASSIVE
+export PYTHONUNBUFFERED := 1
+
+GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6
+SETUP_STAMP := $(VENV)/.setup-done
+ASSETS_STAMP := $(CACHE)/objects/catalog.json
+
+.PHONY: setup assets dataset test test-fast bench clean help
+
+help:
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | test | test-fast | bench | clean"
+
+setup: $(SETUP_STAMP)
+
+$(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
+	bash scripts/setup_system.sh $(GL_PACKAGES)
+	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__)"
+	touch $@
+
+assets: setup $(ASSETS_STAMP)
+
+$(ASSETS_STAMP):
+	$(PY) -m pipelines.occluders --out $(CACHE)/objects
+
+dataset: setup assets
+	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS))
+
+test: setup assets
+	$(PY) -m pytest -q
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow"
+
+bench: setup assets
+	$(PY) -m benchmarks.sweep
+
+clean:
+	rm -rf $(VENV) .pytest_cache

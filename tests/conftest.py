@@ -1,0 +1,34 @@
+"""Shared fixtures: the smoke dataset is built once per test session (real simulator, real models)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("LP_NUM_THREADS", "1")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+from pipelines.config import load_config  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+SMOKE = REPO / "configs" / "smoke.toml"
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory):
+    """(output root, version dir) of the smoke config swept with 2 workers."""
+    from pipelines.cli import main
+
+    out = tmp_path_factory.mktemp("smoke-data")
+    assert main(["--config", str(SMOKE), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
+    latest = out / "smoke" / "latest"
+    return out, latest.resolve()
+
+
+@pytest.fixture
+def smoke_config():
+    return load_config(SMOKE)

@@ -1,0 +1,61 @@
+import pytest
+
+from pipelines.config import ConfigError, SweepConfig, load_config
+from tests.conftest import REPO
+
+
+def test_defaults_follow_the_thesis():
+    c = SweepConfig()
+    assert (c.grid.cols, c.grid.rows, c.grid.spacing, c.grid.distance, c.grid.aim) == (20, 20, 0.02, 2.0, "straight")
+    assert (c.face.crop_height, c.face.crop_width) == (160, 128)
+
+
+@pytest.mark.parametrize("name", ["default", "smoke", "thesis"])
+def test_shipped_configs_load(name):
+    config = load_config(REPO / "configs" / f"{name}.toml")
+    assert config.dataset.name == name
+
+
+def test_thesis_config_is_full_scale():
+    c = load_config(REPO / "configs" / "thesis.toml")
+    assert (c.splits.train_scenes, c.splits.val_scenes) == (1500, 200)
+
+
+def test_overrides_win_over_file_values():
+    c = load_config(REPO / "configs" / "smoke.toml", ["grid.cols=4", "engine.workers=1", "scene.occlusion_range=[0.2, 0.3]"])
+    assert c.grid.cols == 4 and c.engine.workers == 1 and c.scene.occlusion_range == (0.2, 0.3)
+
+
+@pytest.mark.parametrize(
+    "override,needle",
+    [
+        ("grid.cols=-3", "'grid.cols'"),
+        ("grid.spacing=0", "'grid.spacing'"),
+        ("grid.aim=\"sideways\"", "['straight', 'face']"),
+        ("grid.colls=4", "valid keys here"),
+        ("splits.holdout_scenes=3", "'holdout_scenes'"),
+        ("grid.cols=\"six\"", "not a valid int"),
+        ("scene.occlusion_range=[0.8, 0.2]", "'scene.occlusion_range'"),
+        ("engine.kind=\"slurm\"", "['local']"),
+    ],
+)
+def test_bad_values_name_the_key(override, needle):
+    with pytest.raises(ConfigError) as info:
+        load_config(None, [override])
+    assert needle in str(info.value)
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid\ncols = 3")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(bad)
+
+
+def test_recipe_ignores_paths_and_workers():
+    a = load_config(None, ["engine.workers=1", "output.root=\"/tmp/a\""])
+    b = load_config(None, ["engine.workers=2", "output.root=\"/tmp/b\""])
+    assert a.recipe() == b.recipe()
+    assert a.recipe() != load_config(None, ["grid.cols=5"]).recipe()
