@@ -232,9 +232,8 @@ def _build(cls: type, data: dict[str, Any], where: str) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
-        raise ConfigError(
-            f"unknown config key {where + '.' if where else ''}{unknown[0]!r}; valid keys here: {sorted(fields)}"
-        )
+        full = f"{where}.{unknown[0]}" if where else unknown[0]
+        raise ConfigError(f"unknown config key {full!r}; valid keys here: {sorted(fields)}")
     kwargs = {}
     for name, value in data.items():
         key = f"{where}.{name}" if where else name

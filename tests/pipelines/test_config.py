@@ -33,7 +33,7 @@ def test_overrides_win_over_file_values():
         ("grid.spacing=0", "'grid.spacing'"),
         ("grid.aim=\"sideways\"", "['straight', 'face']"),
         ("grid.colls=4", "valid keys here"),
-        ("splits.holdout_scenes=3", "'holdout_scenes'"),
+        ("splits.holdout_scenes=3", "'splits.holdout_scenes'"),
         ("grid.cols=\"six\"", "not a valid int"),
         ("scene.occlusion_range=[0.8, 0.2]", "'scene.occlusion_range'"),
         ("engine.kind=\"slurm\"", "['local']"),

@@ -1,0 +1,91 @@
+"""Sweep benchmark: per-cell cost by stage, worker overhead, and 1- vs 2-worker scaling.
+
+    python -m benchmarks.sweep                    # writes benchmarks/results/sweep.json
+    python -m benchmarks.sweep --scenes 4 --grid 10
+
+Both worker counts run the same scenes in the same process run, side by side; only
+ratios are meant to be compared (absolute times on a shared 2-core box are noisy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("LP_NUM_THREADS", "1")
+
+from pipelines.config import load_config  # noqa: E402
+from pipelines.engine import WorkerContext, run_local  # noqa: E402
+from pipelines.face import get_backend  # noqa: E402
+from pipelines.gallery import build_gallery  # noqa: E402
+from pipelines.observe import Observer  # noqa: E402
+from pipelines.occluders import load_pool  # noqa: E402
+from pipelines.render import Renderer  # noqa: E402
+from pipelines.dataset import resolve_inputs  # noqa: E402
+from pipelines.splits import split_assets  # noqa: E402
+from pipelines.sweep import plan_scenes  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+PARTS = ("render", "occlusion", "detect", "embed", "encode", "write")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", type=int, default=4, help="scenes per worker-count run (default: %(default)s)")
+    parser.add_argument("--grid", type=int, default=10, help="grid cells per side (default: %(default)s)")
+    parser.add_argument("--out", type=Path, default=RESULTS / "sweep.json", help="result JSON (default: %(default)s)")
+    args = parser.parse_args(argv)
+
+    config = load_config(None, [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0",
+                                f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
+    inputs = resolve_inputs(config)
+    renderer = Renderer(config.camera.width, config.camera.height)
+    gallery = build_gallery(inputs.pack, Observer(renderer, get_backend("dlib"), config.camera, config.face), config)
+    renderer.close()
+    pools = split_assets(gallery.identity, [o.object_id for o in load_pool(config.objects_dir())], config.splits, 0)
+    context = WorkerContext(config, gallery, pools)
+    plans = plan_scenes(config)
+
+    runs = {}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            print(f"benchmark: {len(plans)} scenes x {args.grid}x{args.grid} cells with {workers} worker(s)")
+            stats = run_local(plans, context, Path(tmp), workers, progress=True)
+        runs[workers] = stats
+
+    single = runs[1]
+    per_cell = {name: single.timings.get(name, 0.0) / single.cells for name in PARTS}
+    parts_sum = sum(per_cell.values())
+    worker_per_cell = single.timings["total"] / single.cells
+    rate = {w: runs[w].cells / runs[w].seconds for w in runs}
+    result = {
+        "benchmark": "sweep",
+        "created_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(), "python": platform.python_version()},
+        "setup": {"scenes": len(plans), "grid": args.grid, "cells_per_run": single.cells, "resolution": [config.camera.width, config.camera.height]},
+        "per_cell_seconds": {k: round(v, 5) for k, v in per_cell.items()},
+        "per_scene_build_seconds": round(single.timings.get("build", 0.0) / single.scenes, 4),
+        "sum_of_parts_per_cell": round(parts_sum, 5),
+        "worker_per_cell": round(worker_per_cell, 5),
+        "worker_over_parts_ratio": round(worker_per_cell / parts_sum, 3),
+        "worker_over_parts_goal": "<= 1.2",
+        "cells_per_second": {f"{w}_workers": round(r, 3) for w, r in rate.items()},
+        "scaling_2_over_1": round(rate[2] / rate[1], 3),
+        "scaling_goal": ">= 1.8",
+        "detected_fraction": round(single.detected / single.cells, 3),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
