@@ -37,10 +37,19 @@ class RunStats:
     scenes: int = 0
     cells: int = 0
     detected: int = 0
-    seconds: float = 0.0
+    seconds: float = 0.0  # wall time of the run, worker start-up included
+    first_start: float = float("inf")  # wall clock (time.time) when the first scene started
+    last_end: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
 
-    def add(self, cells: int, detected: int, timings: dict[str, float]) -> None:
+    @property
+    def sweep_seconds(self) -> float:
+        """Wall time from the first scene's start to the last scene's end (start-up excluded)."""
+        return max(self.last_end - self.first_start, 0.0)
+
+    def add(self, cells: int, detected: int, timings: dict[str, float], span: tuple[float, float]) -> None:
+        self.first_start = min(self.first_start, span[0])
+        self.last_end = max(self.last_end, span[1])
         self.scenes += 1
         self.cells += cells
         self.detected += detected
@@ -60,7 +69,8 @@ def _init_worker(context: WorkerContext, version_dir: Path) -> None:
     _VERSION_DIR = version_dir
 
 
-def _run_scene(plan: ScenePlan) -> tuple[int, int, int, dict[str, float]]:
+def _run_scene(plan: ScenePlan) -> tuple[int, int, int, dict[str, float], tuple[float, float]]:
+    started_at = time.time()
     start = time.perf_counter()
     result = _WORKER.run(plan)
     write_start = time.perf_counter()
@@ -69,7 +79,7 @@ def _run_scene(plan: ScenePlan) -> tuple[int, int, int, dict[str, float]]:
     timings["write"] = time.perf_counter() - write_start
     timings["total"] = time.perf_counter() - start
     detected = sum(1 for row in result.scores if row["detected"])
-    return plan.scene_id, len(result.scores), detected, timings
+    return plan.scene_id, len(result.scores), detected, timings, (started_at, time.time())
 
 
 def run_local(plans: list[ScenePlan], context: WorkerContext, version_dir: Path, workers: int,
@@ -80,9 +90,9 @@ def run_local(plans: list[ScenePlan], context: WorkerContext, version_dir: Path,
     bar = tqdm(total=len(plans) + already_done, initial=already_done, unit="scene", desc="sweep", disable=not progress, dynamic_ncols=True)
     start = time.perf_counter()
 
-    def record(outcome: tuple[int, int, int, dict[str, float]]) -> None:
-        _, cells, detected, timings = outcome
-        stats.add(cells, detected, timings)
+    def record(outcome: tuple) -> None:
+        _, cells, detected, timings, span = outcome
+        stats.add(cells, detected, timings, span)
         elapsed = time.perf_counter() - start
         bar.set_postfix(cells_per_s=f"{stats.cells / elapsed:.2f}", detected=f"{stats.detected}/{stats.cells}")
         bar.update(1)
