@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from pipelines.config import CameraSection  # noqa: E402
+from pipelines.grid import FORWARD  # noqa: E402
 from pipelines.humans import Human  # noqa: E402
 
 if TYPE_CHECKING:
@@ -92,9 +93,9 @@ class Scene:
         self.occluder_bodies = occluder_bodies
         mujoco.mj_forward(model, self.data)
 
-    def set_camera(self, position: np.ndarray, forward: np.ndarray = np.array([-1.0, 0.0, 0.0])) -> None:
-        """Place the camera at `position` looking along `forward` with world z up."""
-        forward = np.asarray(forward, dtype=np.float64)
+    def set_camera(self, position: np.ndarray, forward: np.ndarray | None = None) -> None:
+        """Place the camera at `position` looking along `forward` (default: -x, at the human) with world z up."""
+        forward = np.asarray(FORWARD if forward is None else forward, dtype=np.float64)
         forward = forward / np.linalg.norm(forward)
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
