@@ -10,6 +10,9 @@ CONFIG ?= configs/default.toml
 OUT ?= data
 WORKERS ?=
 CACHE ?= .cache
+DATA ?= $(OUT)/default/latest
+METHOD ?=
+SPEC ?=
 export MUJOCO_GL ?= egl
 export LP_NUM_THREADS ?= 1
 export OMP_WAIT_POLICY ?= PASSIVE
@@ -19,10 +22,10 @@ GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa
 SETUP_STAMP := $(VENV)/.setup-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
-.PHONY: setup assets dataset test test-fast bench clean help
+.PHONY: setup assets dataset labels labels-check test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -42,6 +45,12 @@ $(ASSETS_STAMP):
 dataset: setup assets
 	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS))
 
+labels: setup
+	$(PY) -m labelers.cli --data $(DATA) $(if $(METHOD),--method $(METHOD)) $(if $(SPEC),--spec $(SPEC))
+
+labels-check: setup
+	$(PY) -m labelers.cli --data $(DATA) --check $(if $(SPEC),--spec $(SPEC))
+
 test: setup assets
 	$(PY) -m pytest -q
 
@@ -49,6 +58,7 @@ test-fast: setup
 	$(PY) -m pytest -q -m "not slow"
 
 bench: setup assets
+	$(PY) -m benchmarks.labels
 	$(PY) -m benchmarks.sweep
 
 clean:

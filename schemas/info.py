@@ -26,6 +26,8 @@ SCORES_DIR = "scores"
 SCORES_FILE = "scores/{split}-{part:05d}.parquet"
 SHARDS_DIR = "shards"
 SHARD_PATTERN = "shards/{split}-%06d.tar"
+LABELS_FILE = "labels.parquet"
+FIGURES_DIR = "figures"
 WORK_DIR = ".work"  # per-scene outputs of an unfinished sweep
 SPLITS = ("train", "val", "test")
 
@@ -50,6 +52,7 @@ class DatasetInfo:
     files: list[dict[str, Any]]
     created_at: str
     code_version: str
+    labels: dict[str, Any] = field(default_factory=dict)  # method -> spec, hash, class balance
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> str:

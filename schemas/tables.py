@@ -14,7 +14,9 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -31,6 +33,7 @@ class Column:
     doc: str
     nullable: bool = False
     bounds: tuple[float, float] | None = None  # inclusive, checked on non-null values
+    check: Callable[[pa.ChunkedArray], str | None] | None = None  # returns a problem, or None
 
     def field(self) -> pa.Field:
         return pa.field(self.name, self.type, nullable=self.nullable, metadata={"doc": self.doc})
@@ -85,6 +88,9 @@ class TableSpec:
             if not col.nullable and values.null_count:
                 raise SchemaError(f"{where}: column {col.name!r} has {values.null_count} nulls but is not nullable")
             _check_values(values, col, where)
+            problem = col.check(values) if col.check is not None else None
+            if problem:
+                raise SchemaError(f"{where}: column {col.name!r} {problem}")
         if self.key and table.num_rows:
             counts = table.group_by(list(self.key)).aggregate([([], "count_all")])
             dup = counts.filter(pc.greater(counts["count_all"], 1))
@@ -206,5 +212,38 @@ SCORES = TableSpec(
         Column("key", pa.string(), "WebDataset sample key (null when not detected)", nullable=True),
     ),
 )
+
+LABEL_VECTOR = pa.list_(f32, 3)
+LABEL = pa.struct([pa.field("h", LABEL_VECTOR), pa.field("v", LABEL_VECTOR)])
+LABEL_CLASSES = ("negative", "none", "positive")  # h: left/none/right, v: down/none/up
+LABEL_KEY_COLUMNS = (
+    Column("scene_id", i32, "Scene index (scenes.scene_id)", bounds=(0, 2**31 - 1)),
+    Column("gx", i8, "Grid column, grows to the drone's right", bounds=(0, 127)),
+    Column("gy", i8, "Grid row, grows upward", bounds=(0, 127)),
+    Column("key", pa.string(), "WebDataset sample key of the cell"),
+)
+
+
+def _check_distributions(values: pa.ChunkedArray) -> str | None:
+    """Each non-null label holds h and v, 3 probabilities in [0, 1] that sum to 1."""
+    for axis in ("h", "v"):
+        parts = [chunk.field(axis) for chunk in values.chunks]
+        flat = pa.concat_arrays([p.flatten() for p in parts]) if parts else pa.array([], f32)
+        probs = flat.to_numpy(zero_copy_only=False).reshape(-1, 3)
+        valid = np.concatenate([np.asarray(c.is_valid()) for c in values.chunks]) if values.chunks else np.zeros(0, bool)
+        probs = probs[valid]
+        if not np.isfinite(probs).all():
+            return f"axis {axis!r} holds NaN or infinite probabilities"
+        if len(probs) and (probs.min() < 0 or probs.max() > 1 or np.abs(probs.sum(axis=1) - 1).max() > 1e-5):
+            return f"axis {axis!r} holds vectors that are not probability distributions over {list(LABEL_CLASSES)}"
+    return None
+
+
+def label_spec_table(methods: list[str]) -> TableSpec:
+    """Schema of labels.parquet for the given method columns (after the key columns)."""
+    columns = [Column(name, LABEL, f"Labels of method {name!r}: h and v over {list(LABEL_CLASSES)}",
+                      nullable=True, check=_check_distributions) for name in methods]
+    return TableSpec(name="labels", key=("scene_id", "gy", "gx"), columns=LABEL_KEY_COLUMNS + tuple(columns))
+
 
 TABLES = {spec.name: spec for spec in (SCENES, SCORES)}

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 from PIL import Image
 
@@ -32,7 +33,7 @@ def test_every_cell_is_a_row_and_every_detected_cell_one_sample(smoke_run):
     keys = [s["__key__"] for shard in version.shard_files() for s in read_samples(shard)]
     assert sorted(keys) == sorted(detected.column("key").to_pylist())
     assert len(keys) == len(set(keys))
-    undetected = scores.filter(pa.compute.invert(scores.column("detected")))
+    undetected = scores.filter(pc.invert(scores.column("detected")))
     assert all(v is None for v in undetected.column("score").to_pylist())
     assert all(v is None for v in undetected.column("key").to_pylist())
     assert all(0.0 <= v <= 1.0 for v in scores.column("occlusion").to_pylist())

@@ -1,0 +1,96 @@
+"""`make labels`: materialise label columns of a dataset version.
+
+    python -m labelers.cli --data data/default/latest --method all
+    python -m labelers.cli --data data/default/latest --method ds,ec
+    python -m labelers.cli --data data/default/latest --spec my_variants/ec_zero.toml
+    python -m labelers.cli --data data/default/latest --check      # exit 1 if a column is stale
+
+Re-running replaces the named columns in place (atomically) and keeps the others.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from labelers.engine import LabelError
+from labelers.spec import SpecError, builtin_specs, load_spec
+from schemas.info import DatasetError, open_version
+from schemas.tables import SchemaError
+
+USER_ERRORS = (LabelError, SpecError, DatasetError, SchemaError)
+
+
+def get_args_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="activeface-labels", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
+    parser.add_argument("--method", default=None, help="'all' or a comma list of built-in methods: ds, ir, ss, ec (default: all unless --spec is given)")
+    parser.add_argument("--spec", action="append", default=[], metavar="TOML", help="a user-defined label spec file; adds a column named by its `name` (repeatable)")
+    parser.add_argument("--check", action="store_true", help="only report stale or missing columns; exit 1 if any")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    return parser
+
+
+def select_specs(method: str | None, spec_files: list[str]) -> dict:
+    builtin = builtin_specs()
+    chosen = {}
+    if method is None and not spec_files:
+        method = "all"
+    if method:
+        names = list(builtin) if method == "all" else [m.strip() for m in method.split(",") if m.strip()]
+        for name in names:
+            if name not in builtin:
+                raise SpecError(f"unknown method {name!r}; choose 'all' or from {list(builtin)}, or pass --spec FILE for a variant")
+            chosen[name] = builtin[name]
+    for path in spec_files:
+        spec = load_spec(path)
+        if spec.name in builtin and spec != builtin[spec.name]:
+            raise SpecError(f"{path}: name {spec.name!r} is a built-in method; give the variant its own name (e.g. {spec.name}_zero)")
+        chosen[spec.name] = spec
+    return chosen
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = get_args_parser().parse_args(argv)
+    try:
+        version = open_version(args.data)
+        if args.check:
+            from labelers.store import check_labels
+
+            extra = {s.name: s for s in (load_spec(p) for p in args.spec)}
+            problems = check_labels(version, extra)
+            for problem in problems:
+                print(f"stale: {problem}")
+            if not problems:
+                print(f"labels up to date: {version.path}")
+            return 1 if problems else 0
+        specs = select_specs(args.method, args.spec)
+        from labelers.store import apply_specs, read_scores
+
+        start = time.perf_counter()
+        table = apply_specs(version, specs)
+        print(f"labelled {table.num_rows} cells with {', '.join(specs)} in {time.perf_counter() - start:.2f} s")
+        version = open_version(version.path)
+        for name in specs:
+            balance = version.info.labels[name]["class_balance"]
+            summary = "; ".join(f"{split} h {_fmt(b['h'])} v {_fmt(b['v'])}" for split, b in balance.items())
+            print(f"  {name}: {summary}")
+        if not args.no_figures:
+            from labelers.figures import write_label_figures
+
+            for path in write_label_figures(version, table, read_scores(version)):
+                print(f"  figure {path}")
+    except USER_ERRORS as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(version.path)
+    return 0
+
+
+def _fmt(fractions: dict) -> str:
+    return "/".join(f"{100 * fractions[c]:.0f}" for c in ("negative", "none", "positive")) + "%"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Label specs: what a labeling method is, as data (one small TOML file per method).
+
+    from labelers.spec import builtin_specs, load_spec
+    specs = builtin_specs()                       # {"ds": LabelSpec(...), "ir": ..., "ss": ..., "ec": ...}
+    variant = load_spec("my_ec_zero.toml")        # a user-defined column, e.g. name = "ec_zero"
+    variant.hash                                  # lineage: stored with the column
+
+A spec names its rule and parameters; `labelers.rules` interprets every spec, so a new
+variant is a new file, not new code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+SPEC_DIR = Path(__file__).resolve().parent / "specs"
+RULES = ("derivative", "integral_ratio", "symmetric", "estimation_correction")
+SOFT_RULES = ("symmetric", "estimation_correction")
+MISSING = ("skip", "zero")
+# parameters each rule reads (beyond name, rule, smoothing, border, missing)
+RULE_PARAMS = {
+    "derivative": ("threshold",),
+    "integral_ratio": ("window", "threshold"),
+    "symmetric": ("window", "sigma", "none_threshold"),
+    "estimation_correction": ("window", "sigma", "none_threshold"),
+}
+
+
+class SpecError(ValueError):
+    """A label spec is invalid (the message names the file, key and what is allowed)."""
+
+
+@dataclass(frozen=True)
+class LabelSpec:
+    name: str
+    rule: str
+    smoothing: int = 3  # centred moving-mean width (odd)
+    border: int = 3  # label only cells at least this far from every edge
+    missing: str = "skip"  # "skip": ignore missing scores; "zero": an undetected view scores 0
+    threshold: float | None = None  # ds: |d| <= t -> none; ir: |IR - 1| <= t -> none
+    window: int | None = None  # ir: steps each side; ss/ec: maximum steps each side
+    sigma: float | None = None  # ss/ec: Gaussian width in steps
+    none_threshold: float | None = None  # ss/ec: |before - after| < t -> none
+
+    @property
+    def soft(self) -> bool:
+        return self.rule in SOFT_RULES
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    @property
+    def hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def make_spec(data: dict, source: str) -> LabelSpec:
+    """Validate a raw mapping into a LabelSpec; every problem names `source` and the key."""
+    fields = {f.name for f in dataclasses.fields(LabelSpec)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise SpecError(f"{source}: unknown key {unknown[0]!r}; valid keys: {sorted(fields)}")
+    for key in ("name", "rule"):
+        if key not in data:
+            raise SpecError(f"{source}: missing key {key!r}")
+    name, rule = data["name"], data["rule"]
+    if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name) or name in ("scene_id", "gx", "gy", "key"):
+        raise SpecError(f"{source}: name {name!r} must be lower-case letters, digits and '_' (a column name), not a key column")
+    if rule not in RULES:
+        raise SpecError(f"{source}: rule {rule!r} is unknown; choose one of {list(RULES)}")
+    needed = RULE_PARAMS[rule]
+    extra = [k for k in ("threshold", "window", "sigma", "none_threshold") if k in data and k not in needed]
+    if extra:
+        raise SpecError(f"{source}: key {extra[0]!r} is not used by rule {rule!r} (it reads {list(needed)})")
+    missing = [k for k in needed if k not in data and k != "none_threshold"]
+    if missing:
+        raise SpecError(f"{source}: rule {rule!r} needs key {missing[0]!r}")
+    values = dict(data)
+    if rule in SOFT_RULES:
+        values.setdefault("none_threshold", 0.0)
+    _check(source, "smoothing", values.get("smoothing", 3), int, lambda v: v >= 1 and v % 2 == 1, "an odd integer >= 1")
+    _check(source, "border", values.get("border", 3), int, lambda v: 0 <= v <= 49, "an integer in [0, 49]")
+    if values.get("missing", "skip") not in MISSING:
+        raise SpecError(f"{source}: missing {values.get('missing')!r} is invalid; choose one of {list(MISSING)}")
+    if "threshold" in values:
+        _check(source, "threshold", values["threshold"], float, lambda v: v >= 0, "a number >= 0")
+    if "window" in values:
+        _check(source, "window", values["window"], int, lambda v: 1 <= v <= 20, "an integer in [1, 20]")
+    if "sigma" in values:
+        _check(source, "sigma", values["sigma"], float, lambda v: v > 0, "a number > 0")
+    if "none_threshold" in values:
+        _check(source, "none_threshold", values["none_threshold"], float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
+    for key in ("threshold", "sigma", "none_threshold"):
+        if key in values:
+            values[key] = float(values[key])
+    return LabelSpec(**values)
+
+
+def _check(source: str, key: str, value, kind: type, ok, allowed: str) -> None:
+    is_kind = isinstance(value, (int, float)) if kind is float else isinstance(value, int)
+    if isinstance(value, bool) or not is_kind or not ok(value):
+        raise SpecError(f"{source}: {key} = {value!r} is invalid; must be {allowed}")
+
+
+def load_spec(path: str | Path) -> LabelSpec:
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(f"label spec {str(path)!r} not found; pass a TOML file like labelers/specs/ec.toml")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not valid TOML ({exc})") from exc
+    return make_spec(data, str(path))
+
+
+def builtin_specs() -> dict[str, LabelSpec]:
+    """The four thesis methods, in their documented order."""
+    return {name: load_spec(SPEC_DIR / f"{name}.toml") for name in ("ds", "ir", "ss", "ec")}

@@ -1,0 +1,150 @@
+"""labels.parquet of a dataset version: add or replace columns atomically, with lineage.
+
+    from labelers.store import apply_specs, check_labels
+    apply_specs(version, {"ds": spec})     # adds/replaces the ds column, keeps the others
+    problems = check_labels(version)        # stale columns (older spec or other scores)
+
+Each column's full spec, its hash and the hash of the scores it was computed from are
+stored in the Parquet key-value metadata and in info.json under `labels`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from labelers.engine import LabelError, label_table, score_grids
+from labelers.spec import LabelSpec, builtin_specs
+from pipelines.grid import sample_key
+from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion, sha256_file, write_text_atomic
+from schemas.tables import SCENES, SCORES, LABEL_KEY_COLUMNS, SchemaError, label_spec_table, read_table, write_table
+
+META_PREFIX = "activeface.label."
+KEYS = [c.name for c in LABEL_KEY_COLUMNS]
+
+
+def scores_hash(version: DatasetVersion) -> str:
+    """Hash of the score files the labels derive from (their sha256 in info.json)."""
+    entries = sorted((f["path"], f["sha256"]) for f in version.info.files if f["path"].startswith("scores/"))
+    return hashlib.sha256(json.dumps(entries).encode()).hexdigest()[:16]
+
+
+def read_scores(version: DatasetVersion) -> pa.Table:
+    files = version.scores_files()
+    if not files:
+        raise LabelError(f"{version.path}: no score tables under scores/; build the version with `make dataset`")
+    return pa.concat_tables([read_table(p, SCORES).replace_schema_metadata(None) for p in files])
+
+
+def read_labels(version: DatasetVersion) -> tuple[pa.Table | None, dict[str, dict]]:
+    """(labels table or None, {column: stored lineage}) of a version."""
+    path = version.file(LABELS_FILE)
+    if not path.exists():
+        return None, {}
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (pa.ArrowException, OSError) as exc:
+        raise SchemaError(f"{path}: not a readable Parquet file ({exc}); delete it and rerun `make labels`") from exc
+    lineage = {k.decode()[len(META_PREFIX):]: json.loads(v) for k, v in meta.items() if k.decode().startswith(META_PREFIX)}
+    names = [n for n in pq.read_schema(path).names if n not in KEYS]
+    table = read_table(path, label_spec_table(names))
+    return table.replace_schema_metadata(None), lineage
+
+
+def class_balance(table: pa.Table, name: str, split_of: dict[int, str]) -> dict:
+    """Fraction of [negative, none, positive] decisions per split and axis (soft ties count as none)."""
+    column = table.column(name)
+    valid = np.asarray(column.is_valid())
+    splits = np.array([split_of[s] for s in table.column("scene_id").to_pylist()])[valid]
+    out: dict = {}
+    for axis in ("h", "v"):
+        probs = np.asarray(pa.concat_arrays([c.field(axis).flatten() for c in column.chunks]).to_numpy(zero_copy_only=False)).reshape(-1, 3)[valid]
+        decision = np.where(probs[:, 0] > probs[:, 2], 0, np.where(probs[:, 2] > probs[:, 0], 2, 1))
+        decision[probs[:, 1] == 1] = 1
+        for split in sorted(set(splits.tolist())):
+            chosen = decision[splits == split]
+            counts = np.bincount(chosen, minlength=3) / max(len(chosen), 1)
+            out.setdefault(split, {})[axis] = {c: round(float(f), 4) for c, f in zip(("negative", "none", "positive"), counts)}
+    return out
+
+
+def apply_specs(version: DatasetVersion, specs: dict[str, LabelSpec]) -> pa.Table:
+    """Compute the columns of `specs` and merge them into labels.parquet; returns the whole table."""
+    grids = score_grids(read_scores(version))
+    new = label_table(grids, specs)
+    existing, lineage = read_labels(version)
+    names = list(specs)
+    if existing is not None:
+        previous = [n for n in existing.column_names if n not in KEYS]
+        kept = [n for n in previous if n not in specs]
+        if kept:
+            new = _merge(existing.select(KEYS + kept), new)
+        names = previous + [n for n in specs if n not in previous]  # replaced columns keep their place
+    source = scores_hash(version)
+    for name, spec in specs.items():
+        lineage[name] = {"spec": spec.to_dict(), "hash": spec.hash, "scores_hash": source}
+    lineage = {n: lineage[n] for n in names}
+    table = new.select(KEYS + names).cast(label_spec_table(names).schema)
+    path = write_table(table, version.file(LABELS_FILE), label_spec_table(names),
+                       metadata={META_PREFIX + n: json.dumps(v, sort_keys=True) for n, v in lineage.items()})
+    _update_info(version, table, lineage, path)
+    return table
+
+
+def _cell_codes(table: pa.Table) -> np.ndarray:
+    scene, gy, gx = (table.column(c).to_numpy().astype(np.int64) for c in ("scene_id", "gy", "gx"))
+    return (scene * 100 + gy) * 100 + gx  # sorts like (scene_id, gy, gx)
+
+
+def _merge(old: pa.Table, new: pa.Table) -> pa.Table:
+    """Outer merge on the cell: every cell of either table, each column null where its table lacks the cell."""
+    old_codes, new_codes = _cell_codes(old), _cell_codes(new)
+    cells = np.union1d(old_codes, new_codes)
+    columns = {}
+    for table, codes in ((old, old_codes), (new, new_codes)):
+        where = np.searchsorted(codes, cells)
+        found = (where < len(codes)) & (codes[np.minimum(where, len(codes) - 1)] == cells)
+        take = pa.array(np.where(found, where, 0), mask=~found)
+        for name in table.column_names:
+            if name in KEYS:
+                continue
+            columns[name] = table.column(name).take(take)
+    scene, gy, gx = cells // 10000, (cells // 100) % 100, cells % 100
+    keys = {"scene_id": pa.array(scene, pa.int32()), "gx": pa.array(gx, pa.int8()), "gy": pa.array(gy, pa.int8()),
+            "key": pa.array([sample_key(int(a), int(b), int(c)) for a, b, c in zip(scene, gy, gx)])}
+    return pa.table({**keys, **columns})
+
+
+def _update_info(version: DatasetVersion, table: pa.Table, lineage: dict, path) -> None:
+    scenes = read_table(version.file("scenes.parquet"), SCENES)
+    split_of = dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
+    info = version.info
+    info.labels = {n: {**lineage[n], "rows": int(np.asarray(table.column(n).is_valid()).sum()),
+                       "class_balance": class_balance(table, n, split_of)} for n in lineage}
+    entry = {"path": LABELS_FILE, "sha256": sha256_file(path), "bytes": path.stat().st_size, "rows": table.num_rows}
+    info.files = [f for f in info.files if f["path"] != LABELS_FILE] + [entry]
+    write_text_atomic(version.file(INFO_FILE), info.to_json())
+
+
+def check_labels(version: DatasetVersion, specs: dict[str, LabelSpec] | None = None) -> list[str]:
+    """Problems with the stored columns: missing file, older spec than the current one, other scores."""
+    current = builtin_specs() | (specs or {})
+    table, lineage = read_labels(version)
+    if table is None:
+        return [f"{version.path / LABELS_FILE}: no labels yet; run `make labels METHOD=all`"]
+    problems = []
+    source = scores_hash(version)
+    for name in [n for n in table.column_names if n not in KEYS]:
+        stored = lineage.get(name)
+        if stored is None:
+            problems.append(f"column {name!r}: no lineage metadata; recompute it with `make labels METHOD={name}`")
+            continue
+        if name in current and stored["hash"] != current[name].hash:
+            problems.append(f"column {name!r}: stale, computed from spec {stored['hash']} but the current spec is {current[name].hash}; rerun `make labels METHOD={name}`")
+        if stored.get("scores_hash") != source:
+            problems.append(f"column {name!r}: stale, computed from other score tables; rerun `make labels METHOD={name}`")
+    return problems
