@@ -22,10 +22,15 @@ GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa
 SETUP_STAMP := $(VENV)/.setup-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
-.PHONY: setup assets dataset labels labels-check test test-fast bench clean help
+A ?=
+B ?=
+DIST ?= dist
+PUSH ?=
+
+.PHONY: setup assets dataset labels labels-check card verify versions diff publish test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -50,6 +55,22 @@ labels: setup
 
 labels-check: setup
 	$(PY) -m labelers.cli --data $(DATA) --check $(if $(SPEC),--spec $(SPEC))
+
+card: setup
+	$(PY) -m datacards.cli card --data $(DATA)
+
+verify: setup
+	$(PY) -m datacards.cli verify --data $(DATA)
+
+versions: setup
+	$(PY) -m datacards.cli versions --root $(OUT)
+
+diff: setup
+	@test -n "$(A)" -a -n "$(B)" || { echo "usage: make diff A=<version dir> B=<version dir>"; exit 2; }
+	$(PY) -m datacards.cli diff $(A) $(B)
+
+publish: setup
+	$(PY) -m datacards.cli publish --data $(DATA) --dist $(DIST) $(if $(PUSH),--push $(PUSH))
 
 test: setup assets
 	$(PY) -m pytest -q

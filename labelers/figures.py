@@ -25,7 +25,7 @@ from schemas.info import FIGURES_DIR, DatasetVersion  # noqa: E402
 KEYS = ("scene_id", "gx", "gy", "key")
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.png")
     fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
@@ -59,7 +59,7 @@ def heatmap_figure(version: DatasetVersion, labels: pa.Table, scores: pa.Table, 
         ax.set_xlabel("gx (drone right →)")
         ax.set_ylabel("gy (up ↑)")
     fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="score (white: no face detected)")
-    return _save(fig, version.file(FIGURES_DIR) / f"labels_s{scene_id:06d}.png")
+    return save_figure(fig, version.file(FIGURES_DIR) / f"labels_s{scene_id:06d}.png")
 
 
 def balance_figure(version: DatasetVersion, methods: list[str]) -> Path | None:
@@ -81,7 +81,7 @@ def balance_figure(version: DatasetVersion, methods: list[str]) -> Path | None:
             ax.set_title(f"{split}: {'horizontal (left/none/right)' if axis == 'h' else 'vertical (down/none/up)'}")
     axes[0][1].legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    return _save(fig, version.file(FIGURES_DIR) / "label_balance.png")
+    return save_figure(fig, version.file(FIGURES_DIR) / "label_balance.png")
 
 
 def write_label_figures(version: DatasetVersion, labels: pa.Table, scores: pa.Table, scenes: int = 3) -> list[Path]:

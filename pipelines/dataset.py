@@ -53,6 +53,7 @@ class Inputs:
     objects_hash: str
     object_ids: list[str]
     object_sources: dict
+    object_items: list[dict]
     version_id: str
 
     @property
@@ -69,8 +70,9 @@ def resolve_inputs(config: SweepConfig) -> Inputs:
     recipe = {"recipe": config.recipe(), "humans": pack.pack_hash, "objects": pool_hash(objects_dir),
               "face_models": model_hashes(), "codebase_version": CODEBASE_VERSION}
     digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()
+    items = [{k: entry[k] for k in ("object_id", "kind", "source", "license", "size_m")} for entry in catalog["objects"]]
     return Inputs(pack, objects_dir, recipe["objects"], [o.object_id for o in objects], catalog.get("sources", {}),
-                  f"v{config.dataset.version}-{digest[:8]}")
+                  items, f"v{config.dataset.version}-{digest[:8]}")
 
 
 def code_version() -> str:
@@ -124,7 +126,8 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         config=config.to_dict(), seed=config.dataset.seed,
         assets={
             "humans": {"path": str(inputs.pack.root), "hash": inputs.pack.pack_hash, "count": len(inputs.pack.ids), "license": HUMAN_LICENSE},
-            "objects": {"path": str(inputs.objects_dir), "hash": inputs.objects_hash, "count": len(inputs.object_ids), "sources": inputs.object_sources},
+            "objects": {"path": str(inputs.objects_dir), "hash": inputs.objects_hash, "count": len(inputs.object_ids), "sources": inputs.object_sources,
+                        "items": inputs.object_items},
         },
         face_backend=backend.describe(),
         grid=_grid_info(config),

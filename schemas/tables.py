@@ -246,4 +246,17 @@ def label_spec_table(methods: list[str]) -> TableSpec:
     return TableSpec(name="labels", key=("scene_id", "gy", "gx"), columns=LABEL_KEY_COLUMNS + tuple(columns))
 
 
-TABLES = {spec.name: spec for spec in (SCENES, SCORES)}
+IMAGE = pa.struct([pa.field("bytes", pa.binary()), pa.field("path", pa.string())])  # the `datasets` Image layout
+
+IMAGES = TableSpec(
+    name="images",
+    key=("scene_id", "gy", "gx"),
+    columns=LABEL_KEY_COLUMNS + (
+        Column("score", f32, "Thesis score exp(-distance) of the cell", bounds=(0, 1)),
+        Column("occlusion", f32, "Ground-truth fraction of face pixels hidden by occluders", bounds=(0, 1)),
+        Column("face", IMAGE, "Face crop (JPEG bytes), as in the shard's face.jpg"),
+        Column("depth", IMAGE, "Depth crop (16-bit PNG, millimetres), as in the shard's depth.png"),
+    ),
+)
+
+TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES)}

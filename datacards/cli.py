@@ -1,0 +1,100 @@
+"""Dataset cards, verification, versions and publishing.
+
+    python -m datacards.cli card --data data/default/latest        # README.md + figures + images/ mirror
+    python -m datacards.cli verify --data data/default/latest      # exit 1 and one line per problem
+    python -m datacards.cli versions --root data                   # every version, with card/verified status
+    python -m datacards.cli diff data/default/vA data/default/vB
+    python -m datacards.cli publish --data data/default/latest --dist dist [--push org/name]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from datacards.publish import PublishError
+from labelers.engine import LabelError
+from schemas.info import DatasetError, open_version
+from schemas.tables import SchemaError
+
+USER_ERRORS = (DatasetError, SchemaError, PublishError, LabelError, FileNotFoundError)
+
+
+def get_args_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="activeface-card", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+    card = commands.add_parser("card", help="write the version's README.md (dataset card), figures and images/ mirror")
+    card.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
+    card.add_argument("--no-figures", action="store_true", help="keep existing figures, do not redraw")
+    card.add_argument("--check", action="store_true", help="only check the existing card against the rules")
+    verify = commands.add_parser("verify", help="recompute hashes and cross-check tables, shards and labels")
+    verify.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
+    versions = commands.add_parser("versions", help="list the versions under a root")
+    versions.add_argument("--root", default="data", help="output root (default: %(default)s)")
+    versions.add_argument("--name", help="only this dataset name")
+    diff = commands.add_parser("diff", help="what changed between two versions")
+    diff.add_argument("a")
+    diff.add_argument("b")
+    publish = commands.add_parser("publish", help="write dist/<name>-<version>/ (hub layout); --push uploads it")
+    publish.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
+    publish.add_argument("--dist", default="dist", help="export root (default: %(default)s)")
+    publish.add_argument("--push", metavar="REPO_ID", help="upload to this hub dataset repo (needs network and a token)")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.command == "card":
+        from datacards.card import write_card
+        from datacards.rules import check_card
+
+        version = open_version(args.data)
+        if not args.check:
+            path = write_card(version, figures=not args.no_figures)
+            print(f"wrote {path}")
+            version = open_version(version.path)
+        problems = check_card(version)
+        for problem in problems:
+            print(f"card: {problem}", file=sys.stderr)
+        return 1 if problems else 0
+    if args.command == "verify":
+        from datacards.verify import verify_version, write_stamp
+
+        report = verify_version(args.data)
+        write_stamp(args.data, report)
+        for problem in report.problems:
+            print(f"problem: {problem}")
+        print(f"{'verified' if report.ok else 'FAILED'}: {Path(args.data).resolve()} ({report.checked})")
+        return 0 if report.ok else 1
+    if args.command == "versions":
+        from datacards.versions import format_versions, list_versions
+
+        print(format_versions(list_versions(Path(args.root), args.name)))
+        return 0
+    if args.command == "diff":
+        from datacards.versions import diff_versions, format_diff
+
+        print(format_diff(diff_versions(Path(args.a), Path(args.b))))
+        return 0
+    from datacards.publish import export_version, push_folder, push_preflight
+
+    version = open_version(args.data)
+    token = push_preflight(args.push) if args.push else None  # refuse before writing anything
+    folder = export_version(version, Path(args.dist))
+    print(f"exported {folder}")
+    if args.push:
+        print(f"pushed: {push_folder(folder, args.push, token)}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = get_args_parser().parse_args(argv)
+    try:
+        return run(args)
+    except USER_ERRORS as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

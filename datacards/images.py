@@ -1,0 +1,66 @@
+"""Parquet mirror of the WebDataset shards, so that `datasets.load_dataset(dir, "images")` works.
+
+    from datacards.images import write_image_mirror
+    files = write_image_mirror(version)      # images/<split>-00000.parquet, listed in info.json
+
+`datasets` picks one builder for a whole folder (Parquet here), so the shards cannot be a
+config of the same card; this mirror holds the same bytes (face.jpg, depth.png) with the
+key, score and occlusion of each sample. Training streams the shards, not the mirror.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pyarrow.parquet as pq
+
+from pipelines.grid import parse_key
+from pipelines.writers import read_samples
+from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion, sha256_file, write_text_atomic
+from schemas.tables import IMAGES, write_table
+
+ROWS_PER_FILE = 1000
+
+
+def _rows(version: DatasetVersion, split: str):
+    for shard in version.shard_files(split):
+        for sample in read_samples(shard):
+            row = json.loads(sample["json"])
+            scene_id, gy, gx = parse_key(sample["__key__"])
+            yield {"scene_id": scene_id, "gx": gx, "gy": gy, "key": sample["__key__"], "score": row["score"],
+                   "occlusion": row["occlusion"], "face": {"bytes": sample["face.jpg"], "path": None},
+                   "depth": {"bytes": sample["depth.png"], "path": None}}
+
+
+def mirror_is_current(version: DatasetVersion) -> bool:
+    """The mirror listed in info.json exists with the recorded sizes (shards are immutable)."""
+    entries = [f for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
+    samples = sum(f.get("samples", 0) for f in version.info.files if f["path"].endswith(".tar"))
+    return (sum(f["rows"] for f in entries) == samples
+            and all(version.file(f["path"]).is_file() and version.file(f["path"]).stat().st_size == f["bytes"] for f in entries))
+
+
+def write_image_mirror(version: DatasetVersion, force: bool = False) -> list:
+    """(Re)write images/*.parquet from the shards and record them in info.json."""
+    folder = version.file(IMAGES_DIR)
+    if not force and mirror_is_current(version):
+        return [version.file(f["path"]) for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
+    written = []
+    for split in SPLITS:
+        batch, part = [], 0
+        for row in _rows(version, split):
+            batch.append(row)
+            if len(batch) == ROWS_PER_FILE:
+                written.append(write_table(IMAGES.from_rows(batch), version.file(IMAGES_FILE.format(split=split, part=part)), IMAGES))
+                batch, part = [], part + 1
+        if batch:
+            written.append(write_table(IMAGES.from_rows(batch), version.file(IMAGES_FILE.format(split=split, part=part)), IMAGES))
+    for stale in folder.glob("*.parquet") if folder.exists() else []:
+        if stale not in written:
+            stale.unlink()
+    info = version.info
+    entries = [{"path": str(p.relative_to(version.path)), "sha256": sha256_file(p), "bytes": p.stat().st_size,
+                "rows": pq.ParquetFile(p).metadata.num_rows} for p in written]
+    info.files = [f for f in info.files if not f["path"].startswith(f"{IMAGES_DIR}/")] + entries
+    write_text_atomic(version.file(INFO_FILE), info.to_json())
+    return written

@@ -1,0 +1,109 @@
+"""Cards on the real smoke dataset: generation, rules, `datasets` loading, publishing."""
+
+import os
+import shutil
+
+import pytest
+import yaml
+
+from datacards.card import CARD_FILE, split_front_matter, write_card
+from datacards.cli import main
+from datacards.publish import PublishError, export_version, push_preflight
+from datacards.rules import check_card
+from labelers.cli import main as labels_main
+from schemas.info import open_version
+from schemas.tables import SCORES
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def carded(smoke_run, tmp_path_factory):
+    """A copy of the smoke version with labels (border-1 variant: the 6x6 grid has no 3-cell interior) and a card."""
+    _, path = smoke_run
+    copy = tmp_path_factory.mktemp("carded") / path.name
+    shutil.copytree(path, copy)
+    spec = copy.parent / "ds_b1.toml"
+    spec.write_text('name = "ds_b1"\nrule = "derivative"\nthreshold = 0.02\nborder = 1\n')
+    assert labels_main(["--data", str(copy), "--method", "all", "--spec", str(spec), "--no-figures"]) == 0
+    assert main(["card", "--data", str(copy)]) == 0
+    return copy
+
+
+def test_card_front_matter_and_sections(carded):
+    text = (carded / CARD_FILE).read_text()
+    meta, body = split_front_matter(text)
+    assert meta["license"] == "other" and meta["license_name"] == "research-only"
+    assert {c["config_name"] for c in meta["configs"]} == {"scores", "scenes", "labels", "images"}
+    scores_info = next(i for i in meta["dataset_info"] if i["config_name"] == "scores")
+    assert [f["name"] for f in scores_info["features"]] == SCORES.names  # generated from schemas/
+    for heading in ("## How it was made", "## Assets and licences", "## Schema", "## Statistics", "## Figures",
+                    "## Limitations and biases", "## How to load it", "## Citation"):
+        assert heading in body
+    assert "pybullet==3.2.7" in body and "research-only" in body.lower()
+    assert "figures/samples.png" in body and (carded / "figures" / "samples.png").is_file()
+    assert check_card(open_version(carded)) == []
+
+
+def test_card_is_regenerated_not_appended(carded):
+    before = (carded / CARD_FILE).read_bytes()
+    write_card(open_version(carded))
+    assert (carded / CARD_FILE).read_bytes() == before
+
+
+def test_broken_card_lists_each_problem(carded):
+    version = open_version(carded)
+    meta, body = split_front_matter((carded / CARD_FILE).read_text())
+    meta.pop("pretty_name")
+    meta["configs"][0]["data_files"][0]["path"] = "scores/nothing-*.parquet"
+    scores_info = next(i for i in meta["dataset_info"] if i["config_name"] == "scores")
+    next(f for f in scores_info["features"] if f["name"] == "score")["dtype"] = "float64"
+    meta["dataset_info"] = [i for i in meta["dataset_info"] if i["config_name"] != "labels"]
+    broken = "---\n" + yaml.safe_dump(meta, sort_keys=False) + "---\n" + body
+    problems = check_card(version, broken)
+    assert "missing required key 'pretty_name'" in problems
+    assert any("'scores/nothing-*.parquet'" in p and "matches no file" in p for p in problems)
+    assert any("config 'scores': features differ" in p and "'score'" in p for p in problems)
+    assert any("config 'labels': no dataset_info" in p for p in problems)
+    assert check_card(version, "no front matter") == [f"{carded / CARD_FILE}: front matter unreadable: {carded / CARD_FILE}: no YAML front matter (the card must start with '---')"]
+
+
+def test_every_config_loads_offline_with_datasets(carded, tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("HF_DATASETS_OFFLINE", "1")
+    import datasets
+
+    info = open_version(carded).info
+    sizes = {}
+    for config in ("scores", "scenes", "labels", "images"):
+        loaded = datasets.load_dataset(str(carded), config, cache_dir=str(tmp_path / "hf"))
+        sizes[config] = {split: ds.num_rows for split, ds in loaded.items()}
+    assert sizes["scores"] == {"train": 72, "validation": 36}
+    assert sizes["scenes"] == {"full": 3}
+    assert sum(sizes["images"].values()) == info.counts["detected"]
+    image = loaded["train"][0]["face"]
+    assert image.size == (128, 160)
+
+
+def test_publish_layout_without_pushing(carded, tmp_path):
+    folder = export_version(open_version(carded), tmp_path / "dist")
+    assert folder.name == f"smoke-{carded.name}"
+    for entry in open_version(carded).info.files:
+        assert (folder / entry["path"]).read_bytes() == (carded / entry["path"]).read_bytes()
+    assert (folder / CARD_FILE).is_file() and (folder / "figures" / "samples.png").is_file()
+    assert check_card(open_version(folder)) == []
+
+
+def test_push_refuses_offline_or_without_token_before_writing(carded, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    with pytest.raises(PublishError, match="offline"):
+        push_preflight("org/name")
+    monkeypatch.delenv("HF_HUB_OFFLINE")
+    monkeypatch.delenv("HF_TOKEN", raising=False)
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf-home"))  # no stored token
+    dist = tmp_path / "dist"
+    assert main(["publish", "--data", str(carded), "--dist", str(dist), "--push", "org/name"]) == 2
+    assert "no Hugging Face token" in capsys.readouterr().err
+    assert not dist.exists()
+    with pytest.raises(PublishError, match="not a hub repo id"):
+        push_preflight("no-slash")
