@@ -81,6 +81,10 @@ def main(argv: list[str] | None = None) -> int:
 
             for path in write_label_figures(version, table, read_scores(version)):
                 print(f"  figure {path}")
+        if version.file("README.md").exists():  # the card shows label statistics: regenerate it whole
+            from datacards.card import write_card
+
+            print(f"  card {write_card(open_version(version.path), figures=False)}")
     except USER_ERRORS as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
