@@ -21,6 +21,7 @@ import pyarrow.compute as pc  # noqa: E402
 
 from labelers.engine import score_grids  # noqa: E402
 from schemas.info import FIGURES_DIR, DatasetVersion  # noqa: E402
+from schemas.tables import label_vectors  # noqa: E402
 
 KEYS = ("scene_id", "gx", "gy", "key")
 
@@ -35,10 +36,8 @@ def save_figure(fig, path: Path) -> Path:
 
 
 def _vectors(labels: pa.Table, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    column = labels.column(name)
-    valid = np.asarray(column.is_valid())
-    h = np.asarray(pa.concat_arrays([c.field("h").flatten() for c in column.chunks]).to_numpy(zero_copy_only=False)).reshape(-1, 3)
-    v = np.asarray(pa.concat_arrays([c.field("v").flatten() for c in column.chunks]).to_numpy(zero_copy_only=False)).reshape(-1, 3)
+    h, valid = label_vectors(labels.column(name), "h")
+    v, _ = label_vectors(labels.column(name), "v")
     return h[:, 2] - h[:, 0], v[:, 2] - v[:, 0], valid
 
 

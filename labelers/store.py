@@ -21,7 +21,7 @@ from labelers.engine import LabelError, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from pipelines.grid import sample_key
 from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion, sha256_file, write_text_atomic
-from schemas.tables import SCENES, SCORES, LABEL_KEY_COLUMNS, SchemaError, label_spec_table, read_table, write_table
+from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, label_spec_table, label_vectors, read_table, write_table
 
 META_PREFIX = "activeface.label."
 KEYS = [c.name for c in LABEL_KEY_COLUMNS]
@@ -62,7 +62,7 @@ def class_balance(table: pa.Table, name: str, split_of: dict[int, str]) -> dict:
     splits = np.array([split_of[s] for s in table.column("scene_id").to_pylist()])[valid]
     out: dict = {}
     for axis in ("h", "v"):
-        probs = np.asarray(pa.concat_arrays([c.field(axis).flatten() for c in column.chunks]).to_numpy(zero_copy_only=False)).reshape(-1, 3)[valid]
+        probs = label_vectors(column, axis)[0][valid]
         decision = np.where(probs[:, 0] > probs[:, 2], 0, np.where(probs[:, 2] > probs[:, 0], 2, 1))
         decision[probs[:, 1] == 1] = 1
         for split in sorted(set(splits.tolist())):

@@ -224,13 +224,25 @@ LABEL_KEY_COLUMNS = (
 )
 
 
+def label_vectors(values: pa.ChunkedArray, axis: str) -> tuple[np.ndarray, np.ndarray]:
+    """(probabilities (n, 3), NaN on unlabelled rows; valid mask (n,)) of one axis of a label column."""
+    valid = np.concatenate([np.asarray(c.is_valid()) for c in values.chunks]) if values.chunks else np.zeros(0, bool)
+    probs = np.full((len(valid), 3), np.nan)
+    kept = [c.field(axis).filter(c.is_valid()) for c in values.chunks]
+    if any(k.null_count for k in kept):
+        raise SchemaError(f"axis {axis!r} is null in a non-null label")
+    if kept and valid.any():
+        probs[valid] = np.concatenate([k.flatten().to_numpy(zero_copy_only=False) for k in kept]).reshape(-1, 3)
+    return probs, valid
+
+
 def _check_distributions(values: pa.ChunkedArray) -> str | None:
     """Each non-null label holds h and v, 3 probabilities in [0, 1] that sum to 1."""
     for axis in ("h", "v"):
-        parts = [chunk.field(axis) for chunk in values.chunks]
-        flat = pa.concat_arrays([p.flatten() for p in parts]) if parts else pa.array([], f32)
-        probs = flat.to_numpy(zero_copy_only=False).reshape(-1, 3)
-        valid = np.concatenate([np.asarray(c.is_valid()) for c in values.chunks]) if values.chunks else np.zeros(0, bool)
+        try:
+            probs, valid = label_vectors(values, axis)
+        except SchemaError as exc:
+            return str(exc)
         probs = probs[valid]
         if not np.isfinite(probs).all():
             return f"axis {axis!r} holds NaN or infinite probabilities"

@@ -107,3 +107,17 @@ def test_push_refuses_offline_or_without_token_before_writing(carded, tmp_path, 
     assert not dist.exists()
     with pytest.raises(PublishError, match="not a hub repo id"):
         push_preflight("no-slash")
+
+
+def test_verify_checks_the_image_mirror(carded, tmp_path):
+    from datacards.verify import verify_version
+    import pyarrow.parquet as pq
+
+    copy = tmp_path / carded.name
+    shutil.copytree(carded, copy)
+    assert verify_version(copy).ok
+    mirror = sorted((copy / "images").glob("train-*.parquet"))[0]
+    pq.write_table(pq.read_table(mirror).slice(1), mirror)
+    problems = verify_version(copy).problems
+    assert any("images/: 1 detected cells missing from the mirror" in p for p in problems)
+    assert any(p.startswith(f"images/{mirror.name}: sha256 mismatch") for p in problems)

@@ -105,3 +105,20 @@ def test_corrupt_and_missing_files_are_named(tmp_path):
         read_table(path, SCORES)
     with pytest.raises(SchemaError, match="missing scores table"):
         read_table(tmp_path / "gone.parquet", SCORES)
+
+
+def test_label_columns_with_null_rows_survive_a_parquet_round_trip(tmp_path):
+    import numpy as np
+
+    from schemas.tables import label_spec_table, label_vectors
+
+    spec = label_spec_table(["ds"])
+    rows = [{"scene_id": 0, "gx": gx, "gy": 0, "key": f"s000000_y00_x{gx:02d}",
+             "ds": None if gx == 1 else {"h": [0.0, 0.0, 1.0], "v": [0.25, 0.0, 0.75]}} for gx in range(3)]
+    back = read_table(write_table(spec.from_rows(rows), tmp_path / "labels.parquet", spec), spec)
+    probs, valid = label_vectors(back.column("ds"), "v")
+    assert valid.tolist() == [True, False, True]
+    assert probs[2].tolist() == [0.25, 0.0, 0.75] and np.isnan(probs[1]).all()
+    bad = [dict(rows[0], ds={"h": [0.5, 0.0, 0.6], "v": [0.0, 1.0, 0.0]})]
+    with pytest.raises(SchemaError, match="not probability distributions"):
+        spec.from_rows(bad)
