@@ -15,9 +15,10 @@ import dataclasses
 import hashlib
 import json
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from pipelines.config import read_toml
 
 SPEC_DIR = Path(__file__).resolve().parent / "specs"
 RULES = ("derivative", "integral_ratio", "symmetric", "estimation_correction")
@@ -109,14 +110,7 @@ def _check(source: str, key: str, value, kind: type, ok, allowed: str) -> None:
 
 
 def load_spec(path: str | Path) -> LabelSpec:
-    path = Path(path)
-    if not path.is_file():
-        raise SpecError(f"label spec {str(path)!r} not found; pass a TOML file like labelers/specs/ec.toml")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{path}: not valid TOML ({exc})") from exc
-    return make_spec(data, str(path))
+    return make_spec(read_toml(path, SpecError, "label spec", "labelers/specs/ec.toml"), str(path))
 
 
 def builtin_specs() -> dict[str, LabelSpec]:

@@ -286,17 +286,22 @@ def _parse_override(text: str) -> tuple[list[str], Any]:
     return key.strip().split("."), value
 
 
+def read_toml(path: str | os.PathLike, error: type[Exception], what: str, example: str) -> dict[str, Any]:
+    """A TOML file as a dict; `error` names the file when it is missing or malformed."""
+    path = Path(path)
+    if not path.is_file():
+        raise error(f"{what} {str(path)!r} not found; pass an existing file such as {example}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} {str(path)!r} is not valid TOML: {exc}") from exc
+
+
 def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:
     """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
     data: dict[str, Any] = {}
     if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"config file {str(path)!r} not found; pass an existing file such as configs/default.toml")
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
+        data = read_toml(path, ConfigError, "config file", "configs/default.toml")
     for text in overrides or []:
         keys, value = _parse_override(text)
         node = data

@@ -30,5 +30,16 @@ def smoke_run(tmp_path_factory):
 
 
 @pytest.fixture
+def smoke_copy(smoke_run, tmp_path):
+    """A private copy of the smoke version, free to modify or corrupt."""
+    import shutil
+
+    _, path = smoke_run
+    copy = tmp_path / path.name
+    shutil.copytree(path, copy)
+    return copy
+
+
+@pytest.fixture
 def smoke_config():
     return load_config(SMOKE)

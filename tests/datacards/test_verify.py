@@ -17,11 +17,8 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
-def version(smoke_run, tmp_path):
-    _, path = smoke_run
-    copy = tmp_path / path.name
-    shutil.copytree(path, copy)
-    return copy
+def version(smoke_copy):
+    return smoke_copy
 
 
 def problems_about(report, relative):

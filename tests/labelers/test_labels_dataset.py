@@ -16,11 +16,8 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture
-def version_dir(smoke_run, tmp_path):
-    _, path = smoke_run
-    copy = tmp_path / path.name
-    shutil.copytree(path, copy)
-    return copy
+def version_dir(smoke_copy):
+    return smoke_copy
 
 
 def test_all_methods_label_detected_cells_inside_the_border(version_dir):
