@@ -19,7 +19,7 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def carded(smoke_run, tmp_path_factory):
-    """A copy of the smoke version with labels (border-1 variant: the 6x6 grid has no 3-cell interior) and a card."""
+    """A copy of the smoke version with labels (the four methods and a border-1 variant) and a card."""
     _, path = smoke_run
     copy = tmp_path_factory.mktemp("carded") / path.name
     shutil.copytree(path, copy)
@@ -78,7 +78,7 @@ def test_every_config_loads_offline_with_datasets(carded, tmp_path, monkeypatch)
     for config in ("scores", "scenes", "labels", "images"):
         loaded = datasets.load_dataset(str(carded), config, cache_dir=str(tmp_path / "hf"))
         sizes[config] = {split: ds.num_rows for split, ds in loaded.items()}
-    assert sizes["scores"] == {"train": 72, "validation": 36}
+    assert sizes["scores"] == {"train": 2 * 64, "validation": 64}
     assert sizes["scenes"] == {"full": 3}
     assert sum(sizes["images"].values()) == info.counts["detected"]
     image = loaded["train"][0]["face"]

@@ -28,7 +28,7 @@ def problems_about(report, relative):
 def test_a_fresh_copy_verifies(version):
     report = verify_version(version)
     assert report.ok, report.problems
-    assert report.checked["files"] >= 3 and report.checked["score_rows"] == 108
+    assert report.checked["files"] >= 3 and report.checked["score_rows"] == 3 * 64
     assert report.checked["samples"] == report.checked["detected"] > 0
 
 
@@ -69,7 +69,7 @@ def test_a_duplicated_score_row_breaks_schema_and_scene_counts(version):
     report = verify_version(version)
     about = problems_about(report, "scores/train-00000.parquet")
     assert any("duplicate keys" in p for p in about)
-    assert "scores/train-00000.parquet: 73 rows where info.json records 72" in about  # 2 train scenes of 6x6 cells
+    assert "scores/train-00000.parquet: 129 rows where info.json records 128" in about  # 2 train scenes of 8x8 cells
     assert any("sha256 mismatch" in p for p in about)
     assert any(p.startswith("scenes.parquet: 1 scenes whose score row count") for p in report.problems)
 

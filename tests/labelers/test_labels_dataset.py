@@ -25,8 +25,9 @@ def test_all_methods_label_detected_cells_inside_the_border(version_dir):
     version = open_version(version_dir)
     table, lineage = read_labels(version)
     assert table.column_names == ["scene_id", "gx", "gy", "key", "ds", "ir", "ss", "ec"]
-    # the 6x6 smoke grid has no cell 3 steps from every edge: a valid, empty table
-    assert table.num_rows == 0
+    scores = [r for p in version.scores_files() for r in read_table(p, SCORES).to_pylist()]
+    expected = {r["key"] for r in scores if r["detected"] and 3 <= r["gx"] <= 4 and 3 <= r["gy"] <= 4}
+    assert set(table.column("key").to_pylist()) == expected  # the 8x8 grid keeps a 2x2 interior
     assert set(lineage) == {"ds", "ir", "ss", "ec"}
     assert version.info.labels["ec"]["hash"] == builtin_specs()["ec"].hash
     assert any(f["path"] == LABELS_FILE for f in version.info.files)
@@ -48,7 +49,7 @@ def test_border_one_variant_and_replacing_one_column_keeps_the_others(version_di
     assert after_table.column("key").to_pylist() == keys
     assert after_table.column("ec_zero").equals(before)  # untouched column kept as it was
     rows = after_table.to_pylist()
-    assert all(1 <= r["gx"] <= 4 and 1 <= r["gy"] <= 4 for r in rows)
+    assert all(1 <= r["gx"] <= 6 and 1 <= r["gy"] <= 6 for r in rows)
 
 
 def test_labels_of_real_scores_match_the_oracle_and_cover_detected_cells(version_dir, tmp_path):
@@ -58,11 +59,11 @@ def test_labels_of_real_scores_match_the_oracle_and_cover_detected_cells(version
     version = open_version(version_dir)
     table, _ = read_labels(version)
     scores = [r for p in version.scores_files() for r in read_table(p, SCORES).to_pylist()]
-    detected_inside = {r["key"] for r in scores if r["detected"] and 1 <= r["gx"] <= 4 and 1 <= r["gy"] <= 4}
+    detected_inside = {r["key"] for r in scores if r["detected"] and 1 <= r["gx"] <= 6 and 1 <= r["gy"] <= 6}
     assert set(table.column("key").to_pylist()) == detected_inside
     spec = load_spec(variant)
     for row in table.to_pylist():
-        grid = [[None] * 6 for _ in range(6)]
+        grid = [[None] * 8 for _ in range(8)]
         for r in scores:
             if r["scene_id"] == row["scene_id"]:
                 grid[r["gy"]][r["gx"]] = r["score"]

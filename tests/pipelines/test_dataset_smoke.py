@@ -27,7 +27,7 @@ def test_every_cell_is_a_row_and_every_detected_cell_one_sample(smoke_run):
     _, path = smoke_run
     version = open_version(path)
     scores = load_scores(version)
-    assert scores.num_rows == 3 * 36  # undetected cells are rows too
+    assert scores.num_rows == 3 * 64  # undetected cells are rows too
     detected = scores.filter(scores.column("detected"))
     assert 0 < detected.num_rows < scores.num_rows or detected.num_rows == scores.num_rows
     keys = [s["__key__"] for shard in version.shard_files() for s in read_samples(shard)]
@@ -58,7 +58,7 @@ def test_info_json_records_provenance_quality_and_files(smoke_run):
     info = open_version(path).info
     assert info.version.startswith("v1.0.0-") and path.name == info.version
     assert info.splits["disjoint"] == {"humans_disjoint": True, "identities_disjoint": True, "objects_disjoint": True}
-    assert info.counts["scenes"] == 3 and info.counts["cells"] == 108
+    assert info.counts["scenes"] == 3 and info.counts["cells"] == 3 * 64
     assert set(info.face_backend["models"]) == {"landmarks", "embedding"}
     assert {"overall", "train", "val", "goals"} <= set(info.quality)
     for entry in info.files:
