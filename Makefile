@@ -22,15 +22,18 @@ GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa
 SETUP_STAMP := $(VENV)/.setup-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
+LABELS ?= ec
+EPOCHS ?= 100
+MAX_STEPS ?=
 A ?=
 B ?=
 DIST ?= dist
 PUSH ?=
 
-.PHONY: setup assets dataset labels labels-check card verify versions diff publish test test-fast bench clean help
+.PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -72,6 +75,12 @@ diff: setup
 publish: setup
 	$(PY) -m datacards.cli publish --data $(DATA) --dist $(DIST) $(if $(PUSH),--push $(PUSH))
 
+train: setup
+	$(PY) training/train.py --labels $(LABELS) --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
+
+experiments: setup
+	$(PY) -m training.experiments --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
+
 test: setup assets
 	$(PY) -m pytest -q
 
@@ -80,6 +89,7 @@ test-fast: setup
 
 bench: setup assets
 	$(PY) -m benchmarks.labels
+	$(PY) -m benchmarks.train --data $(DATA)
 	$(PY) -m benchmarks.sweep
 
 clean:

@@ -40,6 +40,20 @@ def smoke_copy(smoke_run, tmp_path):
     return copy
 
 
+@pytest.fixture(scope="session")
+def smoke_labelled(smoke_run, tmp_path_factory):
+    """A copy of the smoke version with the four thesis label columns (read-only for tests)."""
+    import shutil
+
+    from labelers.cli import main as labels
+
+    _, path = smoke_run
+    copy = tmp_path_factory.mktemp("smoke-labelled") / path.name
+    shutil.copytree(path, copy)
+    assert labels(["--data", str(copy), "--method", "all", "--no-figures"]) == 0
+    return copy
+
+
 @pytest.fixture
 def smoke_config():
     return load_config(SMOKE)

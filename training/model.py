@@ -1,0 +1,119 @@
+"""HydraNet: a shared torchvision backbone with horizontal, vertical and optional depth heads.
+
+    from training.model import HydraNet, ModelArgs
+    model = HydraNet(ModelArgs(backbone="efficientnet_b0", depth=True))
+    out = model(images)          # {"h": (B, 3) logits, "v": (B, 3) logits, "depth": (B, 1, H, W) in [0, 1]}
+
+THESIS.md section 4: heads Linear(features -> 128) -> ReLU -> Linear(128 -> 3) on pooled
+features; the depth decoder stacks ConvTranspose2d(k=4, s=2) + ReLU on the backbone's
+last convolutional map (stride 32) back to the input resolution, ending in 1 channel
++ sigmoid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+import torch.nn.functional as F
+import torchvision
+from torch import nn
+
+
+class PretrainedUnavailable(RuntimeError):
+    """ImageNet weights were asked for but cannot be had (offline, no cached copy)."""
+
+
+def _efficientnet_b0(weights):
+    net = torchvision.models.efficientnet_b0(weights=weights)
+    return net.features, 1280
+
+
+def _resnet(name: str):
+    def build(weights):
+        net = getattr(torchvision.models, name)(weights=weights)
+        body = nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3, net.layer4)
+        return body, net.fc.in_features
+    return build
+
+
+# name -> (builder(weights) -> (feature extractor to the last conv map, channels), torchvision weights enum name)
+BACKBONES = {
+    "efficientnet_b0": (_efficientnet_b0, "EfficientNet_B0_Weights"),
+    "resnet18": (_resnet("resnet18"), "ResNet18_Weights"),
+    "resnet34": (_resnet("resnet34"), "ResNet34_Weights"),
+    "resnet50": (_resnet("resnet50"), "ResNet50_Weights"),
+}
+DECODER_CHANNELS = (256, 128, 64, 32)  # then 1: five x2 upsamplings undo stride 32
+
+
+@dataclass(frozen=True)
+class ModelArgs:
+    backbone: str = "efficientnet_b0"
+    depth: bool = True
+    pretrained: bool = False
+    hidden: int = 128
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _pretrained_weights(backbone: str):
+    enum = getattr(torchvision.models, BACKBONES[backbone][1])
+    weights = enum.DEFAULT  # opt-in only (--pretrained): torchvision downloads these on first use
+    try:
+        weights.get_state_dict(progress=False, check_hash=True)
+    except Exception as exc:  # URLError, OSError, HTTP errors: all mean "not available here"
+        raise PretrainedUnavailable(
+            f"--pretrained needs torchvision's ImageNet weights for {backbone} ({weights.url}); they are neither cached "
+            f"in $TORCH_HOME nor downloadable here ({type(exc).__name__}). Train without --pretrained, or place the "
+            "file in $TORCH_HOME/hub/checkpoints/"
+        ) from exc
+    return weights
+
+
+def _head(features: int, hidden: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(features, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, 3))
+
+
+def _decoder(channels: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for out in DECODER_CHANNELS:
+        layers += [nn.ConvTranspose2d(channels, out, kernel_size=4, stride=2, padding=1), nn.ReLU(inplace=True)]
+        channels = out
+    layers += [nn.ConvTranspose2d(channels, 1, kernel_size=4, stride=2, padding=1), nn.Sigmoid()]
+    return nn.Sequential(*layers)
+
+
+class HydraNet(nn.Module):
+    def __init__(self, args: ModelArgs):
+        super().__init__()
+        if args.backbone not in BACKBONES:
+            raise ValueError(f"unknown backbone {args.backbone!r}; choose one of {sorted(BACKBONES)}")
+        self.args = args
+        build, _ = BACKBONES[args.backbone]
+        self.backbone, channels = build(_pretrained_weights(args.backbone) if args.pretrained else None)
+        self.pool = nn.AdaptiveAvgPool2d(1)
+        self.horizontal = _head(channels, args.hidden)
+        self.vertical = _head(channels, args.hidden)
+        self.depth = _decoder(channels) if args.depth else None
+
+    def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
+        feature_map = self.backbone(images)
+        pooled = torch.flatten(self.pool(feature_map), 1)
+        out = {"h": self.horizontal(pooled), "v": self.vertical(pooled)}
+        if self.depth is not None:
+            depth = self.depth(feature_map)
+            if depth.shape[-2:] != images.shape[-2:]:  # inputs not a multiple of 32
+                depth = F.interpolate(depth, size=images.shape[-2:], mode="bilinear", align_corners=False)
+            out["depth"] = depth
+        return out
+
+
+def hydra_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], depth_weight: float = 0.8) -> dict[str, torch.Tensor]:
+    """CE(h) + CE(v) with probability targets (hard labels are one-hot) + depth_weight * MSE(depth)."""
+    losses = {"h": F.cross_entropy(out["h"].float(), batch["h"]), "v": F.cross_entropy(out["v"].float(), batch["v"])}
+    if "depth" in out:
+        losses["depth"] = F.mse_loss(out["depth"].float(), batch["depth"])
+    losses["total"] = losses["h"] + losses["v"] + depth_weight * losses.get("depth", torch.zeros((), device=out["h"].device))
+    return losses
