@@ -65,10 +65,7 @@ class CameraSection:
 
 @dataclass(frozen=True)
 class SceneSection:
-    scenario: str = "indoor"
-    occluders: int = 1
-    occlusion_range: tuple[float, float] = (0.1, 0.7)  # target occlusion seen from the grid centre
-    distance_range: tuple[float, float] = (0.4, 1.2)  # occluder distance in front of the face (m)
+    scenario: str = "indoor"  # a pack of configs/scenarios/ (occluder source, style, ranges) or a *.toml path
     scale_jitter: float = 0.15  # occluder size multiplied by U(1 - j, 1 + j)
     placement_steps: int = 12  # bisection steps when sliding the occluder to the target
 
@@ -128,11 +125,17 @@ class SweepConfig:
         return dataclasses.asdict(self)
 
     def recipe(self) -> dict[str, Any]:
-        """The part of the config that changes the data (what the version hash covers)."""
+        """The part of the config that changes the data (what the version hash covers), scenario pack included."""
         recipe = self.to_dict()
         for section in ("assets", "output", "engine"):
             recipe.pop(section)
+        recipe["scene"]["pack"] = self.scenario_pack().to_dict()
         return recipe
+
+    def scenario_pack(self):
+        from pipelines.scenarios import load_scenario
+
+        return load_scenario(self.scene.scenario)
 
     # resolved paths
     def humans_dir(self) -> Path:
@@ -159,7 +162,6 @@ def _resolve(value: str) -> Path:
     return path if path.is_absolute() else Path.cwd() / path
 
 
-SCENARIOS = ("indoor",)
 AIMS = ("straight", "face")
 ENGINES = ("local",)
 BACKENDS = ("dlib",)
@@ -180,10 +182,6 @@ def validate(config: SweepConfig) -> SweepConfig:
         ("camera.height", 32 <= c.camera.height <= 4096, "between 32 and 4096 pixels"),
         ("camera.fovy", 1 <= c.camera.fovy <= 120, "between 1 and 120 degrees"),
         ("camera.near", 0 < c.camera.near < c.camera.far, "> 0 and below camera.far"),
-        ("scene.scenario", c.scene.scenario in SCENARIOS, f"one of {list(SCENARIOS)}"),
-        ("scene.occluders", 0 <= c.scene.occluders <= 8, "between 0 and 8"),
-        ("scene.occlusion_range", 0 <= c.scene.occlusion_range[0] <= c.scene.occlusion_range[1] <= 1, "[lo, hi] with 0 <= lo <= hi <= 1"),
-        ("scene.distance_range", 0 < c.scene.distance_range[0] <= c.scene.distance_range[1] < c.grid.distance, "[lo, hi] with 0 < lo <= hi < grid.distance"),
         ("scene.scale_jitter", 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
         ("scene.placement_steps", 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
         ("face.backend", c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
@@ -210,6 +208,14 @@ def validate(config: SweepConfig) -> SweepConfig:
     for key, ok, allowed in checks:
         if not ok:
             raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}")
+    from pipelines.scenarios import ScenarioError
+
+    try:
+        pack = config.scenario_pack()
+    except ScenarioError as exc:
+        raise ConfigError(f"config key 'scene.scenario': {exc}") from exc
+    if pack.distance_range[1] >= c.grid.distance:
+        raise ConfigError(f"scenario {pack.name!r}: distance_range {list(pack.distance_range)} must stay below grid.distance {c.grid.distance}")
     return config
 
 

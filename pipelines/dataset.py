@@ -36,7 +36,7 @@ from pipelines.occluders import load_pool, pool_hash
 from pipelines.quality import format_report, realism_report
 from pipelines.render import Renderer
 from pipelines.splits import split_assets
-from pipelines.sweep import plan_scenes
+from pipelines.sweep import plan_scenes, scenario_objects
 from pipelines.writers import finalize_tables, finished_scenes, shard_sample_count
 from schemas.info import (CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, SCENES_FILE, SCORES_DIR, WORK_DIR, DatasetInfo,
                           open_version, sha256_file, write_text_atomic)
@@ -64,14 +64,22 @@ class Inputs:
 def resolve_inputs(config: SweepConfig) -> Inputs:
     """Check every input exists before anything renders; derive the version id."""
     pack = HumanPack(config.humans_dir())
+    source = config.scenario_pack().source
     objects_dir = config.objects_dir()
-    objects = load_pool(objects_dir)
-    catalog = json.loads((objects_dir / "catalog.json").read_text())
-    recipe = {"recipe": config.recipe(), "humans": pack.pack_hash, "objects": pool_hash(objects_dir),
+    sources: dict = {}
+    if source == "pool":
+        load_pool(objects_dir)  # a clear error (run `make assets`) before anything else
+        catalog = json.loads((objects_dir / "catalog.json").read_text())
+        items = [{k: entry[k] for k in ("object_id", "kind", "source", "license", "size_m")} for entry in catalog["objects"]]
+        objects_hash, sources = pool_hash(objects_dir), catalog.get("sources", {})
+    else:  # generated from the recipe (urban) or drawn from the human pack (humans)
+        items = [{"object_id": o.object_id, "kind": o.kind, "source": o.source, "license": o.license, "size_m": o.size_m}
+                 for o in scenario_objects(config).values()]
+        objects_hash = hashlib.sha256(json.dumps(items, sort_keys=True).encode()).hexdigest()
+    recipe = {"recipe": config.recipe(), "humans": pack.pack_hash, "objects": objects_hash,
               "face_models": model_hashes(), "codebase_version": CODEBASE_VERSION}
     digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()
-    items = [{k: entry[k] for k in ("object_id", "kind", "source", "license", "size_m")} for entry in catalog["objects"]]
-    return Inputs(pack, objects_dir, recipe["objects"], [o.object_id for o in objects], catalog.get("sources", {}),
+    return Inputs(pack, objects_dir, objects_hash, sorted(i["object_id"] for i in items), sources,
                   items, f"v{config.dataset.version}-{digest[:8]}")
 
 

@@ -19,9 +19,8 @@ from tqdm import tqdm
 
 from pipelines.config import SweepConfig
 from pipelines.gallery import Gallery
-from pipelines.occluders import load_pool
 from pipelines.splits import AssetPools
-from pipelines.sweep import ScenePlan, SceneWorker
+from pipelines.sweep import ScenePlan, SceneWorker, scenario_objects
 from pipelines.writers import write_scene_result
 
 
@@ -64,8 +63,7 @@ _VERSION_DIR: Path | None = None
 def _init_worker(context: WorkerContext, version_dir: Path) -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa llvmpipe: one render thread per worker
     global _WORKER, _VERSION_DIR
-    objects = {o.object_id: o for o in load_pool(context.config.objects_dir())}
-    _WORKER = SceneWorker(context.config, context.gallery, context.pools, objects)
+    _WORKER = SceneWorker(context.config, context.gallery, context.pools, scenario_objects(context.config))
     _VERSION_DIR = version_dir
 
 

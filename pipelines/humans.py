@@ -53,6 +53,14 @@ class Human:
     face_height: float  # chin to brow (m), for projecting the expected face size
 
 
+def as_occluder(human: Human):
+    """The human as an occluder (over-the-shoulder scenario): its textured parts in its own frame."""
+    from pipelines.occluders import Occluder
+
+    return Occluder(f"human_{human.human_id:02d}", "person", "human pack", "research-only (human pack)",
+                    f"human_{human.human_id:02d}", 0.5, human.parts)
+
+
 class HumanPack:
     def __init__(self, root: str | Path):
         self.root = Path(root)

@@ -310,3 +310,30 @@ RECIPES = [
     ("traffic_light", 1, (1.4, 1.9), make_traffic_light),
     ("chair", 1, (0.8, 1.0), make_chair),
 ]
+
+
+# --- street furniture (the "urban" scenario) ------------------------------------
+
+def make_pole(rng):
+    height = rng.uniform(2.5, 4.0)
+    radius = rng.uniform(0.05, 0.12)
+    return [(cylinder(radius, height, (0, 0, height / 2), sections=16), colour(rng, str(rng.choice(["grey", "silver", "black", "green"]))))]
+
+
+def make_post_bin(rng):
+    """A litter bin clamped to a post, its body at head height."""
+    post_h = rng.uniform(1.7, 2.0)
+    z_bin = rng.uniform(1.3, 1.55)
+    body = colour(rng, str(rng.choice(["green", "grey", "black", "orange"])))
+    return [(cylinder(0.04, post_h, (0, 0, post_h / 2), sections=12), colour(rng, "grey")),
+            (cylinder(rng.uniform(0.18, 0.26), rng.uniform(0.45, 0.6), (0, -0.25, z_bin), sections=20), body)]
+
+
+# (kind, share of the props, (min, max) height in metres, builder): street furniture stands on the ground
+URBAN_RECIPES = [
+    ("pole", 0.2, (2.5, 4.0), make_pole),
+    ("traffic_sign", 0.25, (2.0, 2.8), make_sign),
+    ("traffic_light", 0.2, (2.4, 3.2), make_traffic_light),
+    ("tree", 0.2, (3.0, 4.5), make_tree),
+    ("bin", 0.15, (1.7, 2.0), make_post_bin),
+]

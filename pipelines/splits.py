@@ -70,6 +70,10 @@ def split_assets(identity: dict[int, int], object_ids: list[str], config: SplitS
     if not train_humans and config.train_scenes:
         raise SplitError(f"splits.val_humans={config.val_humans} leaves no human for training (pack has {len(identity)})")
     objects = sorted(object_ids)
+    if not objects:  # the scenario's occluders are people of the split itself
+        pools = AssetPools({"train": train_humans, "val": sorted(val_humans)}, {"train": [], "val": []}, dict(identity))
+        pools.check()
+        return pools
     if config.val_objects >= len(objects):
         raise SplitError(f"splits.val_objects={config.val_objects} leaves no object for training (pool has {len(objects)}); lower it or run `make assets`")
     shuffled = [objects[i] for i in rng.permutation(len(objects))]

@@ -24,13 +24,14 @@ from pipelines.config import SweepConfig
 from pipelines.face import get_backend
 from pipelines.gallery import Gallery
 from pipelines.grid import FORWARD, camera_position, cell_offsets, sample_key
-from pipelines.humans import Human, HumanPack
+from pipelines.humans import Human, HumanPack, as_occluder
 from pipelines.observe import Observer, View
-from pipelines.occluders import Occluder
+from pipelines.occluders import Occluder, load_pool
 from pipelines.placement import draw_placements, place_occluders
 from pipelines.render import Renderer
 from pipelines.scene import build_scene
 from pipelines.splits import AssetPools
+from pipelines.urban import build_urban
 from schemas.info import SPLITS
 
 
@@ -91,11 +92,32 @@ def encode_crops(view: View, config: SweepConfig) -> tuple[bytes, bytes]:
     return jpg.getvalue(), png.getvalue()
 
 
+@dataclass
+class StagedScene:
+    human: Human
+    scene: object  # pipelines.scene.Scene, bound to the worker's renderer
+    placed: list
+    target_occlusion: float
+    center_occlusion: float
+    rng: np.random.Generator  # the scene's generator, after the scene's own draws
+
+
+def scenario_objects(config: SweepConfig) -> dict[str, Occluder]:
+    """The occluders a scenario draws from: the asset pool, generated street props, or none (humans)."""
+    pack = config.scenario_pack()
+    if pack.source == "pool":
+        return {o.object_id: o for o in load_pool(config.objects_dir())}
+    if pack.source == "urban":
+        return {o.object_id: o for o in build_urban(np.random.default_rng([config.dataset.seed, 3]), pack.props)}
+    return {}
+
+
 class SceneWorker:
     """Holds one GL context, the face models and the gallery; runs scenes one after another."""
 
     def __init__(self, config: SweepConfig, gallery: Gallery, pools: AssetPools, objects: dict[str, Occluder]):
         self.config = config
+        self.scenario = config.scenario_pack()
         self.gallery = gallery
         self.pools = pools
         self.objects = objects
@@ -103,32 +125,45 @@ class SceneWorker:
         self.renderer = Renderer(config.camera.width, config.camera.height)
         self.observer = Observer(self.renderer, get_backend(config.face.backend, upsample=config.face.upsample), config.camera, config.face)
 
+    def stage(self, seed: int, split: str) -> "StagedScene":
+        """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer."""
+        config, pack = self.config, self.scenario
+        rng = np.random.default_rng(seed)
+        humans, object_ids = self.pools.for_split(split)
+        human_id = int(humans[rng.integers(len(humans))])
+        human = self.pack.load(human_id)
+        if pack.source == "humans":  # another person of the split, of another identity
+            others = [h for h in humans if self.gallery.identity[h] != self.gallery.identity[human_id]]
+            picks = rng.choice(len(others), size=min(pack.occluders, len(others)), replace=False)
+            occluders = [as_occluder(self.pack.load(int(others[i]))) for i in sorted(picks)]
+        else:
+            picks = rng.choice(len(object_ids), size=min(pack.occluders, len(object_ids)), replace=False)
+            occluders = [self.objects[object_ids[i]] for i in sorted(picks)]
+        drawn = draw_placements(occluders, human, pack, config.scene.scale_jitter, rng)
+        scene = build_scene(human, [d.placement for d in drawn], config.camera)
+        self.renderer.bind(scene)
+        center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
+        placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene.placement_steps)
+        scene.set_camera(center)
+        center_occlusion, _ = self.renderer.face_occlusion()
+        return StagedScene(human, scene, placed, float(drawn[0].target) if drawn else 0.0, center_occlusion, rng)
+
     def run(self, plan: ScenePlan) -> SceneResult:
         config = self.config
         timings: dict[str, float] = {}
         start = time.perf_counter()
-        rng = np.random.default_rng(plan.seed)
-        humans, object_ids = self.pools.for_split(plan.split)
-        human_id = int(humans[rng.integers(len(humans))])
-        human = self.pack.load(human_id)
-        picks = rng.choice(len(object_ids), size=min(config.scene.occluders, len(object_ids)), replace=False)
-        occluders = [self.objects[object_ids[i]] for i in sorted(picks)]
-        drawn = draw_placements(occluders, human, config.scene, rng)
-        scene = build_scene(human, [d.placement for d in drawn], config.camera)
-        self.renderer.bind(scene)
-        center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
-        placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene)
-        scene.set_camera(center)
-        center_occlusion, _ = self.renderer.face_occlusion()
+        staged = self.stage(plan.seed, plan.split)
+        human, scene, placed, center_occlusion = staged.human, staged.scene, staged.placed, staged.center_occlusion
+        human_id = human.human_id
         timings["build"] = time.perf_counter() - start
         scene_row = {
-            "scene_id": plan.scene_id, "split": plan.split, "scenario": config.scene.scenario,
+            "scene_id": plan.scene_id, "split": plan.split, "scenario": self.scenario.name,
             "human_id": human_id, "identity": self.gallery.identity[human_id],
             "occluders": [{"object_id": p.occluder.object_id, "position": [float(v) for v in p.position],
                            "quaternion": [float(v) for v in p.quaternion], "scale": float(p.scale)} for p in placed],
             "human_position": [0.0, 0.0, 0.0], "human_yaw_deg": human.yaw_deg,
             "face_center": [float(v) for v in human.face_center],
-            "target_occlusion": float(drawn[0].target) if drawn else 0.0,
+            "target_occlusion": staged.target_occlusion,
             "center_occlusion": center_occlusion,
             "grid_cols": config.grid.cols, "grid_rows": config.grid.rows,
             "grid_spacing": config.grid.spacing, "grid_distance": config.grid.distance, "seed": plan.seed,

@@ -216,7 +216,8 @@ def main(args: argparse.Namespace) -> int:
         if state["bad_epochs"] >= args.patience:
             print(f"early stop: no better val loss for {args.patience} epochs")
             break
-    print(f"run: {run_dir} (step {state['step']}, best val {state['best_val']:.4f})")
+    best = f"{state['best_val']:.4f}" if state["best_val"] < float("inf") else "none yet (no full epoch)"
+    print(f"run: {run_dir} (step {state['step']}, best val {best})")
     return 0
 
 

@@ -22,8 +22,8 @@ def test_thesis_config_is_full_scale():
 
 
 def test_overrides_win_over_file_values():
-    c = load_config(REPO / "configs" / "smoke.toml", ["grid.cols=4", "engine.workers=1", "scene.occlusion_range=[0.2, 0.3]"])
-    assert c.grid.cols == 4 and c.engine.workers == 1 and c.scene.occlusion_range == (0.2, 0.3)
+    c = load_config(REPO / "configs" / "smoke.toml", ["grid.cols=4", "engine.workers=1", "scene.scenario=urban"])
+    assert c.grid.cols == 4 and c.engine.workers == 1 and c.scenario_pack().style == "upright"
 
 
 @pytest.mark.parametrize(
@@ -35,7 +35,7 @@ def test_overrides_win_over_file_values():
         ("grid.colls=4", "valid keys here"),
         ("splits.holdout_scenes=3", "'splits.holdout_scenes'"),
         ("grid.cols=\"six\"", "not a valid int"),
-        ("scene.occlusion_range=[0.8, 0.2]", "'scene.occlusion_range'"),
+        ("scene.scenario=\"moon\"", "unknown scenario 'moon'"),
         ("engine.kind=\"slurm\"", "['local']"),
     ],
 )
