@@ -22,6 +22,10 @@ GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa
 SETUP_STAMP := $(VENV)/.setup-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
+SCENARIO ?=
+CHECKPOINT ?= runs/ec-efficientnet_b0-depth/best.pt
+EPISODES ?= 500
+STEPS ?= 10
 LABELS ?= ec
 EPOCHS ?= 100
 MAX_STEPS ?=
@@ -30,10 +34,10 @@ B ?=
 DIST ?= dist
 PUSH ?=
 
-.PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments test test-fast bench clean help
+.PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO=] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -51,7 +55,7 @@ $(ASSETS_STAMP):
 	$(PY) -m pipelines.occluders --out $(CACHE)/objects
 
 dataset: setup assets
-	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS))
+	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO))
 
 labels: setup
 	$(PY) -m labelers.cli --data $(DATA) $(if $(METHOD),--method $(METHOD)) $(if $(SPEC),--spec $(SPEC))
@@ -80,6 +84,9 @@ train: setup
 
 experiments: setup
 	$(PY) -m training.experiments --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
+
+eval: setup
+	$(PY) training/evaluate.py --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --steps $(STEPS) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
 
 test: setup assets
 	$(PY) -m pytest -q

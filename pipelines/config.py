@@ -303,11 +303,11 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str, exampl
         raise error(f"{what} {str(path)!r} is not valid TOML: {exc}") from exc
 
 
-def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:
-    """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
-    data: dict[str, Any] = {}
-    if path is not None:
-        data = read_toml(path, ConfigError, "config file", "configs/default.toml")
+def config_from_dict(data: dict[str, Any], overrides: list[str] | None = None) -> SweepConfig:
+    """A config stored as a dict (e.g. info.json's `config`), with overrides, validated."""
+    import copy
+
+    data = copy.deepcopy(data)
     for text in overrides or []:
         keys, value = _parse_override(text)
         node = data
@@ -317,3 +317,11 @@ def load_config(path: str | os.PathLike | None = None, overrides: list[str] | No
                 raise ConfigError(f"override {text!r}: {part!r} is not a section")
         node[keys[-1]] = value
     return validate(_build(SweepConfig, data, ""))
+
+
+def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:
+    """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        data = read_toml(path, ConfigError, "config file", "configs/default.toml")
+    return config_from_dict(data, overrides)

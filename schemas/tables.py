@@ -271,4 +271,28 @@ IMAGES = TableSpec(
     ),
 )
 
-TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES)}
+EPISODES = TableSpec(
+    name="episodes",
+    key=("episode", "policy", "step"),
+    columns=(
+        Column("episode", i32, "Episode index (same scene and start for every policy)", bounds=(0, 2**31 - 1)),
+        Column("policy", pa.string(), "Policy name (model, stay, random, oracle)"),
+        Column("step", i16, "Step; 0 is the start view", bounds=(0, 10_000)),
+        Column("seed", i64, "Seed of the episode's scene"),
+        Column("human_id", i16, "Target human (a validation human)", bounds=(0, 999)),
+        Column("scenario", pa.string(), "Scenario pack"),
+        Column("face_lost", pa.bool_(), "No face detected: the step scores 0"),
+        Column("offset_h", f32, "Horizontal offset from the face-aligned start, + = drone's right (m)"),
+        Column("offset_v", f32, "Vertical offset, + = up (m)"),
+        Column("cam_x", f32, "Camera position x, world (m)"),
+        Column("cam_y", f32, "Camera position y, world (m)"),
+        Column("cam_z", f32, "Camera position z, world (m)"),
+        Column("occlusion", f32, "Ground-truth fraction of face pixels hidden", bounds=(0, 1)),
+        Column("detected", pa.bool_(), "A face was detected"),
+        Column("score", f32, "exp(-distance to the nearest gallery embedding); 0 when lost", bounds=(0, 1)),
+        Column("true_score", f32, "exp(-distance to the true identity); 0 when lost", bounds=(0, 1)),
+        Column("correct", pa.bool_(), "Rank-1 identification is right (false when lost)"),
+    ),
+)
+
+TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES, EPISODES)}

@@ -140,12 +140,12 @@ AUGMENT = v2.Compose([
 NORMALISE = v2.Normalize(IMAGENET_MEAN, IMAGENET_STD)
 
 
-def decode(sample: dict, spec: DataSpec, sample_seed: int | None) -> dict:
-    try:
-        face = Image.open(io.BytesIO(sample["face.jpg"])).convert("RGB")
-        depth_mm = np.asarray(Image.open(io.BytesIO(sample["depth.png"])), dtype=np.float32)
-    except Exception as exc:
-        raise DataError(f"{sample.get('__url__', 'a shard')}: sample {sample['__key__']} does not decode ({exc})") from exc
+def decode_crops(face_jpg: bytes, depth_png: bytes, sample_seed: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(normalised image (3, H, W), depth target (1, H, W) in [0, 1]) from the stored crop bytes.
+
+    The closed-loop evaluator feeds live crops through this same function."""
+    face = Image.open(io.BytesIO(face_jpg)).convert("RGB")
+    depth_mm = np.asarray(Image.open(io.BytesIO(depth_png)), dtype=np.float32)
     image = tv_tensors.Image(torch.from_numpy(np.asarray(face).copy()).permute(2, 0, 1))
     depth = tv_tensors.Mask(torch.from_numpy(np.clip(depth_mm / 1000.0 / DEPTH_MAX_M, 0.0, 1.0))[None])
     if image.shape[-2:] != SIZE:
@@ -154,9 +154,16 @@ def decode(sample: dict, spec: DataSpec, sample_seed: int | None) -> dict:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(sample_seed)
             image, depth = AUGMENT(image, depth)
+    return NORMALISE(image.float() / 255.0), depth.as_subclass(torch.Tensor).float()
+
+
+def decode(sample: dict, spec: DataSpec, sample_seed: int | None) -> dict:
+    try:
+        image, depth = decode_crops(sample["face.jpg"], sample["depth.png"], sample_seed)
+    except Exception as exc:
+        raise DataError(f"{sample.get('__url__', 'a shard')}: sample {sample['__key__']} does not decode ({exc})") from exc
     h, v = spec.index.targets[sample["__key__"]]
-    return {"image": NORMALISE(image.float() / 255.0), "depth": depth.as_subclass(torch.Tensor).float(),
-            "h": torch.from_numpy(h), "v": torch.from_numpy(v), "key": sample["__key__"]}
+    return {"image": image, "depth": depth, "h": torch.from_numpy(h), "v": torch.from_numpy(v), "key": sample["__key__"]}
 
 
 def samples(spec: DataSpec, epoch: int, skip: int = 0) -> Iterator[dict]:

@@ -1,0 +1,80 @@
+"""The closed-loop evaluator on the smoke dataset, every scenario, every policy."""
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from training import evaluate, train
+from training.policies import POLICIES, Context, ModelPolicy, make_policy
+
+pytestmark = pytest.mark.slow
+ARGS = ["--episodes", "3", "--steps", "2", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def checkpoint(smoke_labelled, tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval-runs")
+    assert train.cli(["--labels", "ec", "--data", str(smoke_labelled), "--out", str(out), "--name", "r", "--backbone", "resnet18",
+                      "--max-steps", "1", "--batch-size", "4", "--no-progress"]) == 0
+    return out / "r" / "best.pt"
+
+
+@pytest.fixture(scope="module")
+def indoor(checkpoint, tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval-indoor")
+    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--out", str(out)]) == 0
+    return out
+
+
+def test_policy_registry():
+    assert set(POLICIES) == {"model", "stay", "random", "oracle"}
+    with pytest.raises(ValueError, match="unknown policy"):
+        make_policy("teleport")
+
+
+def test_outputs_and_episode_table(indoor):
+    for name in ("episodes.parquet", "summary.json", "results.md", "curves.png"):
+        assert (indoor / name).is_file(), name
+    table = pq.read_table(indoor / "episodes.parquet").to_pylist()
+    assert len(table) == 3 * 4 * 3  # episodes x policies x (steps + 1)
+    text = (indoor / "results.md").read_text()
+    assert "unfiltered" in text and "Face-lost episodes removed" in text
+
+
+def test_every_policy_starts_from_the_same_view_and_the_oracle_never_loses_at_step_1(indoor):
+    rows = pq.read_table(indoor / "episodes.parquet").to_pylist()
+    for episode in range(3):
+        start = [r for r in rows if r["episode"] == episode and r["step"] == 0]
+        assert len({(r["human_id"], r["offset_h"], r["offset_v"], r["score"], r["seed"]) for r in start}) == 1
+        oracle = next(r for r in rows if r["episode"] == episode and r["policy"] == "oracle" and r["step"] == 1)
+        stay = next(r for r in rows if r["episode"] == episode and r["policy"] == "stay" and r["step"] == 1)
+        assert oracle["true_score"] >= stay["true_score"]
+    for r in rows:
+        if r["face_lost"]:
+            assert r["score"] == 0 and r["true_score"] == 0 and not r["correct"]
+
+
+def test_same_seed_same_episodes_whatever_the_worker_count(checkpoint, indoor, tmp_path):
+    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--out", str(tmp_path)]) == 0
+    assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))
+
+
+@pytest.mark.parametrize("scenario", ["urban", "over_the_shoulder"])
+def test_other_scenarios_run_end_to_end(checkpoint, tmp_path, scenario):
+    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--scenario", scenario,
+                         "--policies", "model,stay,oracle", "--out", str(tmp_path)]) == 0
+    rows = pq.read_table(tmp_path / "episodes.parquet").to_pylist()
+    assert {r["scenario"] for r in rows} == {scenario} and len(rows) == 3 * 3 * 3
+
+
+def test_model_policy_undoes_its_last_move_when_the_face_is_lost(checkpoint):
+    policy = ModelPolicy(str(checkpoint), soft=True)
+    ctx = Context(crops=None, last_move=(1, -1), rng=np.random.default_rng(0), look=lambda dh, dv: 0.0)
+    assert policy.decide(ctx) == (-1, 1)
+
+
+def test_bad_requests(checkpoint, capsys, tmp_path):
+    assert evaluate.cli(["--checkpoint", str(checkpoint), "--policies", "model,teleport", "--out", str(tmp_path)]) == 2
+    assert "unknown policies ['teleport']" in capsys.readouterr().err
+    assert evaluate.cli(["--policies", "model", "--out", str(tmp_path)]) == 2
+    assert "needs --checkpoint" in capsys.readouterr().err

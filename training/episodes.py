@@ -1,0 +1,123 @@
+"""Closed-loop episodes in the live simulator: every policy flies the same scenes from the same start.
+
+    worker = EpisodeWorker(setup)                 # one GL context, face models, gallery, policies
+    rows = worker.run(EpisodePlan(0, seed))       # one row per (policy, step)
+
+Each step renders the current view, detects and scores the face with the dataset's
+backend, hands the crop to the policy and applies its move (one grid step per axis at
+most). A lost face scores 0 and is flagged; the episode goes on. Views are cached per
+episode on the integer lattice of moves, so the oracle's look-ahead costs little.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipelines.config import SweepConfig
+from pipelines.gallery import Gallery
+from pipelines.grid import FORWARD, camera_position
+from pipelines.splits import AssetPools
+from pipelines.sweep import SceneWorker, encode_crops, scenario_objects
+from training.policies import Context, make_policy
+
+
+@dataclass(frozen=True)
+class EpisodeSetup:
+    config: SweepConfig  # the dataset's config with the evaluation scenario
+    gallery: Gallery
+    pools: AssetPools  # episodes draw from the "val" pools only
+    policies: tuple[str, ...]
+    steps: int
+    step_size: float
+    start: str  # "center" | "random"
+    checkpoint: str | None
+    soft: bool
+    none_threshold: float
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    episode: int
+    seed: int
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    return int(np.random.SeedSequence([seed, 4, episode]).generate_state(1, np.uint64)[0] & (2**63 - 1))
+
+
+class EpisodeWorker:
+    def __init__(self, setup: EpisodeSetup):
+        self.setup = setup
+        self.scenes = SceneWorker(setup.config, setup.gallery, setup.pools, scenario_objects(setup.config))
+        self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft,
+                                           none_threshold=setup.none_threshold) if name == "model" else make_policy(name)
+                         for name in setup.policies}
+
+    def run(self, plan: EpisodePlan) -> list[dict]:
+        setup, config = self.setup, self.setup.config
+        staged = self.scenes.stage(plan.seed, "val")
+        rng = staged.rng
+        half_h = (config.grid.cols - 1) / 2 * config.grid.spacing
+        half_v = (config.grid.rows - 1) / 2 * config.grid.spacing
+        start = (0.0, 0.0) if setup.start == "center" else (float(rng.uniform(-half_h, half_h)), float(rng.uniform(-half_v, half_v)))
+        cache: dict[tuple[int, int], dict] = {}
+
+        def view(ih: int, iv: int) -> dict:
+            if (ih, iv) not in cache:
+                off_h, off_v = start[0] + ih * setup.step_size, start[1] + iv * setup.step_size
+                position = camera_position(staged.human.face_center, config.grid.distance, off_h, off_v)
+                forward = FORWARD if config.grid.aim == "straight" else staged.human.face_center - position
+                staged.scene.set_camera(position, forward)
+                seen = self.scenes.observer.look(staged.scene, staged.human)
+                row = {"offset_h": off_h, "offset_v": off_v, "cam_x": float(position[0]), "cam_y": float(position[1]),
+                       "cam_z": float(position[2]), "occlusion": float(seen.occlusion), "detected": seen.embedding is not None,
+                       "score": 0.0, "true_score": 0.0, "correct": False, "crops": None}
+                if seen.embedding is not None:
+                    match = setup.gallery.match(seen.embedding, staged.human.human_id)
+                    row.update(score=match.score, true_score=match.true_score, correct=match.correct,
+                               crops=encode_crops(seen, config))
+                cache[(ih, iv)] = row
+            return cache[(ih, iv)]
+
+        rows = []
+        for index, name in enumerate(setup.policies):
+            policy = self.policies[name]
+            policy_rng = np.random.default_rng([plan.seed, 5, index])
+            ih = iv = 0
+            last = (0, 0)
+            for step in range(setup.steps + 1):
+                current = view(ih, iv)
+                rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": plan.seed,
+                             "human_id": staged.human.human_id, "scenario": self.scenes.scenario.name,
+                             "face_lost": not current["detected"],
+                             **{k: v for k, v in current.items() if k != "crops"}})
+                if step == setup.steps:
+                    break
+                ctx = Context(current["crops"], last, policy_rng,
+                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv)["true_score"])
+                last = policy.decide(ctx)
+                ih, iv = ih + last[0], iv + last[1]
+        return rows
+
+    def close(self) -> None:
+        self.scenes.close()
+
+
+_WORKER: EpisodeWorker | None = None
+
+
+def init_worker(setup: EpisodeSetup) -> None:
+    import os
+
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    global _WORKER
+    _WORKER = EpisodeWorker(setup)
+
+
+def run_episode(plan: EpisodePlan) -> list[dict]:
+    return _WORKER.run(plan)
