@@ -12,7 +12,6 @@ per-cell cost is compared with the engine's, and both must agree exactly there.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from pathlib import Path
@@ -24,8 +23,8 @@ import numpy as np  # noqa: E402
 from labelers.engine import label_grids  # noqa: E402
 from labelers.reference import labelled, reference_labels  # noqa: E402
 from labelers.spec import builtin_specs  # noqa: E402
+from benchmarks.results import RESULTS, write_result  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def synthetic_grids(scenes: int, side: int, seed: int = 0) -> np.ndarray:
@@ -83,7 +82,6 @@ def main(argv: list[str] | None = None) -> int:
     oracle_per_cell = oracle_seconds / oracle_cells
     result = {
         "benchmark": "labels",
-        "created_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "cells": int(cells),
         "labelled_cells": {name: int(r[2].sum()) for name, r in results.items()},
         "engine_seconds_all_methods_both_axes": round(engine_seconds, 3),
@@ -96,10 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         "oracle_mismatches": mismatches,
         "agree_exactly": mismatches == 0,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
-    print(f"wrote {args.out}")
+    write_result(result, args.out)
     return 0 if mismatches == 0 else 1
 
 

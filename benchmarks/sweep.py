@@ -13,7 +13,6 @@ reported separately as *_with_startup).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import tempfile
@@ -33,8 +32,8 @@ from pipelines.render import Renderer  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
 from pipelines.splits import split_assets  # noqa: E402
 from pipelines.sweep import plan_scenes  # noqa: E402
+from benchmarks.results import RESULTS, write_result  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 PARTS = ("render", "occlusion", "detect", "embed", "encode", "write")
 
 
@@ -73,7 +72,6 @@ def main(argv: list[str] | None = None) -> int:
     wall = {w: best[w].cells / best[w].seconds for w in best}
     result = {
         "benchmark": "sweep",
-        "created_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(), "python": platform.python_version()},
         "setup": {"scenes": len(plans), "grid": args.grid, "cells_per_run": single.cells, "resolution": [config.camera.width, config.camera.height]},
         "per_cell_seconds": {k: round(v, 5) for k, v in per_cell.items()},
@@ -90,10 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         "scaling_goal": ">= 1.8",
         "detected_fraction": round(single.detected / single.cells, 3),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
-    print(f"wrote {args.out}")
+    write_result(result, args.out)
     return 0
 
 

@@ -11,7 +11,6 @@ train step is ~50-100x faster, so there the pipeline needs DataLoader workers.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 import time
@@ -22,8 +21,8 @@ import torch
 from schemas.info import DatasetError, open_version
 from training.data import DataSpec, batches, label_index
 from training.model import HydraNet, ModelArgs, hydra_loss
+from benchmarks.results import RESULTS, write_result
 
-RESULTS = Path(__file__).resolve().parent / "results"
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -86,7 +85,6 @@ def main(argv: list[str] | None = None) -> int:
         train_rate = args.steps * args.batch_size / (time.perf_counter() - start)
         result = {
             "benchmark": "train",
-            "created_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "data": version.info.version, "labels": args.labels, "device": "cpu", "threads": torch.get_num_threads(),
             "backbone": "efficientnet_b0", "depth_head": True, "batch_size": args.batch_size, "input": [160, 128],
             "pipeline_samples_per_second": round(pipeline_rate, 1),
@@ -94,10 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             "pipeline_over_train": round(pipeline_rate / train_rate, 2),
             "goal": ">= 2 on CPU",
         }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
-    print(f"wrote {args.out}")
+    write_result(result, args.out)
     return 0
 
 

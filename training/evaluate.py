@@ -31,6 +31,7 @@ from pipelines.face import get_backend  # noqa: E402
 from pipelines.gallery import build_gallery  # noqa: E402
 from pipelines.humans import HumanPack  # noqa: E402
 from pipelines.observe import Observer  # noqa: E402
+from pipelines.ray_engine import RayUnavailable, ray_map  # noqa: E402
 from pipelines.render import Renderer  # noqa: E402
 from pipelines.scenarios import ScenarioError  # noqa: E402
 from pipelines.splits import AssetPools, split_assets  # noqa: E402
@@ -42,7 +43,7 @@ from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_work
 from training.eval_report import summarise, write_results  # noqa: E402
 from training.policies import POLICIES  # noqa: E402
 
-USER_ERRORS = (DatasetError, SchemaError, CheckpointError, ConfigError, ScenarioError)
+USER_ERRORS = (DatasetError, SchemaError, CheckpointError, ConfigError, ScenarioError, RayUnavailable)
 
 
 class EvalError(ValueError):
@@ -61,7 +62,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--policies", default="model,stay,random,oracle", help=f"comma list from {sorted(POLICIES)}")
     p.add_argument("--seed", type=int, default=0, help="(default: %(default)s)")
     p.add_argument("--workers", type=int, default=2, help="episode worker processes (default: %(default)s)")
-    p.add_argument("--engine", choices=("local",), default="local", help="(default: %(default)s)")
+    p.add_argument("--engine", choices=("local", "ray"), default="local",
+                   help="local process pool, or Ray actors (local instance, or RAY_ADDRESS) (default: %(default)s)")
     p.add_argument("--out", default=None, help="output folder (default: runs/eval/<scenario>-<run>)")
     p.add_argument("--no-progress", action="store_true")
     return p
@@ -113,7 +115,11 @@ def main(args: argparse.Namespace) -> int:
     plans = [EpisodePlan(i, episode_seed(args.seed, i)) for i in range(args.episodes)]
     rows: list[dict] = []
     with tqdm(total=len(plans), unit="episode", desc=f"eval {scenario}", disable=args.no_progress) as bar:
-        if args.workers == 1:
+        if args.engine == "ray":
+            for result in ray_map(init_worker, (setup,), run_episode, plans, args.workers):  # ordered as well
+                rows += result
+                bar.update(1)
+        elif args.workers == 1:
             init_worker(setup)
             for plan in plans:
                 rows += run_episode(plan)

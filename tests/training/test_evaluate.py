@@ -78,3 +78,8 @@ def test_bad_requests(checkpoint, capsys, tmp_path):
     assert "unknown policies ['teleport']" in capsys.readouterr().err
     assert evaluate.cli(["--policies", "model", "--out", str(tmp_path)]) == 2
     assert "needs --checkpoint" in capsys.readouterr().err
+
+
+def test_ray_engine_gives_the_local_engine_s_episodes(checkpoint, indoor, tmp_path):
+    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--engine", "ray", "--out", str(tmp_path)]) == 0
+    assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))
