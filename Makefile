@@ -23,6 +23,7 @@ SETUP_STAMP := $(VENV)/.setup-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
 SCENARIO ?=
+ENGINE ?=
 CHECKPOINT ?= runs/ec-efficientnet_b0-depth/best.pt
 EPISODES ?= 500
 STEPS ?= 10
@@ -55,7 +56,7 @@ $(ASSETS_STAMP):
 	$(PY) -m pipelines.occluders --out $(CACHE)/objects
 
 dataset: setup assets
-	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO))
+	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO)) $(if $(ENGINE),--engine $(ENGINE))
 
 labels: setup
 	$(PY) -m labelers.cli --data $(DATA) $(if $(METHOD),--method $(METHOD)) $(if $(SPEC),--spec $(SPEC))

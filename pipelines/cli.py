@@ -21,11 +21,12 @@ from pipelines.config import ConfigError, load_config  # noqa: E402
 from pipelines.gallery import GalleryError  # noqa: E402
 from pipelines.humans import HumanPackError  # noqa: E402
 from pipelines.occluders import OccluderPoolError  # noqa: E402
+from pipelines.ray_engine import RayUnavailable  # noqa: E402
 from pipelines.splits import SplitError  # noqa: E402
 from schemas.info import DatasetError  # noqa: E402
 from schemas.tables import SchemaError  # noqa: E402
 
-USER_ERRORS = (ConfigError, HumanPackError, OccluderPoolError, DatasetError, SchemaError, SplitError, GalleryError)
+USER_ERRORS = (ConfigError, HumanPackError, OccluderPoolError, DatasetError, SchemaError, SplitError, GalleryError, RayUnavailable)
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -33,6 +34,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", default="configs/default.toml", help="sweep config TOML (default: %(default)s)")
     parser.add_argument("--out", help="output root; the version goes to <out>/<dataset.name>/<version> (default: output.root of the config, 'data')")
     parser.add_argument("--workers", type=int, help="worker processes, one scene each (default: engine.workers of the config)")
+    parser.add_argument("--engine", choices=("local", "ray"), help="local process pool or Ray actors (default: engine.kind of the config)")
     parser.add_argument("--humans", help="human pack folder (default: assets.humans, $ACTIVEFACE_HUMANS, ../shared/assets/humans)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override any config key, e.g. --set grid.cols=6 (repeatable)")
@@ -47,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f"output.root={args.out!r}".replace("'", '"'))
     if args.workers is not None:
         overrides.append(f"engine.workers={args.workers}")
+    if args.engine is not None:
+        overrides.append(f'engine.kind="{args.engine}"')
     if args.humans is not None:
         overrides.append(f"assets.humans={args.humans!r}".replace("'", '"'))
     try:

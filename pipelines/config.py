@@ -104,7 +104,7 @@ class OutputSection:
 
 @dataclass(frozen=True)
 class EngineSection:
-    kind: str = "local"
+    kind: str = "local"  # "local" process pool or "ray" (a local instance, or the cluster at RAY_ADDRESS)
     workers: int = 2
 
 
@@ -163,7 +163,7 @@ def _resolve(value: str) -> Path:
 
 
 AIMS = ("straight", "face")
-ENGINES = ("local",)
+ENGINES = ("local", "ray")
 BACKENDS = ("dlib",)
 
 

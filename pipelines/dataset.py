@@ -123,7 +123,8 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
     todo = [p for p in plans if p.scene_id not in done]
     if done:
         log(f"resuming {version_dir.name}: {len(done)} of {len(plans)} scenes already done")
-    stats = run_local(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress, len(plans) - len(todo))
+    stats = run_local(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress,
+                      len(plans) - len(todo), engine=config.engine.kind)
 
     files = finalize_tables(version_dir, config, [p.scene_id for p in plans])
     scenes = read_table(version_dir / SCENES_FILE, SCENES)

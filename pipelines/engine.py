@@ -1,4 +1,4 @@
-"""Engines that run scenes: `local` = a process pool, one scene per task, one GL context per worker.
+"""Engines that run scenes: `local` = a process pool, `ray` = Ray actors; one GL context per worker.
 
     stats = run_local(plans, context, version_dir, workers=2)
 
@@ -81,7 +81,8 @@ def _run_scene(plan: ScenePlan) -> tuple[int, int, int, dict[str, float], tuple[
 
 
 def run_local(plans: list[ScenePlan], context: WorkerContext, version_dir: Path, workers: int,
-              progress: bool = True, already_done: int = 0) -> RunStats:
+              progress: bool = True, already_done: int = 0, engine: str = "local") -> RunStats:
+    """Run the plans on `engine` ("local": a process pool; "ray": Ray actors), each scene written by its worker."""
     stats = RunStats()
     if not plans:
         return stats
@@ -96,7 +97,12 @@ def run_local(plans: list[ScenePlan], context: WorkerContext, version_dir: Path,
         bar.update(1)
 
     try:
-        if workers == 1:
+        if engine == "ray":
+            from pipelines.ray_engine import ray_map
+
+            for outcome in ray_map(_init_worker, (context, version_dir), _run_scene, plans, workers):
+                record(outcome)
+        elif workers == 1:
             _init_worker(context, version_dir)
             for plan in plans:
                 record(_run_scene(plan))

@@ -36,7 +36,7 @@ def test_overrides_win_over_file_values():
         ("splits.holdout_scenes=3", "'splits.holdout_scenes'"),
         ("grid.cols=\"six\"", "not a valid int"),
         ("scene.scenario=\"moon\"", "unknown scenario 'moon'"),
-        ("engine.kind=\"slurm\"", "['local']"),
+        ("engine.kind=\"slurm\"", "['local', 'ray']"),
     ],
 )
 def test_bad_values_name_the_key(override, needle):

@@ -99,3 +99,11 @@ def test_interrupted_sweep_is_refused_then_resumes_to_identical_files(smoke_run,
     # same config, other worker count, interrupted: byte-identical tables and shards
     for entry in open_version(reference).info.files:
         assert sha256_file(resumed.path / entry["path"]) == entry["sha256"], entry["path"]
+
+
+def test_ray_engine_writes_the_same_version(smoke_run, tmp_path):
+    _, reference = smoke_run
+    assert main(["--config", str(SMOKE), "--out", str(tmp_path), "--engine", "ray", "--workers", "2", "--no-progress"]) == 0
+    version = open_version(tmp_path / "smoke" / reference.name)
+    for entry in open_version(reference).info.files:
+        assert sha256_file(version.path / entry["path"]) == entry["sha256"], entry["path"]
