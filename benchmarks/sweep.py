@@ -23,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("LP_NUM_THREADS", "1")
 
 from pipelines.config import load_config  # noqa: E402
-from pipelines.engine import WorkerContext, run_local  # noqa: E402
+from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
 from pipelines.face import get_backend  # noqa: E402
 from pipelines.gallery import build_gallery  # noqa: E402
 from pipelines.observe import Observer  # noqa: E402
@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         for workers in (1, 2):
             with tempfile.TemporaryDirectory() as tmp:
                 print(f"round {round_index + 1}: {len(plans)} scenes x {args.grid}x{args.grid} cells with {workers} worker(s)")
-                runs[workers].append(run_local(plans, context, Path(tmp), workers, progress=True))
+                runs[workers].append(run_scenes(plans, context, Path(tmp), workers, progress=True))
     best = {w: max(r, key=lambda s: s.cells / s.sweep_seconds) for w, r in runs.items()}
 
     single = best[1]

@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from pipelines.config import SweepConfig
-from pipelines.engine import RunStats, WorkerContext, run_local
+from pipelines.engine import RunStats, WorkerContext, run_scenes
 from pipelines.face import get_backend, model_hashes
 from pipelines.gallery import build_gallery, duplicate_check
 from pipelines.grid import cell_offsets
@@ -123,7 +123,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
     todo = [p for p in plans if p.scene_id not in done]
     if done:
         log(f"resuming {version_dir.name}: {len(done)} of {len(plans)} scenes already done")
-    stats = run_local(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress,
+    stats = run_scenes(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress,
                       len(plans) - len(todo), engine=config.engine.kind)
 
     files = finalize_tables(version_dir, config, [p.scene_id for p in plans])

@@ -1,6 +1,6 @@
 """Engines that run scenes: `local` = a process pool, `ray` = Ray actors; one GL context per worker.
 
-    stats = run_local(plans, context, version_dir, workers=2)
+    stats = run_scenes(plans, context, version_dir, workers=2)
 
 Workers are started with the `spawn` method so that no GL or dlib state is inherited;
 each builds its renderer, face models and occluder meshes once, then writes every
@@ -80,7 +80,7 @@ def _run_scene(plan: ScenePlan) -> tuple[int, int, int, dict[str, float], tuple[
     return plan.scene_id, len(result.scores), detected, timings, (started_at, time.time())
 
 
-def run_local(plans: list[ScenePlan], context: WorkerContext, version_dir: Path, workers: int,
+def run_scenes(plans: list[ScenePlan], context: WorkerContext, version_dir: Path, workers: int,
               progress: bool = True, already_done: int = 0, engine: str = "local") -> RunStats:
     """Run the plans on `engine` ("local": a process pool; "ray": Ray actors), each scene written by its worker."""
     stats = RunStats()
