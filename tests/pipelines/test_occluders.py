@@ -32,8 +32,10 @@ from pipelines.occluders import (  # noqa: E402
     write_pool,
 )
 
+from pipelines.config import SweepConfig  # noqa: E402
+
 SOURCES = {"pybullet": {"version": "3.2.7", "license": "zlib", "wheel_sha256": "0" * 64}}
-REAL_POOL = Path(__file__).resolve().parents[2] / ".cache" / "objects"
+REAL_POOL = SweepConfig().objects_dir()  # where `make assets` builds it
 
 
 @pytest.fixture(scope="module")
@@ -239,11 +241,10 @@ def test_main_help_explains_the_flags(capsys):
     assert "--out" in out and "--seed" in out
 
 
-# --- the real pool, if `make assets` has run -----------------------------------------------
+# --- the real pool (`make test` runs `make assets` first) -----------------------------------
 
-@pytest.mark.skipif(not (REAL_POOL / "catalog.json").is_file(), reason="occluder pool not built (make assets)")
 def test_real_pool_has_enough_objects_from_every_source():
-    pool = load_pool(REAL_POOL)
+    pool = load_pool(REAL_POOL)  # OccluderPoolError naming `make assets` when it was not built
     counts = {}
     for occ in pool:
         counts[occ.source] = counts.get(occ.source, 0) + 1
