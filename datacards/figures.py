@@ -28,13 +28,14 @@ PER_BIN = 6
 
 
 def sample_mosaic(version: DatasetVersion) -> Path | None:
-    """Face crops in rows of rising ground-truth occlusion (first samples in key order)."""
+    """Face crops in rows of rising ground-truth occlusion, one scene per crop (first in key order)."""
     picked: dict[int, list[tuple[dict, bytes]]] = {i: [] for i in range(len(OCCLUSION_BINS))}
     for shard in version.shard_files():
         for sample in read_samples(shard):
             row = json.loads(sample["json"])
             for i, (lo, hi) in enumerate(OCCLUSION_BINS):
-                if lo <= row["occlusion"] < hi and len(picked[i]) < PER_BIN:
+                scenes = {r["scene_id"] for r, _ in picked[i]}
+                if lo <= row["occlusion"] < hi and len(picked[i]) < PER_BIN and row["scene_id"] not in scenes:
                     picked[i].append((row, sample["face.jpg"]))
         if all(len(v) == PER_BIN for v in picked.values()):
             break
