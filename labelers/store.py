@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 
 from labelers.engine import LabelError, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
+from schemas.failpoints import hit
 from pipelines.grid import sample_key
 from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion, sha256_file, write_text_atomic
 from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, label_spec_table, label_vectors, read_table, write_table
@@ -91,6 +92,7 @@ def apply_specs(version: DatasetVersion, specs: dict[str, LabelSpec]) -> pa.Tabl
     table = new.select(KEYS + names).cast(label_spec_table(names).schema)
     path = write_table(table, version.file(LABELS_FILE), label_spec_table(names),
                        metadata={META_PREFIX + n: json.dumps(v, sort_keys=True) for n, v in lineage.items()})
+    hit("labels_write")  # labels.parquet replaced, info.json not yet updated
     _update_info(version, table, lineage, path)
     return table
 

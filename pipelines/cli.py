@@ -61,6 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # disk full, read-only or unwritable output
+        where = exc.filename or (args.out or "the output root")
+        print(f"error: cannot write {where}: {exc.strerror or exc}; free space or pass a writable --out, "
+              "then rerun the same command (finished scenes are kept)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted: rerun the same command to resume the sweep", file=sys.stderr)
         return 130

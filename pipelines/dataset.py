@@ -28,6 +28,7 @@ from tqdm import tqdm
 from pipelines.config import SweepConfig
 from pipelines.engine import RunStats, WorkerContext, run_scenes
 from pipelines.face import get_backend, model_hashes
+from schemas.failpoints import hit
 from pipelines.gallery import build_gallery, duplicate_check
 from pipelines.grid import cell_offsets
 from pipelines.humans import HumanPack
@@ -127,6 +128,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
                       len(plans) - len(todo), engine=config.engine.kind)
 
     files = finalize_tables(version_dir, config, [p.scene_id for p in plans])
+    hit("finalize")
     scenes = read_table(version_dir / SCENES_FILE, SCENES)
     scores = pa.concat_tables([read_table(p, SCORES) for p in sorted((version_dir / SCORES_DIR).glob("*.parquet"))])
     quality = realism_report(scores, scenes)
@@ -148,6 +150,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         extra={"last_run": _run_summary(stats)},
     )
     write_text_atomic(version_dir / INFO_FILE, info.to_json())
+    hit("info_written")
     marker.unlink()
     shutil.rmtree(version_dir / WORK_DIR, ignore_errors=True)
     update_latest(version_dir)

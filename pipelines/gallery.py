@@ -116,7 +116,9 @@ def build_gallery(pack: HumanPack, observer: Observer, config: SweepConfig, prog
         path = folder / f"human_{human_id:02d}-{cache_key(pack, human_id, config, info)}.npy"
         try:
             emb = np.load(path)
-        except (OSError, ValueError):
+            if emb.shape[0] != len(VIEWS):
+                raise ValueError(f"{path}: {emb.shape[0]} views")
+        except (OSError, ValueError, EOFError):  # missing or corrupt cache entry: render it again
             emb = render_views(pack, human_id, observer, config)
             tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.npy")
             np.save(tmp, emb)

@@ -15,6 +15,7 @@ import hashlib
 import json
 import math
 import re
+import zipfile
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -110,7 +111,7 @@ class HumanPack:
             try:
                 arrays = np.load(folder / shape["file"])
                 vert, normal, uv, face = (arrays[k] for k in ("vert", "normal", "uv", "face"))
-            except (OSError, KeyError, ValueError) as exc:
+            except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
                 raise HumanPackError(f"{folder / shape['file']}: unreadable mesh part ({exc}); restore the human pack") from exc
             raw.append((shape, vert.astype(np.float32), normal.astype(np.float32), uv.astype(np.float32), face.astype(np.int32)))
         eye = np.asarray(meta["eye_center"], dtype=np.float64)

@@ -20,6 +20,7 @@ import pyarrow as pa
 import webdataset as wds
 
 from pipelines.config import SweepConfig
+from schemas.failpoints import hit
 from pipelines.sweep import SceneResult
 from schemas.info import SCENES_FILE, SCORES_DIR, SCORES_FILE, SHARD_PATTERN, SHARDS_DIR, SPLITS, WORK_DIR, DatasetError
 from schemas.tables import SCENES, SCORES, read_table, write_table
@@ -39,6 +40,7 @@ def write_scene_result(version_dir: Path, result: SceneResult) -> Path:
     tmp.mkdir(parents=True)
     write_table(SCENES.from_rows([result.scene]), tmp / "scene.parquet", SCENES)
     write_table(SCORES.from_rows(result.scores), tmp / "scores.parquet", SCORES)
+    hit("scene_write")
     with wds.TarWriter(str(tmp / "samples.tar"), mtime=TAR_MTIME) as sink:
         for sample in result.samples:
             sink.write(sample)
@@ -73,8 +75,17 @@ def read_samples(path: Path) -> list[dict]:
     return samples
 
 
+def remove_stale_temporaries(version_dir: Path) -> None:
+    """Temp files of a killed run (hidden `.name.tmp-PID` / `.tmp-*`): never under final names, removed here."""
+    for folder in (version_dir, version_dir / SCORES_DIR, version_dir / SHARDS_DIR, version_dir / WORK_DIR):
+        if folder.is_dir():
+            for path in folder.glob(".*tmp-*"):
+                shutil.rmtree(path) if path.is_dir() else path.unlink()
+
+
 def finalize_tables(version_dir: Path, config: SweepConfig, scene_ids: list[int]) -> list[Path]:
     """Merge per-scene outputs into the final tables and shards; returns the written files."""
+    remove_stale_temporaries(version_dir)
     scene_tables = [read_table(scene_dir(version_dir, i) / "scene.parquet", SCENES) for i in scene_ids]
     scenes = pa.concat_tables(scene_tables).replace_schema_metadata(None)
     written = [write_table(scenes, version_dir / SCENES_FILE, SCENES)]
@@ -110,6 +121,7 @@ def _write_shards(version_dir: Path, split: str, scene_ids: list[int], config: S
             for sample in read_samples(scene_dir(version_dir, scene_id) / "samples.tar"):
                 sink.write(sample)
                 count += 1
+                hit("shard_write")
         shard_count = sink.shard
     paths = []
     for index in range(shard_count):

@@ -21,6 +21,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from schemas.failpoints import hit
+
 
 class SchemaError(ValueError):
     """A table does not match its declared schema (the message names file and column)."""
@@ -128,6 +130,7 @@ def write_table(table: pa.Table, path: str | os.PathLike, spec: TableSpec, metad
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         pq.write_table(table, tmp, compression="zstd")
+        hit("table_write")  # crash tests: a kill here leaves only the hidden temp file
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

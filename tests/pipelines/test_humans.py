@@ -51,3 +51,19 @@ def test_missing_pack_names_the_path_and_the_fix(tmp_path):
 
 def test_pack_hash_is_stable(pack):
     assert pack.pack_hash == HumanPack(pack.root).pack_hash
+
+
+def test_truncated_mesh_and_broken_metadata_are_named(tmp_path):
+    import shutil
+
+    source = SweepConfig().humans_dir()
+    shutil.copytree(source / "human_01", tmp_path / "human_01")
+    shutil.copytree(source / "textures", tmp_path / "textures")
+    pack = HumanPack(tmp_path)
+    mesh = next((tmp_path / "human_01").glob("0_*.npz"))
+    mesh.write_bytes(mesh.read_bytes()[:100])
+    with pytest.raises(HumanPackError, match=mesh.name):
+        pack.load(1)
+    (tmp_path / "human_01" / "meta.json").write_text("{not json")
+    with pytest.raises(HumanPackError, match="meta.json: unreadable"):
+        pack.load(1)
