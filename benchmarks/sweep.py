@@ -41,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=4, help="scenes per worker-count run (default: %(default)s)")
     parser.add_argument("--grid", type=int, default=12, help="grid cells per side (default: %(default)s)")
-    parser.add_argument("--repeats", type=int, default=2, help="alternating 1/2-worker rounds; the best of each is kept (default: %(default)s)")
+    parser.add_argument("--repeats", type=int, default=1, help="alternating rounds; the best of each is kept (default: %(default)s)")
+    parser.add_argument("--engines", default="local,ray", help="engines to compare (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=RESULTS / "sweep.json", help="result JSON (default: %(default)s)")
     args = parser.parse_args(argv)
 
@@ -55,20 +56,24 @@ def main(argv: list[str] | None = None) -> int:
     context = WorkerContext(config, gallery, pools)
     plans = plan_scenes(config)
 
-    runs: dict[int, list] = {1: [], 2: []}
+    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
+    runs: dict[tuple[str, int], list] = {(e, w): [] for e in engines for w in (1, 2)}
     for round_index in range(args.repeats):
-        for workers in (1, 2):
+        for engine, workers in runs:
             with tempfile.TemporaryDirectory() as tmp:
-                print(f"round {round_index + 1}: {len(plans)} scenes x {args.grid}x{args.grid} cells with {workers} worker(s)")
-                runs[workers].append(run_scenes(plans, context, Path(tmp), workers, progress=True))
-    best = {w: max(r, key=lambda s: s.cells / s.sweep_seconds) for w, r in runs.items()}
+                print(f"round {round_index + 1}: {engine}, {len(plans)} scenes x {args.grid}x{args.grid} cells, {workers} worker(s)")
+                runs[(engine, workers)].append(run_scenes(plans, context, Path(tmp), workers, progress=True, engine=engine))
+    best_all = {k: max(r, key=lambda s: s.cells / s.sweep_seconds) for k, r in runs.items()}
+    best = {w: best_all[("local", w)] for w in (1, 2)}
 
     single = best[1]
     per_cell = {name: single.timings.get(name, 0.0) / single.cells for name in PARTS}
     parts_sum = sum(per_cell.values())
     worker_per_cell = single.timings["total"] / single.cells
     rate = {w: best[w].cells / best[w].sweep_seconds for w in best}
-    rate_all = {w: [round(s.cells / s.sweep_seconds, 3) for s in runs[w]] for w in runs}
+    rate_all = {f"{e}_{w}_workers": [round(s.cells / s.sweep_seconds, 3) for s in r] for (e, w), r in runs.items()}
+    by_engine = {f"{e}_{w}_workers": round(best_all[(e, w)].cells / best_all[(e, w)].sweep_seconds, 3) for e, w in best_all}
+    thesis_cells = 1700 * 400
     wall = {w: best[w].cells / best[w].seconds for w in best}
     result = {
         "benchmark": "sweep",
@@ -81,7 +86,11 @@ def main(argv: list[str] | None = None) -> int:
         "worker_over_parts_ratio": round(worker_per_cell / parts_sum, 3),
         "worker_over_parts_goal": "<= 1.2",
         "cells_per_second": {f"{w}_workers": round(r, 3) for w, r in rate.items()},
-        "cells_per_second_every_round": {f"{w}_workers": v for w, v in rate_all.items()},
+        "cells_per_second_every_round": rate_all,
+        "cells_per_second_by_engine": by_engine,
+        "scaling_2_over_1_by_engine": {e: round(by_engine[f"{e}_2_workers"] / by_engine[f"{e}_1_workers"], 3) for e in engines},
+        "projected_core_hours_thesis_scale": round(thesis_cells * worker_per_cell / 3600, 1),
+        "projected_core_hours_goal": "<= 20",
         "cells_per_second_with_startup": {f"{w}_workers": round(r, 3) for w, r in wall.items()},
         "scaling_2_over_1": round(rate[2] / rate[1], 3),
         "scaling_2_over_1_with_startup": round(wall[2] / wall[1], 3),
