@@ -32,7 +32,8 @@ def ray_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, wor
     if not ray.is_initialized():
         options = {"include_dashboard": False, "log_to_driver": False, "runtime_env": {"env_vars": ENV}}
         try:
-            ray.init(address=address, **options) if address else ray.init(num_cpus=workers, **options)
+            # a local instance gets every core, so later calls with more workers still fit
+            ray.init(address=address, **options) if address else ray.init(num_cpus=max(workers, os.cpu_count() or 1), **options)
         except Exception as exc:  # connection refused, no /dev/shm, ...
             raise RayUnavailable(f"Ray could not start ({'RAY_ADDRESS=' + address if address else 'local instance'}): {exc}") from exc
 
