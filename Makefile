@@ -99,6 +99,7 @@ bench: setup assets
 	$(PY) -m benchmarks.labels
 	$(PY) -m benchmarks.train --data $(DATA)
 	$(PY) -m benchmarks.sweep
+	$(PY) -m benchmarks.memory
 
 clean:
 	rm -rf $(VENV) .pytest_cache
