@@ -154,6 +154,18 @@ f32, i8, i16, i32, i64 = pa.float32(), pa.int8(), pa.int16(), pa.int32(), pa.int
 VEC3 = pa.list_(f32, 3)
 QUAT = pa.list_(f32, 4)
 
+CELL_COLUMNS = (  # a grid cell of a scene, in every per-cell table
+    Column("scene_id", i32, "Scene index (scenes.scene_id)", bounds=(0, 2**31 - 1)),
+    Column("gx", i8, "Grid column, grows to the drone's right", bounds=(0, 127)),
+    Column("gy", i8, "Grid row, grows upward", bounds=(0, 127)),
+)
+CAMERA_COLUMNS = (
+    Column("cam_x", f32, "Camera position x, world (m)"),
+    Column("cam_y", f32, "Camera position y, world (m)"),
+    Column("cam_z", f32, "Camera position z, world (m)"),
+)
+OCCLUSION = Column("occlusion", f32, "Ground-truth fraction of face pixels hidden by occluders", bounds=(0, 1))
+
 OCCLUDER = pa.struct(
     [
         pa.field("object_id", pa.string(), nullable=False),
@@ -189,13 +201,7 @@ SCENES = TableSpec(
 SCORES = TableSpec(
     name="scores",
     key=("scene_id", "gy", "gx"),
-    columns=(
-        Column("scene_id", i32, "Scene index (scenes.scene_id)", bounds=(0, 2**31 - 1)),
-        Column("gx", i8, "Grid column, grows to the drone's right", bounds=(0, 127)),
-        Column("gy", i8, "Grid row, grows upward", bounds=(0, 127)),
-        Column("cam_x", f32, "Camera position x, world (m)"),
-        Column("cam_y", f32, "Camera position y, world (m)"),
-        Column("cam_z", f32, "Camera position z, world (m)"),
+    columns=CELL_COLUMNS + CAMERA_COLUMNS + (
         Column("offset_h", f32, "Horizontal offset from the grid centre, + = drone's right (m)"),
         Column("offset_v", f32, "Vertical offset from the grid centre, + = up (m)"),
         Column("detected", pa.bool_(), "A face was detected near the projected face centre"),
@@ -210,7 +216,7 @@ SCORES = TableSpec(
         Column("true_distance", f32, "Distance to the nearest gallery view of the true identity", nullable=True, bounds=(0, 10)),
         Column("true_score", f32, "exp(-true_distance)", nullable=True, bounds=(0, 1)),
         Column("correct", pa.bool_(), "Rank-1 identification is the true identity", nullable=True),
-        Column("occlusion", f32, "Ground-truth fraction of face pixels hidden by occluders", bounds=(0, 1)),
+        OCCLUSION,
         Column("face_pixels", i32, "Face pixels in view without occluders", bounds=(0, 2**31 - 1)),
         Column("key", pa.string(), "WebDataset sample key (null when not detected)", nullable=True),
     ),
@@ -219,12 +225,7 @@ SCORES = TableSpec(
 LABEL_VECTOR = pa.list_(f32, 3)
 LABEL = pa.struct([pa.field("h", LABEL_VECTOR), pa.field("v", LABEL_VECTOR)])
 LABEL_CLASSES = ("negative", "none", "positive")  # h: left/none/right, v: down/none/up
-LABEL_KEY_COLUMNS = (
-    Column("scene_id", i32, "Scene index (scenes.scene_id)", bounds=(0, 2**31 - 1)),
-    Column("gx", i8, "Grid column, grows to the drone's right", bounds=(0, 127)),
-    Column("gy", i8, "Grid row, grows upward", bounds=(0, 127)),
-    Column("key", pa.string(), "WebDataset sample key of the cell"),
-)
+LABEL_KEY_COLUMNS = CELL_COLUMNS + (Column("key", pa.string(), "WebDataset sample key of the cell"),)
 
 
 def label_vectors(values: pa.ChunkedArray, axis: str) -> tuple[np.ndarray, np.ndarray]:
@@ -268,7 +269,7 @@ IMAGES = TableSpec(
     key=("scene_id", "gy", "gx"),
     columns=LABEL_KEY_COLUMNS + (
         Column("score", f32, "Thesis score exp(-distance) of the cell", bounds=(0, 1)),
-        Column("occlusion", f32, "Ground-truth fraction of face pixels hidden by occluders", bounds=(0, 1)),
+        OCCLUSION,
         Column("face", IMAGE, "Face crop (JPEG bytes), as in the shard's face.jpg"),
         Column("depth", IMAGE, "Depth crop (16-bit PNG, millimetres), as in the shard's depth.png"),
     ),
@@ -287,10 +288,8 @@ EPISODES = TableSpec(
         Column("face_lost", pa.bool_(), "No face detected: the step scores 0"),
         Column("offset_h", f32, "Horizontal offset from the face-aligned start, + = drone's right (m)"),
         Column("offset_v", f32, "Vertical offset, + = up (m)"),
-        Column("cam_x", f32, "Camera position x, world (m)"),
-        Column("cam_y", f32, "Camera position y, world (m)"),
-        Column("cam_z", f32, "Camera position z, world (m)"),
-        Column("occlusion", f32, "Ground-truth fraction of face pixels hidden", bounds=(0, 1)),
+        *CAMERA_COLUMNS,
+        OCCLUSION,
         Column("detected", pa.bool_(), "A face was detected"),
         Column("score", f32, "exp(-distance to the nearest gallery embedding); 0 when lost", bounds=(0, 1)),
         Column("true_score", f32, "exp(-distance to the true identity); 0 when lost", bounds=(0, 1)),
