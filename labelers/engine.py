@@ -86,17 +86,22 @@ def label_table(grids: ScoreGrids, specs: dict[str, LabelSpec]) -> pa.Table:
         union |= mask
     s, gy, gx = np.nonzero(union)  # row-major: scene, then gy, then gx
     scene_ids = grids.scene_ids[s]
-    columns = {
-        "scene_id": pa.array(scene_ids, pa.int32()),
-        "gx": pa.array(gx, pa.int8()),
-        "gy": pa.array(gy, pa.int8()),
-        "key": pa.array([sample_key(int(a), int(b), int(c)) for a, b, c in zip(scene_ids, gy, gx)], pa.string()),
-    }
+    columns = cell_key_columns(scene_ids, gy, gx)
     for name, (h, v, mask) in results.items():
         columns[name] = _struct_column(h[s, gy, gx], v[s, gy, gx], mask[s, gy, gx])
     table = pa.table(columns)
     spec = label_spec_table(list(specs))
     return table.cast(spec.schema)
+
+
+def cell_key_columns(scene_ids: np.ndarray, gy: np.ndarray, gx: np.ndarray) -> dict[str, pa.Array]:
+    """The key columns (scene_id, gx, gy, key) of labels.parquet for the given cells."""
+    return {
+        "scene_id": pa.array(scene_ids, pa.int32()),
+        "gx": pa.array(gx, pa.int8()),
+        "gy": pa.array(gy, pa.int8()),
+        "key": pa.array([sample_key(int(a), int(b), int(c)) for a, b, c in zip(scene_ids, gy, gx)], pa.string()),
+    }
 
 
 def _struct_column(h: np.ndarray, v: np.ndarray, valid: np.ndarray) -> pa.Array:

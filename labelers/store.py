@@ -17,10 +17,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from labelers.engine import LabelError, label_table, score_grids
+from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
-from pipelines.grid import sample_key
 from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion, sha256_file, write_text_atomic
 from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, label_spec_table, label_vectors, read_table, write_table
 
@@ -115,9 +114,7 @@ def _merge(old: pa.Table, new: pa.Table) -> pa.Table:
             if name in KEYS:
                 continue
             columns[name] = table.column(name).take(take)
-    scene, gy, gx = cells // 10000, (cells // 100) % 100, cells % 100
-    keys = {"scene_id": pa.array(scene, pa.int32()), "gx": pa.array(gx, pa.int8()), "gy": pa.array(gy, pa.int8()),
-            "key": pa.array([sample_key(int(a), int(b), int(c)) for a, b, c in zip(scene, gy, gx)])}
+    keys = cell_key_columns(cells // 10000, (cells // 100) % 100, cells % 100)
     return pa.table({**keys, **columns})
 
 

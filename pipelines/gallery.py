@@ -16,6 +16,7 @@ import json
 import math
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -54,10 +55,15 @@ class Gallery:
         best = int(np.argmin(distances))
         nearest = int(self.human_ids[best])
         group = self.identity[true_human]
-        same = np.array([self.identity[int(h)] == group for h in self.human_ids])
+        same = self.embedding_identity == group
         true_distance = float(distances[same].min())
         return Match(nearest, float(distances[best]), math.exp(-float(distances[best])), true_distance,
                      math.exp(-true_distance), self.identity[nearest] == group)
+
+    @cached_property
+    def embedding_identity(self) -> np.ndarray:
+        """Identity group of each embedding (computed once; match() runs per detected cell)."""
+        return np.array([self.identity[int(h)] for h in self.human_ids])
 
     def groups(self) -> list[list[int]]:
         members: dict[int, list[int]] = {}

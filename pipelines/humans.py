@@ -65,6 +65,7 @@ def as_occluder(human: Human):
 class HumanPack:
     def __init__(self, root: str | Path):
         self.root = Path(root)
+        self._hashes: dict[int, str] = {}
         if not self.root.is_dir():
             raise HumanPackError(
                 f"human pack not found at {str(self.root)!r}; set assets.humans in the config or "
@@ -84,7 +85,9 @@ class HumanPack:
         return meta
 
     def human_hash(self, human_id: int) -> str:
-        """sha256 over the character's metadata, mesh files and textures."""
+        """sha256 over the character's metadata, mesh files and textures (computed once per pack object)."""
+        if human_id in self._hashes:
+            return self._hashes[human_id]
         folder = self.root / f"human_{human_id:02d}"
         meta = self.meta(human_id)
         digest = hashlib.sha256((folder / "meta.json").read_bytes())
@@ -92,7 +95,8 @@ class HumanPack:
             digest.update((folder / shape["file"]).read_bytes())
             if shape.get("texture"):
                 digest.update((folder / shape["texture"]).resolve().read_bytes())
-        return digest.hexdigest()
+        self._hashes[human_id] = digest.hexdigest()
+        return self._hashes[human_id]
 
     @cached_property
     def pack_hash(self) -> str:

@@ -138,8 +138,3 @@ def _write_shards(version_dir: Path, split: str, scene_ids: list[int], config: S
 def shard_sample_count(path: Path) -> int:
     with tarfile.open(path) as tar:
         return len({m.name.split(".", 1)[0] for m in tar if m.isfile()})
-
-
-def read_shard_keys(path: Path) -> list[str]:
-    return [s["__key__"] for s in read_samples(path)]
-
