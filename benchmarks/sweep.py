@@ -24,7 +24,7 @@ os.environ.setdefault("LP_NUM_THREADS", "1")
 
 from pipelines.config import load_config  # noqa: E402
 from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
-from pipelines.face import get_backend  # noqa: E402
+from pipelines.face import backend_for  # noqa: E402
 from pipelines.gallery import build_gallery  # noqa: E402
 from pipelines.observe import Observer  # noqa: E402
 from pipelines.occluders import load_pool  # noqa: E402
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
                                 f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
     inputs = resolve_inputs(config)
     renderer = Renderer(config.camera.width, config.camera.height)
-    gallery = build_gallery(inputs.pack, Observer(renderer, get_backend("dlib"), config.camera, config.face), config)
+    gallery = build_gallery(inputs.pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
     renderer.close()
     pools = split_assets(gallery.identity, [o.object_id for o in load_pool(config.objects_dir())], config.splits, 0)
     context = WorkerContext(config, gallery, pools)

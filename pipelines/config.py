@@ -73,6 +73,7 @@ class SceneSection:
 @dataclass(frozen=True)
 class FaceSection:
     backend: str = "dlib"
+    runtime: str = "torch"  # runs dlib's ResNet weights: "torch" (fast, same network) or "dlib" itself
     upsample: int = 0  # HOG pyramid upsampling
     roi_scale: float = 3.0  # detection window, in projected face sizes, around the projected face
     crop_height: int = 160
@@ -165,6 +166,7 @@ def _resolve(value: str) -> Path:
 AIMS = ("straight", "face")
 ENGINES = ("local", "ray")
 BACKENDS = ("dlib",)
+RUNTIMES = ("torch", "dlib")
 
 
 def validate(config: SweepConfig) -> SweepConfig:
@@ -185,6 +187,7 @@ def validate(config: SweepConfig) -> SweepConfig:
         ("scene.scale_jitter", 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
         ("scene.placement_steps", 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
         ("face.backend", c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
+        ("face.runtime", c.face.runtime in RUNTIMES, f"one of {list(RUNTIMES)}"),
         ("face.upsample", 0 <= c.face.upsample <= 2, "0, 1 or 2"),
         ("face.roi_scale", c.face.roi_scale >= 1.2, ">= 1.2"),
         ("face.crop_height", 16 <= c.face.crop_height <= 1024, "between 16 and 1024"),

@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from pipelines.config import SweepConfig
 from pipelines.engine import RunStats, WorkerContext, run_scenes
-from pipelines.face import get_backend, model_hashes
+from pipelines.face import backend_for, model_hashes
 from schemas.failpoints import hit
 from pipelines.gallery import build_gallery, duplicate_check
 from pipelines.grid import cell_offsets
@@ -113,7 +113,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
     if not marker.exists():
         write_text_atomic(marker, json.dumps({"config": config.to_dict(), "started_at": _now()}, indent=2, sort_keys=True))
 
-    backend = get_backend(config.face.backend, upsample=config.face.upsample)
+    backend = backend_for(config.face)
     renderer = Renderer(config.camera.width, config.camera.height)
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
         gallery = build_gallery(inputs.pack, Observer(renderer, backend, config.camera, config.face), config, bar)

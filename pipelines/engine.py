@@ -62,6 +62,9 @@ _VERSION_DIR: Path | None = None
 
 def _init_worker(context: WorkerContext, version_dir: Path) -> None:
     os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa llvmpipe: one render thread per worker
+    import torch
+
+    torch.set_num_threads(1)  # the embedding network: one thread per worker, workers fill the cores
     global _WORKER, _VERSION_DIR
     _WORKER = SceneWorker(context.config, context.gallery, context.pools, scenario_objects(context.config))
     _VERSION_DIR = version_dir

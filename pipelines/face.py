@@ -1,9 +1,13 @@
 """Face backends: detect a face and embed it. Default: dlib HOG + 5-point alignment + ResNet.
 
     from pipelines.face import get_backend
-    backend = get_backend("dlib", upsample=0)
+    backend = get_backend("dlib", upsample=0)        # or backend_for(config.face)
     detection = backend.detect(rgb, roi=(x0, y0, x1, y1), expected=(cx, cy))
     vector = backend.embed(rgb, detection)           # (128,) float32
+    vectors = backend.embed_chips(np.stack([backend.chip(rgb, d) for d in detections]))  # batched
+
+The embedding network is dlib's ResNet either way; `runtime="torch"` (default) runs its
+weights in PyTorch (pipelines/dlib_resnet.py, ~15x faster here), `runtime="dlib"` in dlib.
 
 The model files ship inside the `face-recognition-models` wheel; they are found with
 importlib (that package's own import needs pkg_resources) and hashed for provenance.
@@ -19,6 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
+from pipelines.config import RUNTIMES
 from schemas.info import sha256_file
 
 
@@ -35,6 +40,10 @@ class FaceBackend(Protocol):
     def detect(self, rgb: np.ndarray, roi: tuple[int, int, int, int] | None = None, expected: tuple[float, float] | None = None) -> Detection | None: ...
 
     def embed(self, rgb: np.ndarray, detection: Detection) -> np.ndarray: ...
+
+    def chip(self, rgb: np.ndarray, detection: Detection) -> np.ndarray: ...
+
+    def embed_chips(self, chips: np.ndarray) -> np.ndarray: ...
 
     def describe(self) -> dict: ...
 
@@ -58,14 +67,23 @@ class DlibBackend:
     name = "dlib"
     files = {"landmarks": "shape_predictor_5_face_landmarks.dat", "embedding": "dlib_face_recognition_resnet_model_v1.dat"}
 
-    def __init__(self, upsample: int = 0):
+    batch_size = 32  # chips per network call
+
+    def __init__(self, upsample: int = 0, runtime: str = "torch"):
         import dlib
 
+        if runtime not in RUNTIMES:
+            raise ValueError(f"unknown embedding runtime {runtime!r}; choose one of {list(RUNTIMES)}")
         self._dlib = dlib
-        self.upsample = upsample
+        self.upsample, self.runtime = upsample, runtime
         self.detector = dlib.get_frontal_face_detector()
         self.shape_predictor = dlib.shape_predictor(str(model_dir() / self.files["landmarks"]))
-        self.encoder = dlib.face_recognition_model_v1(str(model_dir() / self.files["embedding"]))
+        if runtime == "torch":
+            from pipelines.dlib_resnet import load_dlib_resnet
+
+            self.network = load_dlib_resnet(model_dir() / self.files["embedding"])
+        else:
+            self.encoder = dlib.face_recognition_model_v1(str(model_dir() / self.files["embedding"]))
 
     def detect(self, rgb, roi=None, expected=None):
         x0, y0 = 0, 0
@@ -89,11 +107,26 @@ class DlibBackend:
         landmarks = np.array([[p.x, p.y] for p in shape.parts()], dtype=np.float32)
         return Detection((full.left(), full.top(), full.right(), full.bottom()), float(scores[best]), landmarks)
 
-    def embed(self, rgb, detection):
+    def chip(self, rgb, detection):
+        """The aligned 150x150 chip dlib's compute_face_descriptor would extract (padding 0.25)."""
+        from pipelines.dlib_resnet import CHIP_PADDING, CHIP_SIZE
+
         x0, y0, x1, y1 = detection.box
         points = [self._dlib.point(int(round(x)), int(round(y))) for x, y in detection.landmarks]
         shape = self._dlib.full_object_detection(self._dlib.rectangle(x0, y0, x1, y1), points)
-        return np.asarray(self.encoder.compute_face_descriptor(rgb, shape), dtype=np.float32)
+        return self._dlib.get_face_chip(rgb, shape, size=CHIP_SIZE, padding=CHIP_PADDING)
+
+    def embed(self, rgb, detection):
+        return self.embed_chips(self.chip(rgb, detection)[None])[0]
+
+    def embed_chips(self, chips):
+        """(N, 150, 150, 3) uint8 chips -> (N, 128) float32."""
+        if len(chips) == 0:
+            return np.zeros((0, 128), dtype=np.float32)
+        if self.runtime == "dlib":
+            return np.asarray(self.encoder.compute_face_descriptor(list(chips)), dtype=np.float32)
+        parts = [self.network.embed(chips[i:i + self.batch_size]) for i in range(0, len(chips), self.batch_size)]
+        return np.concatenate(parts)
 
     def describe(self) -> dict:
         return {
@@ -102,6 +135,7 @@ class DlibBackend:
             "upsample": self.upsample,
             "alignment": "5-point shape predictor",
             "embedding": "dlib ResNet (128-d)",
+            "embedding_runtime": self.runtime,
             "dlib_version": self._dlib.__version__,
             "models": model_hashes(),
         }
@@ -119,3 +153,8 @@ def get_backend(name: str, **kwargs) -> FaceBackend:
     if name not in BACKENDS:
         raise ValueError(f"unknown face backend {name!r}; choose one of {sorted(BACKENDS)}")
     return BACKENDS[name](**kwargs)
+
+
+def backend_for(face) -> FaceBackend:
+    """The backend a config's [face] section asks for."""
+    return get_backend(face.backend, upsample=face.upsample, runtime=face.runtime)

@@ -15,13 +15,13 @@ import io
 import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from PIL import Image
 
 from pipelines.config import SweepConfig
-from pipelines.face import get_backend
+from pipelines.face import backend_for
 from pipelines.gallery import Gallery
 from pipelines.grid import FORWARD, camera_position, cell_offsets, sample_key
 from pipelines.humans import Human, HumanPack, as_occluder
@@ -123,7 +123,7 @@ class SceneWorker:
         self.objects = objects
         self.pack = HumanPack(config.humans_dir())
         self.renderer = Renderer(config.camera.width, config.camera.height)
-        self.observer = Observer(self.renderer, get_backend(config.face.backend, upsample=config.face.upsample), config.camera, config.face)
+        self.observer = Observer(self.renderer, backend_for(config.face), config.camera, config.face)
 
     def stage(self, seed: int, split: str) -> "StagedScene":
         """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer."""
@@ -172,25 +172,39 @@ class SceneWorker:
         return SceneResult(scene_row, scores, samples, timings)
 
     def sweep(self, plan: ScenePlan, scene, human: Human, timings: dict[str, float]) -> tuple[list[dict], list[dict]]:
-        config = self.config
+        """Look from every cell; the detected faces are embedded together at the end (one batched network pass)."""
+        config, backend = self.config, self.observer.backend
         offsets_h, offsets_v = cell_offsets(config.grid.cols, config.grid.rows, config.grid.spacing)
-        scores, samples = [], []
+        cells, chips, crops = [], [], []
         for gy, off_v in enumerate(offsets_v):
             for gx, off_h in enumerate(offsets_h):
                 position = camera_position(human.face_center, config.grid.distance, off_h, off_v)
                 forward = FORWARD if config.grid.aim == "straight" else human.face_center - position
                 scene.set_camera(position, forward)
-                view = self.observer.look(scene, human)
+                view = self.observer.look(scene, human, embed=False)
                 for name, seconds in view.timings.items():
                     timings[name] = timings.get(name, 0.0) + seconds
-                row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, view, human.human_id)
-                scores.append(row)
-                if row["detected"]:
+                if view.detection is not None:
                     start = time.perf_counter()
-                    jpg, png = encode_crops(view, config)
-                    samples.append({"__key__": row["key"], "face.jpg": jpg, "depth.png": png,
-                                    "json": json.dumps(row, sort_keys=True).encode()})
+                    chips.append(backend.chip(view.frame.rgb, view.detection))
+                    timings["embed"] = timings.get("embed", 0.0) + time.perf_counter() - start
+                    start = time.perf_counter()
+                    crops.append(encode_crops(view, config))
                     timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
+                cells.append((gx, gy, position, off_h, off_v, replace(view, frame=None)))
+        start = time.perf_counter()
+        vectors = iter(backend.embed_chips(np.stack(chips)) if chips else [])
+        timings["embed"] = timings.get("embed", 0.0) + time.perf_counter() - start
+        scores, samples, crops = [], [], iter(crops)
+        for gx, gy, position, off_h, off_v, view in cells:
+            if view.detection is not None:
+                view.embedding = next(vectors)
+            row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, view, human.human_id)
+            scores.append(row)
+            if row["detected"]:
+                jpg, png = next(crops)
+                samples.append({"__key__": row["key"], "face.jpg": jpg, "depth.png": png,
+                                "json": json.dumps(row, sort_keys=True).encode()})
         return scores, samples
 
     def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int) -> dict:

@@ -27,7 +27,7 @@ import torch  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from pipelines.config import ConfigError, config_from_dict  # noqa: E402
-from pipelines.face import get_backend  # noqa: E402
+from pipelines.face import backend_for  # noqa: E402
 from pipelines.gallery import build_gallery  # noqa: E402
 from pipelines.humans import HumanPack  # noqa: E402
 from pipelines.observe import Observer  # noqa: E402
@@ -90,7 +90,7 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     config = config_from_dict(info.config, overrides)
     renderer = Renderer(config.camera.width, config.camera.height)
     pack = HumanPack(config.humans_dir())
-    gallery = build_gallery(pack, Observer(renderer, get_backend(config.face.backend, upsample=config.face.upsample), config.camera, config.face), config)
+    gallery = build_gallery(pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
     renderer.close()
     humans = info.splits["humans"]
     if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
