@@ -15,8 +15,8 @@ from pathlib import Path
 
 from datacards.publish import PublishError
 from labelers.engine import LabelError
-from schemas.info import DatasetError, open_version
-from schemas.tables import SchemaError
+from schemas.info import IMAGES_DIR, DatasetError, open_version
+from schemas.tables import SchemaError, check_version_tables
 
 USER_ERRORS = (DatasetError, SchemaError, PublishError, LabelError, FileNotFoundError)
 
@@ -48,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
         from datacards.card import write_card
         from datacards.rules import check_card
 
-        version = open_version(args.data)
+        version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",))
+        check_version_tables(version)  # nothing is written into a version with a bad table
         if not args.check:
             path = write_card(version, figures=not args.no_figures)
             print(f"wrote {path}")

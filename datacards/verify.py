@@ -14,6 +14,7 @@ writes anything.
 from __future__ import annotations
 
 import datetime as dt
+import io
 import json
 import os
 import tarfile
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+from PIL import Image
 
 from pipelines.grid import parse_key
 from schemas.info import (IMAGES_DIR, INFO_FILE, LABELS_FILE, SCENES_FILE, SCORES_DIR, SHARDS_DIR, DatasetError, DatasetVersion,
@@ -60,7 +62,7 @@ def verify_version(path: str | os.PathLike) -> VerifyReport:
     """Check every file, table and link of a finished version; never raises for a broken version."""
     report = VerifyReport(path=Path(path))
     try:
-        version = open_version(path)
+        version = open_version(path, check_files=False)  # checked below, every problem listed
     except DatasetError as exc:
         report.problems.append(f"{INFO_FILE}: {exc}")
         return report
@@ -195,8 +197,20 @@ def _tar_samples(path: Path) -> tuple[list[tuple[str, dict]], list[str]]:
                 samples.append((key, {}))
             if ext in samples[-1][1]:
                 problems.append(f"{member.name} (duplicate member)")
-            samples[-1][1][ext] = tar.extractfile(member).read() if ext == "json" else member.size
+            data = tar.extractfile(member).read()
+            if ext in ("face.jpg", "depth.png") and data and not _decodes(data):
+                problems.append(f"{member.name} (does not decode as an image)")
+            samples[-1][1][ext] = data if ext == "json" else len(data)
     return samples, problems
+
+
+def _decodes(data: bytes) -> bool:
+    try:
+        with Image.open(io.BytesIO(data)) as image:
+            image.load()
+        return True
+    except (OSError, ValueError, Image.DecompressionBombError):
+        return False
 
 
 def _check_shards(version: DatasetVersion, entries: dict, detected: dict, report: VerifyReport) -> None:

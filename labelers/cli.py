@@ -16,8 +16,8 @@ import time
 
 from labelers.engine import LabelError
 from labelers.spec import SpecError, builtin_specs, load_spec
-from schemas.info import DatasetError, open_version
-from schemas.tables import SchemaError
+from schemas.info import LABELS_FILE, DatasetError, open_version
+from schemas.tables import SchemaError, check_version_tables
 
 USER_ERRORS = (LabelError, SpecError, DatasetError, SchemaError)
 
@@ -54,7 +54,8 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
 def main(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
     try:
-        version = open_version(args.data)
+        version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,))
+        check_version_tables(version)  # nothing is written into a version with a bad table
         if args.check:
             from labelers.store import check_labels
 

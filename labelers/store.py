@@ -15,13 +15,12 @@ import json
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
 from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion, sha256_file, write_text_atomic
-from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, label_spec_table, label_vectors, read_table, write_table
+from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, label_spec_table, label_vectors, read_label_table, read_table, write_table
 
 META_PREFIX = "activeface.label."
 KEYS = [c.name for c in LABEL_KEY_COLUMNS]
@@ -43,15 +42,11 @@ def read_scores(version: DatasetVersion) -> pa.Table:
 def read_labels(version: DatasetVersion) -> tuple[pa.Table | None, dict[str, dict]]:
     """(labels table or None, {column: stored lineage}) of a version."""
     path = version.file(LABELS_FILE)
-    if not path.exists():
+    if not path.exists() and not version.info.labels:
         return None, {}
-    try:
-        meta = pq.read_schema(path).metadata or {}
-    except (pa.ArrowException, OSError) as exc:
-        raise SchemaError(f"{path}: not a readable Parquet file ({exc}); delete it and rerun `make labels`") from exc
+    table = read_label_table(path, list(version.info.labels))
+    meta = table.schema.metadata or {}
     lineage = {k.decode()[len(META_PREFIX):]: json.loads(v) for k, v in meta.items() if k.decode().startswith(META_PREFIX)}
-    names = [n for n in pq.read_schema(path).names if n not in KEYS]
-    table = read_table(path, label_spec_table(names))
     return table.replace_schema_metadata(None), lineage
 
 

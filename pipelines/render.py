@@ -11,8 +11,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from dataclasses import dataclass
+from functools import cache
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -30,9 +32,18 @@ class Frame:
     depth: np.ndarray  # (H, W) float32 metres along the view axis
 
 
+@cache
+def _load_triton_before_gl() -> None:
+    """PyTorch's triton carries its own LLVM: loaded after Mesa's llvmpipe it crashes the process
+    (a segfault on a later `import torchvision`). Loaded first, both work; it costs ~0.2 s."""
+    if importlib.util.find_spec("triton") is not None:
+        import triton  # noqa: F401
+
+
 class Renderer:
     def __init__(self, width: int, height: int):
         self.width, self.height = width, height
+        _load_triton_before_gl()
         self.gl = mujoco.GLContext(width, height)
         self.gl.make_current()
         self.scene: Scene | None = None

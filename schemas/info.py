@@ -63,8 +63,8 @@ class DatasetInfo:
     @classmethod
     def from_json(cls, text: str, source: str) -> "DatasetInfo":
         try:
-            raw = json.loads(text)
-        except json.JSONDecodeError as exc:
+            raw = strict_json(text)
+        except ValueError as exc:  # JSONDecodeError included
             raise DatasetError(f"{source}: not valid JSON ({exc}); the version is corrupt, rebuild it") from exc
         if not isinstance(raw, dict):
             raise DatasetError(f"{source}: expected a JSON object")
@@ -78,7 +78,60 @@ class DatasetInfo:
                 f"{source}: codebase_version {raw['codebase_version']!r} is not {CODEBASE_VERSION!r}; "
                 "rebuild the dataset with this code (make dataset) or check out a matching release"
             )
+        problem = _info_problem(raw)
+        if problem:
+            raise DatasetError(f"{source}: {problem}; the version is corrupt, rebuild it (make dataset)")
         return cls(**raw)
+
+
+def strict_json(text: str) -> Any:
+    """json.loads that refuses duplicate keys and the non-standard NaN / Infinity tokens."""
+
+    def pairs(items):
+        keys = [k for k, _ in items]
+        duplicates = sorted({k for k in keys if keys.count(k) > 1})
+        if duplicates:
+            raise ValueError(f"duplicate key {duplicates[0]!r}")
+        return dict(items)
+
+    def constant(name):
+        raise ValueError(f"{name} is not a number JSON allows")
+
+    return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+
+
+def _count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _info_problem(raw: dict) -> str | None:
+    """The first value of info.json outside its contract, or None."""
+    if not _count(raw["seed"]):
+        return f"seed {raw['seed']!r} is not a non-negative integer"
+    for section in ("config", "assets", "face_backend", "grid", "splits", "counts", "quality", "labels", "extra"):
+        if not isinstance(raw.get(section, {}), dict):
+            return f"{section} is not an object"
+    bad = [k for k, v in raw["counts"].items() if not _count(v)]
+    if bad:
+        return f"counts.{bad[0]} = {raw['counts'][bad[0]]!r} is not a non-negative integer"
+    for key in ("cols", "rows"):
+        if not (_count(raw["grid"].get(key)) and raw["grid"][key] >= 1):
+            return f"grid.{key} = {raw['grid'].get(key)!r} is not a positive integer"
+    if not isinstance(raw["files"], list):
+        return "files is not a list"
+    seen = set()
+    for entry in raw["files"]:
+        if not isinstance(entry, dict) or not isinstance(entry.get("path"), str):
+            return f"files entry {entry!r} has no path"
+        path = entry["path"]
+        if path.startswith("/") or ".." in Path(path).parts:
+            return f"files entry {path!r} points outside the version"
+        if path in seen:
+            return f"files lists {path!r} twice"
+        seen.add(path)
+        if not _count(entry.get("bytes")) or not (isinstance(entry.get("sha256"), str) and len(entry["sha256"]) == 64):
+            return f"files entry {path!r} lacks a byte count or sha256"
+    return None
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -118,8 +171,15 @@ class DatasetVersion:
         return sorted((self.path / SHARDS_DIR).glob(pattern))
 
 
-def open_version(path: str | os.PathLike) -> DatasetVersion:
-    """Open a finalised version (a `latest` link is followed); unfinished ones are refused."""
+def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tuple[str, ...] = ()) -> DatasetVersion:
+    """Open a finalised version (a `latest` link is followed); unfinished ones are refused.
+
+    With `check_files`, every file info.json lists must exist with its recorded size (a
+    stat each: catches deleted and truncated files before a command writes anything).
+    `rewrites` are path prefixes the calling command regenerates itself (`make labels`:
+    labels.parquet; `make card`: images/), so a crash between such a file and info.json
+    does not lock the command out; it validates their content instead.
+    """
     path = Path(path)
     if not path.exists():
         raise DatasetError(f"{path}: no dataset version here; build one with `make dataset` (or pass DATA=<version dir>)")
@@ -131,4 +191,25 @@ def open_version(path: str | os.PathLike) -> DatasetVersion:
     info_path = path / INFO_FILE
     if not info_path.is_file():
         raise DatasetError(f"{path}: no {INFO_FILE}; this is not a finished dataset version (run `make dataset`)")
-    return DatasetVersion(path=path, info=DatasetInfo.from_json(info_path.read_text(), str(info_path)))
+    version = DatasetVersion(path=path, info=DatasetInfo.from_json(info_path.read_text(), str(info_path)))
+    if check_files:
+        for entry in version.info.files:
+            if entry["path"].startswith(rewrites):
+                continue
+            file = path / entry["path"]
+            fix = f"restore it or {_remake(entry['path'])}; `make verify` lists every problem"
+            if not file.is_file():
+                raise DatasetError(f"{file}: missing, but listed in {INFO_FILE}; {fix}")
+            size = file.stat().st_size
+            if size != entry["bytes"]:
+                raise DatasetError(f"{file}: {size} bytes, {INFO_FILE} records {entry['bytes']}; truncated or changed: {fix}")
+    return version
+
+
+def _remake(relative: str) -> str:
+    """The command that writes a version file again."""
+    if relative == LABELS_FILE:
+        return "rerun `make labels`"
+    if relative.startswith(IMAGES_DIR + "/"):
+        return "rerun `make card`"
+    return "rebuild the version (make dataset)"

@@ -262,6 +262,22 @@ def label_spec_table(methods: list[str]) -> TableSpec:
     return TableSpec(name="labels", key=("scene_id", "gy", "gx"), columns=LABEL_KEY_COLUMNS + tuple(columns))
 
 
+def read_label_table(path: str | os.PathLike, listed: list[str] | tuple[str, ...] = ()) -> pa.Table:
+    """labels.parquet validated against the schema of its own method columns; `listed` (the
+    columns info.json records) must all be there."""
+    path = Path(path)
+    if not path.is_file():
+        raise SchemaError(f"{path}: missing labels table; make it with `make labels METHOD=all`")
+    try:
+        names = [n for n in pq.read_schema(path).names if n not in {c.name for c in LABEL_KEY_COLUMNS}]
+    except (pa.ArrowException, OSError) as exc:
+        raise SchemaError(f"{path}: not a readable Parquet file ({exc}); delete it and rerun `make labels`") from exc
+    lost = [n for n in listed if n not in names]
+    if lost:
+        raise SchemaError(f"{path}: lacks label columns {lost} that info.json lists; rerun `make labels METHOD={','.join(lost)}`")
+    return read_table(path, label_spec_table(names))
+
+
 IMAGE = pa.struct([pa.field("bytes", pa.binary()), pa.field("path", pa.string())])  # the `datasets` Image layout
 
 IMAGES = TableSpec(
@@ -298,3 +314,18 @@ EPISODES = TableSpec(
 )
 
 TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES, EPISODES)}
+
+
+def check_version_tables(version) -> None:
+    """Read and validate every table of a version (scenes, scores, labels): the first bad one
+    raises SchemaError naming it. Commands that write into a version call this first."""
+    from schemas.info import LABELS_FILE, SCENES_FILE, SCORES_DIR
+
+    read_table(version.file(SCENES_FILE), SCENES)
+    files = version.scores_files()
+    if not files:
+        raise SchemaError(f"{version.path / SCORES_DIR}: no score tables; rebuild the version (make dataset)")
+    for path in files:
+        read_table(path, SCORES)
+    if version.file(LABELS_FILE).exists() or version.info.labels:
+        read_label_table(version.file(LABELS_FILE), list(version.info.labels))

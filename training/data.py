@@ -114,7 +114,12 @@ def _raw_samples(urls: list[str]) -> Iterator[dict]:
 
 def _joined(samples: Iterator[dict], spec: DataSpec) -> Iterator[dict]:
     wanted = set(spec.index.keys(spec.split, spec.max_score))
+    seen: set[str] = set()
     for sample in samples:
+        if sample["__key__"] in seen:  # would be trained on twice
+            raise DataError(f"{sample.get('__url__', 'a shard')}: sample {sample['__key__']} appears twice in the shards; "
+                            "the version is corrupt, `make verify` lists the problems")
+        seen.add(sample["__key__"])
         if sample["__key__"] in wanted:
             missing = {"face.jpg", "depth.png"} - set(sample)
             if missing:

@@ -76,3 +76,13 @@ def test_projection_matches_the_image_axes(human, renderer):
     x_right, _, _ = project(scene, human.face_center + [0, 0.05, 0], CAMERA.fovy, CAMERA.width, CAMERA.height)
     _, y_up, _ = project(scene, human.face_center + [0, 0, 0.05], CAMERA.fovy, CAMERA.width, CAMERA.height)
     assert x_right > cx and y_up < cy  # +y world is image right, +z world is image up
+
+
+def test_torchvision_can_be_imported_after_a_gl_context():
+    """Mesa's LLVM and triton's clash unless triton loads first; the renderer sees to that."""
+    import subprocess
+    import sys
+
+    code = "from pipelines.render import Renderer\nr = Renderer(64, 48)\nimport torchvision.models\nprint('ok')"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr[-2000:]
