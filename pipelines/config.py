@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -325,6 +326,14 @@ def config_from_dict(data: dict[str, Any], overrides: list[str] | None = None) -
 def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:
     """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
     data: dict[str, Any] = {}
-    if path is not None:
-        data = read_toml(path, ConfigError, "config file", "configs/default.toml")
-    return config_from_dict(data, overrides)
+    if path is None:
+        return config_from_dict(data, overrides)
+    data = read_toml(path, ConfigError, "config file", "configs/default.toml")
+    try:
+        return config_from_dict(data, overrides)
+    except ConfigError as exc:  # name the file, unless the bad value came from an override
+        key = re.search(r"config key '([^']+)'", str(exc))
+        overridden = {o.split("=", 1)[0].strip() for o in overrides or []}
+        if key and key.group(1) in overridden:
+            raise
+        raise ConfigError(f"{path}: {exc}") from exc

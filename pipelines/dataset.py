@@ -108,16 +108,17 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         log(f"dataset version already complete: {version_dir}")
         update_latest(version_dir)
         return version_dir
-    version_dir.mkdir(parents=True, exist_ok=True)
-    marker = version_dir / IN_PROGRESS_FILE
-    if not marker.exists():
-        write_text_atomic(marker, json.dumps({"config": config.to_dict(), "started_at": _now()}, indent=2, sort_keys=True))
-
     backend = backend_for(config.face)
     renderer = Renderer(config.camera.width, config.camera.height)
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
         gallery = build_gallery(inputs.pack, Observer(renderer, backend, config.camera, config.face), config, bar)
     renderer.close()
+
+    # every input has been read (a bad human pack fails above), so the version folder starts here
+    version_dir.mkdir(parents=True, exist_ok=True)
+    marker = version_dir / IN_PROGRESS_FILE
+    if not marker.exists():
+        write_text_atomic(marker, json.dumps({"config": config.to_dict(), "started_at": _now()}, indent=2, sort_keys=True))
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     plans = plan_scenes(config)
     done = finished_scenes(version_dir)

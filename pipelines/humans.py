@@ -71,7 +71,15 @@ class HumanPack:
                 f"human pack not found at {str(self.root)!r}; set assets.humans in the config or "
                 f"ACTIVEFACE_HUMANS to the folder holding human_XX/meta.json (e.g. ../shared/assets/humans)"
             )
-        self.ids = sorted(int(m.group(1)) for p in self.root.iterdir() if (m := re.fullmatch(r"human_(\d+)", p.name)) and (p / "meta.json").is_file())
+        folders: dict[int, list[str]] = {}
+        for p in sorted(self.root.iterdir()):
+            if (m := re.fullmatch(r"human_(\d+)", p.name)) and (p / "meta.json").is_file():
+                folders.setdefault(int(m.group(1)), []).append(p.name)
+        twice = {h: names for h, names in folders.items() if len(names) > 1}
+        if twice:
+            human, names = next(iter(twice.items()))
+            raise HumanPackError(f"{self.root}: folders {names} both hold human {human} (listed twice); keep one of them")
+        self.ids = sorted(folders)
         if not self.ids:
             raise HumanPackError(f"human pack at {str(self.root)!r} holds no human_XX/meta.json folders; point assets.humans at the pack")
 
@@ -80,8 +88,10 @@ class HumanPack:
         try:
             meta = json.loads(path.read_text())
             meta["shapes"], meta["eye_center"]
-        except (OSError, json.JSONDecodeError, KeyError) as exc:
-            raise HumanPackError(f"{path}: unreadable or incomplete character metadata ({exc}); restore the human pack") from exc
+        except KeyError as exc:
+            raise HumanPackError(f"{path}: incomplete character metadata, lacks key {exc}; restore the human pack") from exc
+        except (OSError, ValueError) as exc:  # JSONDecodeError included
+            raise HumanPackError(f"{path}: unreadable character metadata ({exc}); restore the human pack") from exc
         return meta
 
     def human_hash(self, human_id: int) -> str:
@@ -92,9 +102,13 @@ class HumanPack:
         meta = self.meta(human_id)
         digest = hashlib.sha256((folder / "meta.json").read_bytes())
         for shape in meta["shapes"]:
-            digest.update((folder / shape["file"]).read_bytes())
-            if shape.get("texture"):
-                digest.update((folder / shape["texture"]).resolve().read_bytes())
+            for name in (shape["file"], shape.get("texture")):
+                if not name:
+                    continue
+                try:
+                    digest.update((folder / name).resolve().read_bytes())
+                except OSError as exc:
+                    raise HumanPackError(f"{folder / name}: missing or unreadable ({exc.strerror}), but meta.json lists it; restore the human pack") from exc
         self._hashes[human_id] = digest.hexdigest()
         return self._hashes[human_id]
 
@@ -117,6 +131,9 @@ class HumanPack:
                 vert, normal, uv, face = (arrays[k] for k in ("vert", "normal", "uv", "face"))
             except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
                 raise HumanPackError(f"{folder / shape['file']}: unreadable mesh part ({exc}); restore the human pack") from exc
+            problem = _mesh_problem(vert, normal, uv, face)
+            if problem:
+                raise HumanPackError(f"{folder / shape['file']}: {problem}; restore the human pack")
             raw.append((shape, vert.astype(np.float32), normal.astype(np.float32), uv.astype(np.float32), face.astype(np.int32)))
         eye = np.asarray(meta["eye_center"], dtype=np.float64)
         body = next((r for r in raw if r[0]["kind"] == "body"), None)
@@ -137,6 +154,21 @@ class HumanPack:
         lo, hi = mask.vert.min(axis=0), mask.vert.max(axis=0)
         center = np.array([hi[0], (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2], dtype=np.float32)
         return Human(human_id, tuple(parts), math.degrees(-yaw), center, mask, height)
+
+
+def _mesh_problem(vert: np.ndarray, normal: np.ndarray, uv: np.ndarray, face: np.ndarray) -> str | None:
+    """What is wrong with a mesh part's arrays, or None."""
+    n = len(vert)
+    for name, array, width in (("vert", vert, 3), ("normal", normal, 3), ("uv", uv, 2)):
+        if array.ndim != 2 or array.shape[1] != width or len(array) != n:
+            return f"{name} has shape {array.shape}, expected ({n}, {width})"
+        if not np.issubdtype(array.dtype, np.floating) or not np.isfinite(array).all():
+            return f"{name} holds values that are not finite numbers (NaN or infinity)"
+    if face.ndim != 2 or face.shape[1] != 3 or not np.issubdtype(face.dtype, np.integer):
+        return f"face has shape {face.shape} and type {face.dtype}, expected (M, 3) integers"
+    if len(face) and (face.min() < 0 or face.max() >= n):
+        return f"face index out of range: [{face.min()}, {face.max()}] for {n} vertices"
+    return None
 
 
 def facing_yaw(body_vert: np.ndarray, eye_center: np.ndarray) -> float:

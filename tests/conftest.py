@@ -57,3 +57,18 @@ def smoke_labelled(smoke_run, tmp_path_factory):
 @pytest.fixture
 def smoke_config():
     return load_config(SMOKE)
+
+
+def relist(version: Path, relative: str) -> None:
+    """Record a changed file's size and sha256 in info.json, as if it had been written that way, so
+    that the content validators (not the size check every command makes first) have to catch it."""
+    import hashlib
+    import json
+
+    info = version / "info.json"
+    data = json.loads(info.read_text())
+    for entry in data["files"]:
+        if entry["path"] == relative:
+            entry["bytes"] = (version / relative).stat().st_size
+            entry["sha256"] = hashlib.sha256((version / relative).read_bytes()).hexdigest()
+    info.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")

@@ -27,7 +27,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from tests.conftest import SMOKE
+from tests.conftest import SMOKE, relist
 
 # ---------------------------------------------------------------- faults on files
 
@@ -193,14 +193,6 @@ class Fault:
         return self.fault in ("schema", "nan", "range", "duplicate") and self.reader != "info"
 
 
-def relist(version: Path, relative: str) -> None:
-    info = version / "info.json"
-    data = json.loads(info.read_text())
-    for entry in data["files"]:
-        if entry["path"] == relative:
-            entry["bytes"] = (version / relative).stat().st_size
-            entry["sha256"] = hashlib.sha256((version / relative).read_bytes()).hexdigest()
-    info.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 SCORES = "scores/train-00000.parquet"
@@ -265,3 +257,165 @@ def test_a_damaged_version_file_is_named_and_nothing_is_overwritten(fault, comma
     assert_one_clear_error(code, out, err, name, fault.problem)
     assert snapshot(version) == before
     assert not list((tmp_path / "runs").rglob("*.pt"))  # a training run that met bad data saved no model
+
+
+# ---------------------------------------------------------------- TOML inputs: configs, label specs, scenario packs
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class TomlFault:
+    fault: str
+    change: Callable[[str], str] | None  # None: the file is missing
+    problem: str
+
+
+def cut_mid_assignment(text: str) -> str:
+    """Truncate just after the `=` of the last assignment: what a half-written file looks like."""
+    last = [i for i, line in enumerate(text.splitlines()) if "=" in line and not line.lstrip().startswith("#")][-1]
+    lines = text.splitlines()
+    return "\n".join(lines[:last] + [lines[last].split("=")[0] + "="])
+
+
+def replace_line(key: str, value: str) -> Callable[[str], str]:
+    def change(text: str) -> str:
+        lines = text.splitlines()
+        index = next(i for i, line in enumerate(lines) if line.split("=")[0].strip() == key)
+        lines[index] = f"{key} = {value}"
+        return "\n".join(lines) + "\n"
+    return change
+
+
+def duplicate_line(key: str) -> Callable[[str], str]:
+    def change(text: str) -> str:
+        lines = text.splitlines()
+        index = next(i for i, line in enumerate(lines) if line.split("=")[0].strip() == key)
+        return "\n".join(lines[:index + 1] + [lines[index]] + lines[index + 1:]) + "\n"
+    return change
+
+
+TOML_FILES = {
+    # reader: (valid base file, faults)
+    "config": (SMOKE, [
+        TomlFault("truncated", cut_mid_assignment, "not valid TOML|Invalid"),
+        TomlFault("schema", replace_line("cols", '"eight"'), "grid.cols"),
+        TomlFault("nan", replace_line("spacing", "nan"), "grid.spacing"),
+        TomlFault("range", replace_line("rows", "-3"), "grid.rows"),
+        TomlFault("duplicate", duplicate_line("seed"), "not valid TOML|overwrite|duplicate"),
+        TomlFault("missing", None, "missing|not found|no such"),
+    ]),
+    "label-spec": (REPO / "labelers/specs/ec.toml", [
+        TomlFault("truncated", cut_mid_assignment, "not valid TOML|Invalid"),
+        TomlFault("schema", replace_line("window", '"five"'), "window"),
+        TomlFault("nan", replace_line("sigma", "nan"), "sigma"),
+        TomlFault("range", replace_line("border", "-1"), "border"),
+        TomlFault("duplicate", duplicate_line("window"), "not valid TOML|overwrite|duplicate"),
+        TomlFault("missing", None, "missing|not found|no such"),
+    ]),
+    "scenario-pack": (REPO / "configs/scenarios/indoor.toml", [
+        TomlFault("truncated", cut_mid_assignment, "not valid TOML|Invalid"),
+        TomlFault("schema", replace_line("occluders", '"one"'), "occluders"),
+        TomlFault("nan", replace_line("occlusion_range", "[nan, 0.7]"), "occlusion_range"),
+        TomlFault("range", replace_line("occlusion_range", "[0.1, 1.5]"), "occlusion_range"),
+        TomlFault("duplicate", duplicate_line("source"), "not valid TOML|overwrite|duplicate"),
+        TomlFault("missing", None, "missing|not found|no such"),
+    ]),
+}
+
+TOML_CASES = [pytest.param(reader, f, id=f"{reader}-{f.fault}") for reader, (_, faults) in TOML_FILES.items() for f in faults]
+
+
+@pytest.mark.parametrize("reader, fault", TOML_CASES)
+def test_a_damaged_toml_input_is_named_and_nothing_is_written(reader, fault, smoke_labelled, tmp_path, capsys):
+    base, _ = TOML_FILES[reader]
+    bad = tmp_path / f"bad-{reader}.toml"
+    if fault.change is not None:
+        bad.write_text(fault.change(base.read_text()))
+    out = tmp_path / "out"
+    if reader == "label-spec":
+        version = tmp_path / smoke_labelled.name
+        shutil.copytree(smoke_labelled, version)
+        before = snapshot(version)
+        code, stdout, err = invoke(["labels", "--data", str(version), "--spec", str(bad), "--no-figures"], capsys)
+        assert snapshot(version) == before
+    else:
+        argv = ["dataset", "--config", str(bad), "--out", str(out), "--no-progress"] if reader == "config" else \
+            ["dataset", "--config", str(SMOKE), "--set", f'scene.scenario="{bad}"', "--out", str(out), "--no-progress"]
+        code, stdout, err = invoke(argv, capsys)
+        assert not out.exists() or not any(out.rglob("*")), sorted(out.rglob("*"))
+    assert_one_clear_error(code, stdout, err, bad.name, fault.problem)
+
+
+# ---------------------------------------------------------------- the human pack
+
+BODY = "0_body_lightskinmalematerial.npz"
+
+
+def pack_copy(tmp_path: Path) -> Path:
+    """A pack whose human_01 files can be changed: links to the shared pack elsewhere."""
+    from pipelines.config import SweepConfig
+
+    source = SweepConfig().humans_dir()
+    pack = tmp_path / "humans"
+    pack.mkdir()
+    for entry in source.iterdir():
+        if entry.name == "human_01":
+            (pack / entry.name).mkdir()
+            for file in entry.iterdir():
+                (pack / entry.name / file.name).symlink_to(file.resolve())
+        else:
+            (pack / entry.name).symlink_to(entry.resolve())
+    return pack
+
+
+def replace_file(path: Path, data: bytes) -> None:
+    path.unlink()
+    path.write_bytes(data)
+
+
+def edit_mesh(change: Callable[[dict], None]) -> Callable[[Path], None]:
+    def plant(pack: Path) -> None:
+        path = pack / "human_01" / BODY
+        arrays = dict(np.load(path))
+        change(arrays)
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        replace_file(path, buffer.getvalue())
+    return plant
+
+
+def set_first(name: str, value) -> Callable[[dict], None]:
+    def change(arrays: dict) -> None:
+        arrays[name] = arrays[name].copy()
+        arrays[name].flat[0] = value if not callable(value) else value(arrays)
+    return change
+
+
+def meta_without_shapes(pack: Path) -> None:
+    path = pack / "human_01" / "meta.json"
+    meta = json.loads(path.read_text())
+    del meta["shapes"]
+    replace_file(path, json.dumps(meta).encode())
+
+
+HUMAN_FAULTS = [
+    pytest.param("truncated", lambda p: replace_file(p / "human_01" / BODY, (p / "human_01" / BODY).read_bytes()[:5000]), BODY,
+                 "unreadable mesh part", id="truncated-mesh"),
+    pytest.param("schema", meta_without_shapes, "meta.json", "incomplete character metadata, lacks key .shapes", id="schema-meta"),
+    pytest.param("schema", edit_mesh(lambda a: a.pop("uv")), BODY, "uv", id="schema-mesh"),
+    pytest.param("nan", edit_mesh(set_first("vert", float("nan"))), BODY, "NaN|not finite", id="nan-vertex"),
+    pytest.param("range", edit_mesh(set_first("face", lambda a: len(a["vert"]) + 10)), BODY, "face index|out of range", id="range-face-index"),
+    pytest.param("duplicate", lambda p: (p / "human_1").symlink_to((p / "human_02").resolve()), "human_1", "human 1.*twice|both", id="duplicate-id"),
+    pytest.param("missing", lambda p: (p / "human_01" / BODY).unlink(), BODY, "unreadable mesh part|missing", id="missing-mesh"),
+]
+
+
+@pytest.mark.parametrize("fault, plant, named, problem", HUMAN_FAULTS)
+def test_a_damaged_human_pack_is_named_and_nothing_is_written(fault, plant, named, problem, smoke_run, tmp_path, capsys):
+    pack = pack_copy(tmp_path)
+    plant(pack)
+    out = tmp_path / "out"
+    code, stdout, err = invoke(["dataset", "--config", str(SMOKE), "--set", f'assets.humans="{pack}"', "--out", str(out), "--no-progress"], capsys)
+    assert_one_clear_error(code, stdout, err, named, problem)
+    assert not out.exists() or not any(out.rglob("*")), sorted(out.rglob("*"))

@@ -14,7 +14,7 @@ CONFIG = {"dataset": {"name": "t", "seed": 3, "version": "1.0.0"}, "grid": {"col
 
 def make_info(version, config=CONFIG, detection_rate=0.5, labels=None, created_at="2026-01-01T00:00:00+00:00"):
     return DatasetInfo(codebase_version=CODEBASE_VERSION, name="t", version=version, config=config, seed=3, assets={},
-                       face_backend={}, grid={}, splits={}, counts={"cells": 6400, "detected": int(6400 * detection_rate)},
+                       face_backend={}, grid={"cols": config["grid"]["cols"], "rows": config["grid"]["rows"]}, splits={}, counts={"cells": 6400, "detected": int(6400 * detection_rate)},
                        quality={"overall": {"detection_rate": detection_rate, "rank1_unoccluded": 1.0}}, files=[],
                        created_at=created_at, code_version="x", labels=labels or {})
 

@@ -5,6 +5,8 @@ import shutil
 import pyarrow.parquet as pq
 import pytest
 
+from tests.conftest import relist
+
 from labelers.cli import main
 from labelers.reference import reference_labels
 from labelers.spec import builtin_specs, load_spec, make_spec
@@ -97,6 +99,7 @@ def test_scores_failing_the_schema_are_refused(version_dir, capsys):
     before = (version_dir / LABELS_FILE).read_bytes()
     path = open_version(version_dir).scores_files("train")[0]
     pq.write_table(pq.read_table(path).drop_columns(["score"]), path)
+    relist(version_dir, f"scores/{path.name}")
     assert main(["--data", str(version_dir), "--method", "all"]) == 2
     assert "columns differ" in capsys.readouterr().err
     assert (version_dir / LABELS_FILE).read_bytes() == before

@@ -7,7 +7,7 @@ from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, DatasetE
 
 def make_info(**changes):
     fields = dict(codebase_version=CODEBASE_VERSION, name="t", version="v1.0.0-abcdef12", config={}, seed=0, assets={},
-                  face_backend={}, grid={}, splits={}, counts={}, quality={}, files=[], created_at="now", code_version="x")
+                  face_backend={}, grid={"cols": 20, "rows": 20}, splits={}, counts={}, quality={}, files=[], created_at="now", code_version="x")
     fields.update(changes)
     return DatasetInfo(**fields)
 

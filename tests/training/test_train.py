@@ -7,6 +7,8 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
+from tests.conftest import relist
+
 from schemas.info import LABELS_FILE, open_version
 from training import experiments, train
 from training.data import DataError, DataSpec, batches, label_index
@@ -25,6 +27,7 @@ def test_labels_join_by_key_whatever_the_row_order(smoke_labelled, tmp_path):
     before = label_index(open_version(copy), "ec")
     table = pq.read_table(copy / LABELS_FILE)
     pq.write_table(table.take(list(reversed(range(table.num_rows)))), copy / LABELS_FILE)
+    relist(copy, LABELS_FILE)
     after = label_index(open_version(copy), "ec")
     assert before.targets.keys() == after.targets.keys()
     for key, (h, v) in before.targets.items():
@@ -93,6 +96,7 @@ def test_corrupt_shard_is_named_and_no_checkpoint_is_half_written(smoke_labelled
     shutil.copytree(smoke_labelled, copy)
     shard = open_version(copy).shard_files("train")[0]
     shard.write_bytes(shard.read_bytes()[:3000] + b"\x00garbage" * 200)
+    relist(copy, f"shards/{shard.name}")  # past the size check: the streaming reader must catch it
     assert run(copy, tmp_path / "runs", "--max-steps", "3", "--name", "r") == 2
     err = capsys.readouterr().err
     assert shard.name in err
