@@ -14,7 +14,6 @@ DATA ?= $(OUT)/default/latest
 METHOD ?=
 SPEC ?=
 export MUJOCO_GL ?= egl
-export LP_NUM_THREADS ?= 1
 export OMP_WAIT_POLICY ?= PASSIVE
 export PYTHONUNBUFFERED := 1
 

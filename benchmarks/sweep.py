@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("LP_NUM_THREADS", "1")
 
 from pipelines.config import load_config  # noqa: E402
 from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
@@ -39,7 +38,7 @@ PARTS = ("render", "occlusion", "detect", "embed", "encode", "write")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenes", type=int, default=4, help="scenes per worker-count run (default: %(default)s)")
+    parser.add_argument("--scenes", type=int, default=8, help="scenes per worker-count run (default: %(default)s)")
     parser.add_argument("--grid", type=int, default=12, help="grid cells per side (default: %(default)s)")
     parser.add_argument("--repeats", type=int, default=1, help="alternating rounds; the best of each is kept (default: %(default)s)")
     parser.add_argument("--engines", default="local,ray", help="engines to compare (default: %(default)s)")

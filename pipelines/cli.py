@@ -14,19 +14,19 @@ import os
 import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("LP_NUM_THREADS", "1")
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from pipelines.config import ConfigError, load_config  # noqa: E402
 from pipelines.gallery import GalleryError  # noqa: E402
 from pipelines.humans import HumanPackError  # noqa: E402
 from pipelines.occluders import OccluderPoolError  # noqa: E402
+from pipelines.pools import WorkerDied  # noqa: E402
 from pipelines.ray_engine import RayUnavailable  # noqa: E402
 from pipelines.splits import SplitError  # noqa: E402
 from schemas.info import DatasetError  # noqa: E402
 from schemas.tables import SchemaError  # noqa: E402
 
-USER_ERRORS = (ConfigError, HumanPackError, OccluderPoolError, DatasetError, SchemaError, SplitError, GalleryError, RayUnavailable)
+USER_ERRORS = (ConfigError, HumanPackError, OccluderPoolError, DatasetError, SchemaError, SplitError, GalleryError, RayUnavailable, WorkerDied)
 
 
 def get_args_parser() -> argparse.ArgumentParser:

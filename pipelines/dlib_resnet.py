@@ -30,8 +30,11 @@ from torch import nn
 CHIP_SIZE = 150  # input_rgb_image_sized<150>
 CHIP_PADDING = 0.25  # dlib's compute_face_descriptor default
 
-LAYER_NAMES = (b"input_rgb_image_sized", b"con_4", b"affine_", b"relu_", b"max_pool_2", b"avg_pool_2", b"add_prev_", b"fc_2", b"loss_metric_2")
-_LAYER_PATTERN = re.compile(b"|".join(re.escape(bytes([1, len(n)]) + n) for n in LAYER_NAMES))
+# dlib's serialised layer names (as written by dlib 19.x/20.x) -> our record kinds
+LAYER_KINDS = {"input_rgb_image_sized": "input", "con_4": "con", "affine_": "affine", "relu_": "relu", "max_pool_2": "max_pool",
+               "avg_pool_2": "avg_pool", "add_prev_": "add_prev", "fc_2": "fc", "loss_metric_2": "loss_metric"}
+# a name is stored as its compact length (b"\x01" + one byte) then the characters
+_LAYER_PATTERN = re.compile(b"|".join(re.escape(bytes([1, len(n)]) + n.encode()) for n in LAYER_KINDS))
 
 
 class ModelFileError(ValueError):
@@ -107,7 +110,7 @@ def read_records(path: Path) -> list[Record]:
             values = {"outputs": outputs, "inputs": inputs, "params": reader.tensor().reshape(-1)}
         else:
             values = {}
-        records.append(Record(name.rstrip("_0123456789") if name != "input_rgb_image_sized" else "input", values))
+        records.append(Record(LAYER_KINDS[name], values))
     return records
 
 

@@ -9,8 +9,6 @@ finished scene itself (atomically), so a killed sweep loses at most the scenes i
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +17,7 @@ from tqdm import tqdm
 
 from pipelines.config import SweepConfig
 from pipelines.gallery import Gallery
+from pipelines.pools import process_map
 from pipelines.splits import AssetPools
 from pipelines.sweep import ScenePlan, SceneWorker, scenario_objects
 from pipelines.writers import write_scene_result
@@ -61,7 +60,6 @@ _VERSION_DIR: Path | None = None
 
 
 def _init_worker(context: WorkerContext, version_dir: Path) -> None:
-    os.environ.setdefault("LP_NUM_THREADS", "1")  # Mesa llvmpipe: one render thread per worker
     import torch
 
     torch.set_num_threads(1)  # the embedding network: one thread per worker, workers fill the cores
@@ -110,9 +108,8 @@ def run_scenes(plans: list[ScenePlan], context: WorkerContext, version_dir: Path
             for plan in plans:
                 record(_run_scene(plan))
         else:
-            with mp.get_context("spawn").Pool(workers, initializer=_init_worker, initargs=(context, version_dir)) as pool:
-                for outcome in pool.imap_unordered(_run_scene, plans):
-                    record(outcome)
+            for outcome in process_map(_init_worker, (context, version_dir), _run_scene, plans, workers):
+                record(outcome)
     finally:
         bar.close()
         global _WORKER

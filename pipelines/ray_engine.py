@@ -14,7 +14,9 @@ from __future__ import annotations
 import os
 from typing import Callable, Iterable, Iterator
 
-ENV = {k: os.environ.get(k, v) for k, v in (("MUJOCO_GL", "egl"), ("LP_NUM_THREADS", "1"), ("OMP_WAIT_POLICY", "PASSIVE"),
+from pipelines.pools import RESUME_HINT, WorkerDied
+
+ENV = {k: os.environ.get(k, v) for k, v in (("MUJOCO_GL", "egl"), ("OMP_WAIT_POLICY", "PASSIVE"),
                                               ("OMP_NUM_THREADS", "1"))}
 
 
@@ -48,6 +50,8 @@ def ray_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, wor
     actors = [Worker.remote() for _ in range(workers)]
     try:
         yield from ActorPool(actors).map(lambda actor, item: actor.run.remote(item), list(items))
+    except ray.exceptions.RayActorError as exc:
+        raise WorkerDied(f"a Ray worker died ({type(exc).__name__}); {RESUME_HINT}") from None
     finally:
         for actor in actors:
             ray.kill(actor)

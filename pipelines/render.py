@@ -17,6 +17,9 @@ from dataclasses import dataclass
 from functools import cache
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# Mesa llvmpipe rasterises in the calling thread: identical pixels, and ~20% faster per worker than
+# one raster thread (no hand-off per frame); parallelism comes from one worker per core.
+os.environ.setdefault("LP_NUM_THREADS", "0")
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402

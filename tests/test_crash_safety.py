@@ -92,3 +92,19 @@ def test_killed_labels_leave_the_old_table_or_the_new_one(smoke_labelled, tmp_pa
     info = open_version(copy).info
     entry = next(f for f in info.files if f["path"] == "labels.parquet")
     assert entry["sha256"] == sha256_file(copy / "labels.parquet")
+
+
+def test_a_worker_killed_mid_scene_stops_the_sweep_with_an_error_and_the_rerun_finishes(smoke_run, tmp_path):
+    """A worker dying (here: SIGKILL in the worker's scene write) must not hang the driver."""
+    _, reference = smoke_run
+    process = sweep(tmp_path, workers=2, failpoint="scene_write:1")
+    process.wait(timeout=600)
+    err = process.stderr.read().decode()
+    assert process.returncode == 2, err[-2000:]
+    assert "worker process died" in err and "rerun the same command" in err
+    final = sweep(tmp_path, workers=2)
+    final.wait(timeout=600)
+    assert final.returncode == 0, final.stderr.read().decode()[-2000:]
+    resumed = open_version(tmp_path / "smoke" / reference.name)
+    for entry in open_version(reference).info.files:
+        assert sha256_file(resumed.path / entry["path"]) == entry["sha256"], entry["path"]

@@ -111,7 +111,6 @@ _WORKER: EpisodeWorker | None = None
 def init_worker(setup: EpisodeSetup) -> None:
     import os
 
-    os.environ.setdefault("LP_NUM_THREADS", "1")
     import torch
 
     torch.set_num_threads(1)

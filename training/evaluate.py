@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import os
 import sys
 from pathlib import Path
@@ -31,6 +30,7 @@ from pipelines.face import backend_for  # noqa: E402
 from pipelines.gallery import build_gallery  # noqa: E402
 from pipelines.humans import HumanPack  # noqa: E402
 from pipelines.observe import Observer  # noqa: E402
+from pipelines.pools import WorkerDied, process_map  # noqa: E402
 from pipelines.ray_engine import RayUnavailable, ray_map  # noqa: E402
 from pipelines.render import Renderer  # noqa: E402
 from pipelines.scenarios import ScenarioError  # noqa: E402
@@ -43,7 +43,7 @@ from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_work
 from training.eval_report import summarise, write_results  # noqa: E402
 from training.policies import POLICIES  # noqa: E402
 
-USER_ERRORS = (DatasetError, SchemaError, CheckpointError, ConfigError, ScenarioError, RayUnavailable)
+USER_ERRORS = (DatasetError, SchemaError, CheckpointError, ConfigError, ScenarioError, RayUnavailable, WorkerDied)
 
 
 class EvalError(ValueError):
@@ -125,10 +125,9 @@ def main(args: argparse.Namespace) -> int:
                 rows += run_episode(plan)
                 bar.update(1)
         else:
-            with mp.get_context("spawn").Pool(args.workers, initializer=init_worker, initargs=(setup,)) as pool:
-                for result in pool.imap(run_episode, plans):  # ordered: same table whatever the worker count
-                    rows += result
-                    bar.update(1)
+            for result in process_map(init_worker, (setup,), run_episode, plans, args.workers, ordered=True):
+                rows += result  # ordered: same table whatever the worker count
+                bar.update(1)
     table = EPISODES.from_rows(rows)
     write_table(table, out / "episodes.parquet", EPISODES)
     summary = {**meta, "scenario": scenario, "start": args.start, "step_size": setup.step_size, "seed": args.seed,
