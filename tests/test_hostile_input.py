@@ -295,32 +295,24 @@ def duplicate_line(key: str) -> Callable[[str], str]:
     return change
 
 
-TOML_FILES = {
-    # reader: (valid base file, faults)
-    "config": (SMOKE, [
+def toml_faults(schema: tuple[str, str, str], nan: tuple[str, str, str], out_of_range: tuple[str, str, str], duplicate: str) -> list[TomlFault]:
+    """The six faults of one TOML reader; the middle ones as (key, bad value, what the message must name)."""
+    return [
         TomlFault("truncated", cut_mid_assignment, "not valid TOML|Invalid"),
-        TomlFault("schema", replace_line("cols", '"eight"'), "grid.cols"),
-        TomlFault("nan", replace_line("spacing", "nan"), "grid.spacing"),
-        TomlFault("range", replace_line("rows", "-3"), "grid.rows"),
-        TomlFault("duplicate", duplicate_line("seed"), "not valid TOML|overwrite|duplicate"),
+        *(TomlFault(name, replace_line(key, value), needle) for name, (key, value, needle) in
+          (("schema", schema), ("nan", nan), ("range", out_of_range))),
+        TomlFault("duplicate", duplicate_line(duplicate), "not valid TOML|overwrite|duplicate"),
         TomlFault("missing", None, "missing|not found|no such"),
-    ]),
-    "label-spec": (REPO / "labelers/specs/ec.toml", [
-        TomlFault("truncated", cut_mid_assignment, "not valid TOML|Invalid"),
-        TomlFault("schema", replace_line("window", '"five"'), "window"),
-        TomlFault("nan", replace_line("sigma", "nan"), "sigma"),
-        TomlFault("range", replace_line("border", "-1"), "border"),
-        TomlFault("duplicate", duplicate_line("window"), "not valid TOML|overwrite|duplicate"),
-        TomlFault("missing", None, "missing|not found|no such"),
-    ]),
-    "scenario-pack": (REPO / "configs/scenarios/indoor.toml", [
-        TomlFault("truncated", cut_mid_assignment, "not valid TOML|Invalid"),
-        TomlFault("schema", replace_line("occluders", '"one"'), "occluders"),
-        TomlFault("nan", replace_line("occlusion_range", "[nan, 0.7]"), "occlusion_range"),
-        TomlFault("range", replace_line("occlusion_range", "[0.1, 1.5]"), "occlusion_range"),
-        TomlFault("duplicate", duplicate_line("source"), "not valid TOML|overwrite|duplicate"),
-        TomlFault("missing", None, "missing|not found|no such"),
-    ]),
+    ]
+
+
+TOML_FILES = {  # reader: (valid base file, faults)
+    "config": (SMOKE, toml_faults(("cols", '"eight"', "grid.cols"), ("spacing", "nan", "grid.spacing"), ("rows", "-3", "grid.rows"), "seed")),
+    "label-spec": (REPO / "labelers/specs/ec.toml", toml_faults(("window", '"five"', "window"), ("sigma", "nan", "sigma"),
+                                                              ("border", "-1", "border"), "window")),
+    "scenario-pack": (REPO / "configs/scenarios/indoor.toml", toml_faults(("occluders", '"one"', "occluders"),
+                                                                        ("occlusion_range", "[nan, 0.7]", "occlusion_range"),
+                                                                        ("occlusion_range", "[0.1, 1.5]", "occlusion_range"), "source")),
 }
 
 TOML_CASES = [pytest.param(reader, f, id=f"{reader}-{f.fault}") for reader, (_, faults) in TOML_FILES.items() for f in faults]
