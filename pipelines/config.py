@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,10 @@ CACHE_ENV = "ACTIVEFACE_CACHE"
 
 class ConfigError(ValueError):
     """A configuration key or value is invalid (the message names it and the fix)."""
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(message)
+        self.key = key  # the dotted config key at fault, when there is one
 
 
 @dataclass(frozen=True)
@@ -211,13 +214,13 @@ def validate(config: SweepConfig) -> SweepConfig:
     ]
     for key, ok, allowed in checks:
         if not ok:
-            raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}")
+            raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}", key)
     from pipelines.scenarios import ScenarioError
 
     try:
         pack = config.scenario_pack()
     except ScenarioError as exc:
-        raise ConfigError(f"config key 'scene.scenario': {exc}") from exc
+        raise ConfigError(f"config key 'scene.scenario': {exc}", "scene.scenario") from exc
     if pack.distance_range[1] >= c.grid.distance:
         raise ConfigError(f"scenario {pack.name!r}: distance_range {list(pack.distance_range)} must stay below grid.distance {c.grid.distance}")
     return config
@@ -243,7 +246,7 @@ def _build(cls: type, data: dict[str, Any], where: str) -> Any:
     unknown = sorted(set(data) - set(fields))
     if unknown:
         full = f"{where}.{unknown[0]}" if where else unknown[0]
-        raise ConfigError(f"unknown config key {full!r}; valid keys here: {sorted(fields)}")
+        raise ConfigError(f"unknown config key {full!r}; valid keys here: {sorted(fields)}", full)
     kwargs = {}
     for name, value in data.items():
         key = f"{where}.{name}" if where else name
@@ -274,7 +277,7 @@ def _coerce(value: Any, hint: Any, key: str) -> Any:
     elif getattr(hint, "__origin__", None) is tuple:
         if isinstance(value, (list, tuple)) and len(value) == len(hint.__args__):
             return tuple(_coerce(v, t, key) for v, t in zip(value, hint.__args__))
-    raise ConfigError(f"config key {key!r}: value {value!r} is not a valid {_type_name(hint)}")
+    raise ConfigError(f"config key {key!r}: value {value!r} is not a valid {_type_name(hint)}", key)
 
 
 def _type_name(hint: Any) -> str:
@@ -332,8 +335,6 @@ def load_config(path: str | os.PathLike | None = None, overrides: list[str] | No
     try:
         return config_from_dict(data, overrides)
     except ConfigError as exc:  # name the file, unless the bad value came from an override
-        key = re.search(r"config key '([^']+)'", str(exc))
-        overridden = {o.split("=", 1)[0].strip() for o in overrides or []}
-        if key and key.group(1) in overridden:
+        if exc.key is not None and exc.key in {o.split("=", 1)[0].strip() for o in overrides or []}:
             raise
-        raise ConfigError(f"{path}: {exc}") from exc
+        raise ConfigError(f"{path}: {exc}", exc.key) from exc

@@ -22,6 +22,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from schemas.failpoints import hit
+from schemas.info import LABELS_FILE, SCENES_FILE, SCORES_DIR
 
 
 class SchemaError(ValueError):
@@ -319,8 +320,6 @@ TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES, EPISODES)}
 def check_version_tables(version) -> None:
     """Read and validate every table of a version (scenes, scores, labels): the first bad one
     raises SchemaError naming it. Commands that write into a version call this first."""
-    from schemas.info import LABELS_FILE, SCENES_FILE, SCORES_DIR
-
     read_table(version.file(SCENES_FILE), SCENES)
     files = version.scores_files()
     if not files:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 import shutil
 import tarfile
 from dataclasses import dataclass
@@ -114,7 +115,7 @@ def json_with_duplicate_key(path: Path) -> None:
 
 
 def set_nan_seed(path: Path) -> None:
-    text, count = __import__("re").subn(r'\n  "seed": \d+', '\n  "seed": NaN', path.read_text())
+    text, count = re.subn(r'\n  "seed": \d+', '\n  "seed": NaN', path.read_text())
     assert count == 1
     path.write_text(text)
 
@@ -156,9 +157,6 @@ def invoke(argv: list[str], capsys) -> tuple[int, str, str]:
     except SystemExit as exc:  # argparse
         code = exc.code
     out, err = capsys.readouterr()
-    if __import__("os").environ.get("SHOW_ERRORS"):
-        with capsys.disabled():
-            print("\n", argv[0], "->", code, (err or out).strip()[-400:])
     return code, out, err
 
 
@@ -171,7 +169,7 @@ def assert_one_clear_error(code: int, out: str, err: str, names: str, problem: s
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: "), f"expected one error line, got {lines}"
     assert names in lines[0], f"{names!r} not named in {lines[0]!r}"
-    assert __import__("re").search(problem, lines[0]), f"problem {problem!r} not in {lines[0]!r}"
+    assert re.search(problem, lines[0]), f"problem {problem!r} not in {lines[0]!r}"
 
 
 # ---------------------------------------------------------------- the dataset-version matrix
