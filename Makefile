@@ -97,6 +97,7 @@ test-fast: setup
 bench: setup assets
 	$(PY) -m benchmarks.labels
 	$(PY) -m benchmarks.train --data $(DATA)
+	$(PY) -m benchmarks.window
 	$(PY) -m benchmarks.sweep
 	$(PY) -m benchmarks.memory
 

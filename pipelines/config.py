@@ -11,6 +11,7 @@ what is allowed, before any rendering starts.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tomllib
 from dataclasses import dataclass, field
@@ -65,6 +66,13 @@ class CameraSection:
     fovy: float = 20.0  # vertical field of view, degrees (face box ~90-130 px at 2 m)
     near: float = 0.05  # m; explicit so that close occluders are not clipped
     far: float = 50.0
+    # "face": render only a window around the projected face, with an off-centre frustum of the same
+    # camera; "full": the whole frame (equivalence checks, debugging).
+    window: str = "face"
+    # The render window: a square this many projected face heights wide. 2.5: the saved crop reaches at
+    # most 1.23 face heights from the projected centre (6 default scenes, 2400 cells:
+    # benchmarks/results/window.json); it also holds the detection window and the alignment chip.
+    window_scale: float = 2.5
 
 
 @dataclass(frozen=True)
@@ -79,7 +87,11 @@ class FaceSection:
     backend: str = "dlib"
     runtime: str = "torch"  # runs dlib's ResNet weights: "torch" (fast, same network) or "dlib" itself
     upsample: int = 0  # HOG pyramid upsampling
-    roi_scale: float = 3.0  # detection window, in projected face sizes, around the projected face
+    # Detection window: a square this many projected face heights wide around the projected face.
+    # The detector box reaches at most 0.71 face heights; HOG cost grows with the area: 1.8 instead of
+    # 2.5 detects 4.6 instead of 7.7 ms per cell and 65.7 % instead of 66.7 % of cells
+    # (benchmarks.sweep, 3 scenes x 10x10, both paths).
+    roi_scale: float = 1.8
     crop_height: int = 160
     crop_width: int = 128
     crop_margin: float = 0.25  # crop = box grown by this fraction on each side
@@ -167,7 +179,27 @@ def _resolve(value: str) -> Path:
     return path if path.is_absolute() else Path.cwd() / path
 
 
+# Measured by benchmarks/window.py on default scenes (results/window.json): the detector's box is at
+# most FACE_BOX_SIZE projected face heights wide (1.20) and its centre typically within FACE_BOX_OFFSET
+# (median 0.035, max 0.15); with them crop_reach() gives 1.23 for the default crop, the measured maximum.
+# FACE_HEIGHT_MAX bounds the pack's faces (0.15-0.16 m chin to brow).
+FACE_BOX_SIZE, FACE_BOX_OFFSET, FACE_HEIGHT_MAX = 1.2, 0.1, 0.2
+
+
+def crop_reach(face: "FaceSection") -> float:
+    """How far the saved crop reaches from the projected face centre, in face heights (see crop_box)."""
+    aspect = max(face.crop_height / face.crop_width, face.crop_width / face.crop_height)
+    return FACE_BOX_OFFSET + 0.5 * FACE_BOX_SIZE * (1 + 2 * face.crop_margin) * aspect
+
+
+def window_pixels(config: "SweepConfig") -> float:
+    """Side of the render window in pixels for the largest face at the nearest camera distance."""
+    focal = (config.camera.height / 2.0) / math.tan(math.radians(config.camera.fovy) / 2.0)
+    return config.camera.window_scale * FACE_HEIGHT_MAX * focal / min(config.grid.distance, config.gallery.distance)
+
+
 AIMS = ("straight", "face")
+WINDOWS = ("face", "full")
 ENGINES = ("local", "ray")
 BACKENDS = ("dlib",)
 RUNTIMES = ("torch", "dlib")
@@ -188,12 +220,20 @@ def validate(config: SweepConfig) -> SweepConfig:
         ("camera.height", 32 <= c.camera.height <= 4096, "between 32 and 4096 pixels"),
         ("camera.fovy", 1 <= c.camera.fovy <= 120, "between 1 and 120 degrees"),
         ("camera.near", 0 < c.camera.near < c.camera.far, "> 0 and below camera.far"),
+        ("camera.window", c.camera.window in WINDOWS, f"one of {list(WINDOWS)}"),
         ("scene.scale_jitter", 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
         ("scene.placement_steps", 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
         ("face.backend", c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
         ("face.runtime", c.face.runtime in RUNTIMES, f"one of {list(RUNTIMES)}"),
         ("face.upsample", 0 <= c.face.upsample <= 2, "0, 1 or 2"),
-        ("face.roi_scale", c.face.roi_scale >= 1.2, ">= 1.2"),
+        ("camera.window_scale", c.camera.window_scale >= 2 * crop_reach(c.face),
+         f">= {2 * crop_reach(c.face):.2f}, so that the window holds the {c.face.crop_height}x{c.face.crop_width} crop "
+         f"with face.crop_margin {c.face.crop_margin} (or lower the margin)"),
+        ("camera.window_scale", window_pixels(c) <= min(c.camera.width, c.camera.height),
+         f"small enough that the window ({window_pixels(c):.0f} px for a {FACE_HEIGHT_MAX} m face at "
+         f"{min(c.grid.distance, c.gallery.distance)} m) fits the {c.camera.width}x{c.camera.height} frame"),
+        ("face.roi_scale", 1.6 <= c.face.roi_scale <= c.camera.window_scale,
+         f"between 1.6 (the detector box reaches 0.71 face heights) and camera.window_scale {c.camera.window_scale}"),
         ("face.crop_height", 16 <= c.face.crop_height <= 1024, "between 16 and 1024"),
         ("face.crop_width", 16 <= c.face.crop_width <= 1024, "between 16 and 1024"),
         ("face.crop_margin", 0 <= c.face.crop_margin <= 1, "in [0, 1]"),

@@ -33,6 +33,13 @@ class Detection:
     confidence: float
     landmarks: np.ndarray  # (5, 2) pixels
 
+    def shifted(self, dx: int, dy: int) -> "Detection":
+        """The same detection in an image whose origin lies at (-dx, -dy) of this one."""
+        if dx == 0 and dy == 0:
+            return self
+        x0, y0, x1, y1 = self.box
+        return Detection((x0 + dx, y0 + dy, x1 + dx, y1 + dy), self.confidence, self.landmarks + np.array([dx, dy], np.float32))
+
 
 class FaceBackend(Protocol):
     name: str

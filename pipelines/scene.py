@@ -32,6 +32,9 @@ if TYPE_CHECKING:
 
 GROUP_HUMAN, GROUP_OCCLUDER, GROUP_FACE_MASK, GROUP_BACKDROP = 0, 1, 2, 3
 EXTENT = 10.0  # fixed model extent (m): znear/zfar are fractions of it
+# The floor is drawn as a grid of quads this far apart (m): 2 m instead of 0.1 m draws 400x fewer
+# vertices (~2 ms per frame on llvmpipe) and changes no pixel (directional lights light a plane evenly).
+FLOOR_GRID = 2.0
 
 
 @dataclass(frozen=True)
@@ -76,7 +79,7 @@ def _add_backdrop(spec: mujoco.MjSpec) -> None:
                      rgb1=[0.45, 0.42, 0.38], rgb2=[0.35, 0.33, 0.30], width=256, height=256)
     material = spec.add_material(name="floor", texrepeat=[8, 8])
     material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "floor"
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, 0.1], material="floor", group=GROUP_BACKDROP, contype=0, conaffinity=0)
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[20, 20, FLOOR_GRID], material="floor", group=GROUP_BACKDROP, contype=0, conaffinity=0)
     spec.worldbody.add_light(pos=[4, 1.5, 4], dir=[-0.7, -0.25, -0.6], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                              castshadow=0, diffuse=[0.6, 0.6, 0.6], specular=[0.1, 0.1, 0.1], ambient=[0.25, 0.25, 0.25])
     spec.worldbody.add_light(pos=[3, -2, 2], dir=[-0.8, 0.5, -0.2], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,

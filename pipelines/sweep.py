@@ -81,7 +81,7 @@ def crop_box(box: tuple[int, int, int, int], margin: float, height: int, width: 
 def encode_crops(view: View, config: SweepConfig) -> tuple[bytes, bytes]:
     """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
     face = config.face
-    region = tuple(int(round(v)) for v in crop_box(view.detection.box, face.crop_margin, face.crop_height, face.crop_width))
+    region = view.frame.local(tuple(int(round(v)) for v in crop_box(view.detection.box, face.crop_margin, face.crop_height, face.crop_width)))
     size = (face.crop_width, face.crop_height)
     rgb = Image.fromarray(view.frame.rgb).crop(region).resize(size, Image.BILINEAR)
     depth_m = Image.fromarray(view.frame.depth, mode="F").crop(region).resize(size, Image.NEAREST)
@@ -143,6 +143,9 @@ class SceneWorker:
         scene = build_scene(human, [d.placement for d in drawn], config.camera)
         self.renderer.bind(scene)
         center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
+        # Placement measures occlusion on the full frame whatever camera.window says: its bisection
+        # would otherwise turn 1e-4 rasteriser differences into other object positions (~2 % of a sweep).
+        self.renderer.set_window(None)
         placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene.placement_steps)
         scene.set_camera(center)
         center_occlusion, _ = self.renderer.face_occlusion()
@@ -186,7 +189,7 @@ class SceneWorker:
                     timings[name] = timings.get(name, 0.0) + seconds
                 if view.detection is not None:
                     start = time.perf_counter()
-                    chips.append(backend.chip(view.frame.rgb, view.detection))
+                    chips.append(self.observer.chip(view))
                     timings["embed"] = timings.get("embed", 0.0) + time.perf_counter() - start
                     start = time.perf_counter()
                     crops.append(encode_crops(view, config))

@@ -13,6 +13,9 @@ from tests.conftest import SMOKE
         (["--set", "grid.spacing=0"], "'grid.spacing'"),
         (["--set", "splits.holdout=2"], "unknown config key 'splits.holdout'"),
         (["--set", "grid.aim=up"], "'grid.aim'"),
+        (["--set", "camera.window_scale=1.5"], "'camera.window_scale'"),  # cannot hold the crop
+        (["--set", "camera.window_scale=4"], "fits the 640x480 frame"),
+        (["--set", "camera.window=half"], "'camera.window'"),
         (["--humans", "/nonexistent/humans"], "human pack not found"),
         (["--set", 'assets.objects="/nonexistent/objects"'], "make assets"),
     ],

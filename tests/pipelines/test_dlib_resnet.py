@@ -33,9 +33,9 @@ def faces():
             scene.set_camera(human.face_center + config.gallery.distance * direction, forward=-direction)
             view = observer.look(scene, human, embed=False, occlusion=False)
             assert view.detection is not None
-            chips.append(dlib_backend.chip(view.frame.rgb, view.detection))
+            chips.append(observer.chip(view))
             # dlib's own path: chip extraction and network inside compute_face_descriptor
-            d = view.detection
+            d = view.detection.shifted(-view.frame.origin[0], -view.frame.origin[1])  # into the rendered window
             points = [dlib.point(int(round(x)), int(round(y))) for x, y in d.landmarks]
             shape = dlib.full_object_detection(dlib.rectangle(*d.box), points)
             reference.append(np.asarray(dlib_backend.encoder.compute_face_descriptor(view.frame.rgb, shape), np.float32))
