@@ -3,12 +3,13 @@
     python -m benchmarks.window                 # writes benchmarks/results/window.json
     python -m benchmarks.window --scenes 6 --grid 20
 
-Renders full frames (`camera.window = "full"`) with a wide detection window (roi 3.0) on
+Renders full frames (`camera.window = "full"`) with a wide detection window (3.0) on
 default scenes and measures, for every detected cell, how far from the projected face
 centre the detector box, the saved crop, dlib's alignment chip and the face mask reach,
-in units of the projected face height (what `face.roi_scale` counts in). It also re-runs
-the detector in narrower windows on the same pixels and counts how often the result
-changes. The smallest safe `face.roi_scale` is twice the largest reach.
+in projected face heights (the unit of `camera.window_scale` and `face.roi_scale`). It
+also re-runs the detector in narrower windows on the same pixels and counts how often
+the result changes. The smallest safe `camera.window_scale` is twice the largest reach;
+the detector box alone bounds `face.roi_scale`.
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=RESULTS / "window.json", help="result JSON (default: %(default)s)")
     args = parser.parse_args(argv)
 
-    config = load_config("configs/default.toml", ["camera.window=full", f"face.roi_scale={WIDE}", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
+    config = load_config("configs/default.toml", ["camera.window=full", f"camera.window_scale={WIDE}", f"face.roi_scale={WIDE}", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
     inputs = resolve_inputs(config)
     renderer = Renderer(config.camera.width, config.camera.height)
     gallery = build_gallery(inputs.pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
@@ -137,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "setup": {"config": "configs/default.toml", "scenes": args.scenes, "grid": args.grid, "cells": cells, "detected": detected,
                   "wide_roi_scale": WIDE},
         "reach_face_heights": summary,
-        "smallest_safe_roi_scale": round(2 * needed, 3),
+        "smallest_safe_window_scale": round(2 * needed, 3),
         "detections_changed_by_narrower_window": {str(k): v for k, v in changed.items()},
         "detections_changed_fraction": {str(k): round(v / cells, 5) for k, v in changed.items()},
     }

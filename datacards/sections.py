@@ -23,6 +23,15 @@ def _table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
+def render_path(config: dict) -> str:
+    """How each cell was rendered: the face window (with its sizes) or the full frame."""
+    camera, face = config["camera"], config["face"]
+    if camera.get("window", "full") == "full":
+        return f"full frame; detection in a window {face['roi_scale']} face heights wide"
+    return (f"face window: {camera['window_scale']} projected face heights wide, off-centre frustum of the same camera; "
+            f"detection in {face['roi_scale']} face heights")
+
+
 def made_table(info: DatasetInfo) -> str:
     face = info.face_backend
     rows = [
@@ -32,6 +41,7 @@ def made_table(info: DatasetInfo) -> str:
         ("scenario", info.config["scene"]["scenario"]),
         ("grid", f"{info.grid['cols']}x{info.grid['rows']}, {info.grid['spacing']} m spacing, {info.grid['distance']} m, aim {info.grid['aim']}"),
         ("camera", f"{info.config['camera']['width']}x{info.config['camera']['height']}, vertical FOV {info.config['camera']['fovy']}°, near {info.config['camera']['near']} m"),
+        ("render path", render_path(info.config)),
         ("face backend", f"{face.get('detector')} (upsample {face.get('upsample')}), {face.get('alignment')}, {face.get('embedding')}, dlib {face.get('dlib_version')}"),
         ("score", "exp(−L2 distance to the nearest gallery embedding); gallery: 5 unoccluded views per human"),
     ]

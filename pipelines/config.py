@@ -181,7 +181,7 @@ def _resolve(value: str) -> Path:
 
 # Measured by benchmarks/window.py on default scenes (results/window.json): the detector's box is at
 # most FACE_BOX_SIZE projected face heights wide (1.20) and its centre typically within FACE_BOX_OFFSET
-# (median 0.035, max 0.15); with them crop_reach() gives 1.23 for the default crop, the measured maximum.
+# (median 0.04, max 0.16); with them crop_reach() gives 1.23 for the default crop, the measured maximum.
 # FACE_HEIGHT_MAX bounds the pack's faces (0.15-0.16 m chin to brow).
 FACE_BOX_SIZE, FACE_BOX_OFFSET, FACE_HEIGHT_MAX = 1.2, 0.1, 0.2
 

@@ -41,6 +41,7 @@ def test_card_front_matter_and_sections(carded):
                     "## Limitations and biases", "## How to load it", "## Citation"):
         assert heading in body
     assert "pybullet==3.2.7" in body and "research-only" in body.lower()
+    assert "| render path | face window: 2.5 projected face heights wide" in body  # provenance of the render path
     assert "figures/samples.png" in body and (carded / "figures" / "samples.png").is_file()
     assert check_card(open_version(carded)) == []
 
@@ -121,3 +122,12 @@ def test_verify_checks_the_image_mirror(carded, tmp_path):
     problems = verify_version(copy).problems
     assert any("images/: 1 detected cells missing from the mirror" in p for p in problems)
     assert any(p.startswith(f"images/{mirror.name}: sha256 mismatch") for p in problems)
+
+
+def test_render_path_row_reads_old_and_full_frame_configs():
+    from datacards.sections import render_path
+
+    old = {"camera": {"width": 640}, "face": {"roi_scale": 3.0}}  # versions made before camera.window existed
+    assert render_path(old).startswith("full frame")
+    full = {"camera": {"window": "full", "window_scale": 2.5}, "face": {"roi_scale": 1.8}}
+    assert render_path(full) == "full frame; detection in a window 1.8 face heights wide"
