@@ -22,10 +22,7 @@ from tqdm import tqdm  # noqa: E402
 from benchmarks.results import RESULTS, write_result  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
-from pipelines.face import backend_for  # noqa: E402
-from pipelines.gallery import build_gallery  # noqa: E402
-from pipelines.observe import Observer  # noqa: E402
-from pipelines.render import Renderer  # noqa: E402
+from pipelines.gallery import render_gallery  # noqa: E402
 from pipelines.splits import split_assets  # noqa: E402
 from pipelines.sweep import SceneWorker, plan_scenes, scenario_objects  # noqa: E402
 from pipelines.writers import write_scene_result  # noqa: E402
@@ -46,9 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     config = load_config(None, [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
     inputs = resolve_inputs(config)
-    renderer = Renderer(config.camera.width, config.camera.height)
-    gallery = build_gallery(inputs.pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
-    renderer.close()
+    gallery = render_gallery(inputs.pack, config)
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     worker = SceneWorker(config, gallery, pools, scenario_objects(config))
     samples = []

@@ -25,11 +25,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from pipelines.config import load_config  # noqa: E402
 from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
-from pipelines.face import backend_for  # noqa: E402
-from pipelines.gallery import build_gallery  # noqa: E402
-from pipelines.observe import Observer  # noqa: E402
-from pipelines.occluders import load_pool  # noqa: E402
-from pipelines.render import Renderer  # noqa: E402
+from pipelines.gallery import render_gallery  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
 from pipelines.splits import split_assets  # noqa: E402
 from pipelines.sweep import plan_scenes  # noqa: E402
@@ -54,10 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     contexts = {}
     for window, config in configs.items():
         inputs = resolve_inputs(config)
-        renderer = Renderer(config.camera.width, config.camera.height)
-        gallery = build_gallery(inputs.pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
-        renderer.close()
-        pools = split_assets(gallery.identity, [o.object_id for o in load_pool(config.objects_dir())], config.splits, 0)
+        gallery = render_gallery(inputs.pack, config)
+        pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
         contexts[window] = WorkerContext(config, gallery, pools)
     plans = plan_scenes(configs["face"])
 

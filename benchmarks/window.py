@@ -21,18 +21,14 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import dlib  # noqa: E402
-import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
 from pipelines.dlib_resnet import CHIP_PADDING, CHIP_SIZE  # noqa: E402
-from pipelines.face import backend_for  # noqa: E402
-from pipelines.gallery import build_gallery  # noqa: E402
+from pipelines.gallery import render_gallery  # noqa: E402
 from pipelines.grid import camera_position, cell_offsets  # noqa: E402
-from pipelines.observe import Observer  # noqa: E402
-from pipelines.occluders import load_pool  # noqa: E402
 from pipelines.render import Renderer  # noqa: E402
 from pipelines.splits import split_assets  # noqa: E402
 from pipelines.sweep import SceneWorker, crop_box, plan_scenes, scenario_objects  # noqa: E402
@@ -71,13 +67,9 @@ def chip_corners(detection) -> np.ndarray:
 
 
 def face_mask_box(renderer: Renderer) -> np.ndarray | None:
-    """Full-frame pixel corners of the face mask's bounding box (face drawn alone)."""
-    renderer._draw(renderer.options["face"], segment=True)
-    rgb, _ = renderer._buffers()
-    mujoco.mjr_readPixels(rgb, None, renderer.viewport, renderer.context)
-    segid = renderer._face_segid()
-    ids = rgb[..., 0].astype(np.int32) | (rgb[..., 1].astype(np.int32) << 8) | (rgb[..., 2].astype(np.int32) << 16)
-    ys, xs = np.nonzero(np.flipud(ids == segid + 1))
+    """Full-frame pixel corners of the face mask's bounding box (face drawn alone, full frame)."""
+    mask = renderer.face_mask("face")
+    ys, xs = np.nonzero(mask) if mask is not None else ((), ())
     return None if len(xs) == 0 else corners((xs.min(), ys.min(), xs.max() + 1, ys.max() + 1))
 
 
@@ -90,10 +82,8 @@ def main(argv: list[str] | None = None) -> int:
 
     config = load_config("configs/default.toml", ["camera.window=full", f"camera.window_scale={WIDE}", f"face.roi_scale={WIDE}", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
     inputs = resolve_inputs(config)
-    renderer = Renderer(config.camera.width, config.camera.height)
-    gallery = build_gallery(inputs.pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
-    renderer.close()
-    pools = split_assets(gallery.identity, [o.object_id for o in load_pool(config.objects_dir())], config.splits, 0)
+    gallery = render_gallery(inputs.pack, config)
+    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     worker = SceneWorker(config, gallery, pools, scenario_objects(config))
     observer, backend, face = worker.observer, worker.observer.backend, config.face
     focal = (config.camera.height / 2.0) / np.tan(np.radians(config.camera.fovy) / 2.0)

@@ -29,13 +29,11 @@ from pipelines.config import SweepConfig
 from pipelines.engine import RunStats, WorkerContext, run_scenes
 from pipelines.face import backend_for, model_hashes
 from schemas.failpoints import hit
-from pipelines.gallery import build_gallery, duplicate_check
+from pipelines.gallery import duplicate_check, render_gallery
 from pipelines.grid import cell_offsets
 from pipelines.humans import HumanPack
-from pipelines.observe import Observer
 from pipelines.occluders import load_pool, pool_hash
 from pipelines.quality import format_report, realism_report
-from pipelines.render import Renderer
 from pipelines.splits import split_assets
 from pipelines.sweep import plan_scenes, scenario_objects
 from pipelines.writers import finalize_tables, finished_scenes, shard_sample_count
@@ -108,11 +106,9 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         log(f"dataset version already complete: {version_dir}")
         update_latest(version_dir)
         return version_dir
-    backend = backend_for(config.face)
-    renderer = Renderer(config.camera.width, config.camera.height)
+    backend = backend_for(config.face)  # also describes itself in info.json
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
-        gallery = build_gallery(inputs.pack, Observer(renderer, backend, config.camera, config.face), config, bar)
-    renderer.close()
+        gallery = render_gallery(inputs.pack, config, bar, backend)
 
     # every input has been read (a bad human pack fails above), so the version folder starts here
     version_dir.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,7 @@
 
     from pipelines.gallery import build_gallery
     gallery = build_gallery(pack, observer, config)     # renders only humans missing from the cache
+    gallery = render_gallery(pack, config)              # the same with a GL context of its own
     match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
 
 Score = exp(-distance to the nearest gallery embedding) (THESIS.md section 2).
@@ -22,8 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from pipelines.config import SweepConfig
+from pipelines.face import backend_for
 from pipelines.humans import HumanPack
 from pipelines.observe import Observer
+from pipelines.render import Renderer
 from pipelines.scene import build_scene
 from schemas.info import CODEBASE_VERSION
 
@@ -137,6 +140,16 @@ def build_gallery(pack: HumanPack, observer: Observer, config: SweepConfig, prog
     human_ids = np.array(ids, dtype=np.int16)
     groups = identity_groups(human_ids, embeddings, config.splits.duplicate_distance, config.splits.known_duplicates)
     return Gallery(human_ids, embeddings, groups)
+
+
+def render_gallery(pack: HumanPack, config: SweepConfig, progress=None, backend=None) -> Gallery:
+    """build_gallery with a renderer of its own (freed after) and `backend`, by default the config's."""
+    renderer = Renderer(config.camera.width, config.camera.height)
+    try:
+        observer = Observer(renderer, backend or backend_for(config.face), config.camera, config.face)
+        return build_gallery(pack, observer, config, progress)
+    finally:
+        renderer.close()
 
 
 def identity_groups(human_ids: np.ndarray, embeddings: np.ndarray, threshold: float, known: tuple[tuple[int, ...], ...] = ()) -> dict[int, int]:

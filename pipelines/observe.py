@@ -85,11 +85,11 @@ class Observer:
         frame = self.renderer.render(depth=False)
         timings["render"] = time.perf_counter() - start
         start = time.perf_counter()
-        detection = None
+        detection = local = None  # in full-frame pixels / in the rendered pixels
         if window is not None:
-            (x0, y0, x1, y1), (cx, cy) = window
+            box, (cx, cy) = window
             ox, oy = frame.origin
-            local = self.backend.detect(frame.rgb, roi=(x0 - ox, y0 - oy, x1 - ox, y1 - oy), expected=(cx - ox, cy - oy))
+            local = self.backend.detect(frame.rgb, roi=frame.local(box), expected=(cx - ox, cy - oy))
             detection = None if local is None else local.shifted(ox, oy)
         timings["detect"] = time.perf_counter() - start
         if detection is not None and depth:  # depth is only used for the crops of detected faces
@@ -105,7 +105,7 @@ class Observer:
         vector = None
         if detection is not None and embed:
             start = time.perf_counter()
-            vector = self.backend.embed(frame.rgb, detection.shifted(-frame.origin[0], -frame.origin[1]))
+            vector = self.backend.embed(frame.rgb, local)
             timings["embed"] = time.perf_counter() - start
         return View(frame, detection, vector, occ, pixels, timings)
 

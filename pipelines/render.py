@@ -161,22 +161,29 @@ class Renderer:
         depth = near / (1.0 - raw * (1.0 - near / far))
         return replace(frame, depth=np.flipud(depth).astype(np.float32))
 
-    def _mask_pixels(self, option: str) -> tuple[int, bool]:
-        """(pixels showing the face mask when the given geom groups are drawn, whether any lies on the
-        border of a window that is not the frame's edge: then the mask may reach beyond the window)."""
+    def face_mask(self, option: str = "face") -> np.ndarray | None:
+        """(h, w) bool, top row first: the window's pixels that show the face mask when the geom groups of
+        `options[option]` are drawn; None when the scene has no face mask in view."""
         self._draw(self.options[option], segment=True)
         rgb, _ = self._buffers()
         mujoco.mjr_readPixels(rgb, None, self.viewport, self.context)
         face_segid = self._face_segid()
         if face_segid < 0:
-            return 0, False
+            return None
         ids = rgb[..., 0].astype(np.int32) | (rgb[..., 1].astype(np.int32) << 8) | (rgb[..., 2].astype(np.int32) << 16)
-        face = ids == face_segid + 1
+        return np.flipud(ids == face_segid + 1)
+
+    def _mask_pixels(self, option: str) -> tuple[int, bool]:
+        """(face mask pixels when `option`'s groups are drawn, whether any lies on the border of a window
+        that is not the frame's edge: then the mask may reach beyond the window)."""
+        face = self.face_mask(option)
+        if face is None:
+            return 0, False
         if self.window is None:
             return int(np.count_nonzero(face)), False
-        x0, y0, x1, y1 = self.window  # rgb rows run bottom-up (GL order)
+        x0, y0, x1, y1 = self.window
         cut = (x0 > 0 and face[:, 0].any()) or (x1 < self.width and face[:, -1].any()) \
-            or (y1 < self.height and face[0].any()) or (y0 > 0 and face[-1].any())
+            or (y0 > 0 and face[0].any()) or (y1 < self.height and face[-1].any())
         return int(np.count_nonzero(face)), bool(cut)
 
     def _face_segid(self) -> int:

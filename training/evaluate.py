@@ -26,13 +26,10 @@ import torch  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from pipelines.config import ConfigError, config_from_dict  # noqa: E402
-from pipelines.face import backend_for  # noqa: E402
-from pipelines.gallery import build_gallery  # noqa: E402
+from pipelines.gallery import render_gallery  # noqa: E402
 from pipelines.humans import HumanPack  # noqa: E402
-from pipelines.observe import Observer  # noqa: E402
 from pipelines.pools import WorkerDied, process_map  # noqa: E402
 from pipelines.ray_engine import RayUnavailable, ray_map  # noqa: E402
-from pipelines.render import Renderer  # noqa: E402
 from pipelines.scenarios import ScenarioError  # noqa: E402
 from pipelines.splits import AssetPools, split_assets  # noqa: E402
 from pipelines.sweep import scenario_objects  # noqa: E402
@@ -88,10 +85,7 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     info = version.info
     overrides = [f'scene.scenario="{args.scenario}"'] if args.scenario else []
     config = config_from_dict(info.config, overrides)
-    renderer = Renderer(config.camera.width, config.camera.height)
-    pack = HumanPack(config.humans_dir())
-    gallery = build_gallery(pack, Observer(renderer, backend_for(config.face), config.camera, config.face), config)
-    renderer.close()
+    gallery = render_gallery(HumanPack(config.humans_dir()), config)
     humans = info.splits["humans"]
     if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
         objects = info.splits["objects"]

@@ -23,20 +23,17 @@ SCORE_SHARE = 0.9  # share of detected cells whose scores agree within 1e-3 (mea
 def sweep_both(path, scenes: int) -> dict[str, list]:
     """SceneResults of the first `scenes` scenes, swept with the full frame and with the window."""
     from pipelines.dataset import resolve_inputs
-    from pipelines.face import backend_for
-    from pipelines.gallery import build_gallery
-    from pipelines.observe import Observer
-    from pipelines.occluders import load_pool
-    from pipelines.render import Renderer
+    from pipelines.gallery import render_gallery
     from pipelines.splits import split_assets
     from pipelines.sweep import SceneWorker, plan_scenes, scenario_objects
 
     base = load_config(path)
     inputs = resolve_inputs(base)
-    renderer = Renderer(base.camera.width, base.camera.height)
-    gallery = build_gallery(inputs.pack, Observer(renderer, backend_for(base.face), base.camera, base.face), base)
-    renderer.close()
-    pools = split_assets(gallery.identity, [o.object_id for o in load_pool(base.objects_dir())], base.splits, 0)
+    gallery = render_gallery(inputs.pack, base)
+    # Asset split of seed 0, on which the equivalence numbers were measured. With the smoke config's own
+    # split (seed 7) one of 117 detected cells gets another detector box in the window (104 vs 86 px), so
+    # its crop differs by 15 grey levels: the crop bar does not hold for every cell (README, "face window").
+    pools = split_assets(gallery.identity, inputs.object_ids, base.splits, 0)
     results = {}
     for window in ("full", "face"):
         config = load_config(path, [f"camera.window={window}"])
