@@ -32,12 +32,16 @@ MAX_STEPS ?=
 A ?=
 B ?=
 DIST ?= dist
+RUNS ?= runs
+RECIPE ?=
+EPOCHS_OVERRIDE ?=
+REPLAY_CHECKPOINT ?=
 PUSH ?=
 
-.PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval test test-fast bench clean help
+.PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO=] | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO=] | replay [DATA= REPLAY_CHECKPOINT=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -88,6 +92,14 @@ experiments: setup
 eval: setup
 	$(PY) training/evaluate.py --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --steps $(STEPS) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
 
+# offline replay on the recorded val grids: baselines, label columns, parallax (+ model with CHECKPOINT=)
+replay: setup
+	$(PY) training/replay.py --data $(DATA) --steps $(STEPS) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT))
+
+# sweep configs/policy.toml if missing -> labels -> train (CPU recipe) -> replay -> live eval, into $(RUNS)/policy
+policy: setup assets
+	$(PY) -m training.recipe --out $(OUT) --runs $(RUNS) $(if $(RECIPE),--recipe $(RECIPE)) $(if $(EPOCHS_OVERRIDE),--epochs $(EPOCHS_OVERRIDE))
+
 test: setup assets
 	$(PY) -m pytest -q
 
@@ -97,6 +109,7 @@ test-fast: setup
 bench: setup assets
 	$(PY) -m benchmarks.labels
 	$(PY) -m benchmarks.train --data $(DATA)
+	$(PY) -m benchmarks.replay $(if $(wildcard $(DATA)/labels.parquet),--data $(DATA))
 	$(PY) -m benchmarks.window
 	$(PY) -m benchmarks.sweep
 	$(PY) -m benchmarks.memory

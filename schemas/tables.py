@@ -299,7 +299,8 @@ EPISODES = TableSpec(
         Column("episode", i32, "Episode index (same scene and start for every policy)", bounds=(0, 2**31 - 1)),
         Column("policy", pa.string(), "Policy name (model, stay, random, oracle)"),
         Column("step", i16, "Step; 0 is the start view", bounds=(0, 10_000)),
-        Column("seed", i64, "Seed of the episode's scene"),
+        Column("seed", i64, "Seed of the episode's scene (after any start redraws)"),
+        Column("start_redraws", i16, "Placements redrawn before the start view showed a detected face", bounds=(0, 10_000)),
         Column("human_id", i16, "Target human (a validation human)", bounds=(0, 999)),
         Column("scenario", pa.string(), "Scenario pack"),
         Column("face_lost", pa.bool_(), "No face detected: the step scores 0"),
@@ -314,7 +315,26 @@ EPISODES = TableSpec(
     ),
 )
 
-TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES, EPISODES)}
+REPLAY = TableSpec(
+    name="replay",
+    key=("policy", "start_set", "walk", "step"),
+    columns=(
+        Column("policy", pa.string(), "Policy name (stay, random, grid-oracle, labels:<column>, parallax, model)"),
+        Column("start_set", pa.string(), "interior (every cell inside the label border) or center (the 4 centre cells)"),
+        Column("walk", i32, "Walk index within the start set (same start for every policy)", bounds=(0, 2**31 - 1)),
+        Column("scene_id", i32, "Scene index (scenes.scene_id)", bounds=(0, 2**31 - 1)),
+        Column("start_gx", i16, "Start grid column", bounds=(0, 127)),
+        Column("start_gy", i16, "Start grid row", bounds=(0, 127)),
+        Column("step", i16, "Step; 0 is the start cell", bounds=(0, 10_000)),
+        Column("gx", i16, "Grid column at this step", bounds=(0, 127)),
+        Column("gy", i16, "Grid row at this step", bounds=(0, 127)),
+        Column("detected", pa.bool_(), "A face was detected in the recorded cell"),
+        Column("true_score", f32, "Recorded true-identity score exp(-d); 0 when not detected", bounds=(0, 1)),
+        Column("correct", pa.bool_(), "Recorded rank-1 identification is right (false when not detected)"),
+    ),
+)
+
+TABLES = {spec.name: spec for spec in (SCENES, SCORES, IMAGES, EPISODES, REPLAY)}
 
 
 def check_version_tables(version) -> None:

@@ -1,29 +1,29 @@
-"""Training data: stream a version's WebDataset shards, join labels by key, decode, augment, batch.
+"""Training data: index a version's WebDataset shards, join labels by key, decode, augment, batch.
 
     from training.data import DataSpec, label_index, batches
-    index = label_index(version, "ec")                                  # key -> (h, v) targets
-    spec = DataSpec(version, index, split="train", batch_size=32, seed=0)
-    for batch in batches(spec, epoch=0):                                 # dict of tensors
+    index = label_index(version, "ec")                                   # key -> (h, v) targets
+    spec = DataSpec(version, index, split="train", batch_size=32, seed=0, input_size=(80, 64))
+    for batch in batches(spec, epoch=0, workers=2):                       # dict of tensors
         ...
 
-Every stage is a small generator. The order of an epoch depends only on (seed, epoch),
-and each sample's augmentation on (seed, epoch, position), so `skip` can resume an
-epoch exactly where it stopped.
+The shards are indexed once (where each sample's face.jpg and depth.png bytes lie), so
+samples are read by key in any order. An epoch's order is a permutation drawn from
+(seed, epoch), its batches are fixed chunks of it, and each sample's augmentation
+depends only on (seed, epoch, position). So `skip_batches` resumes an epoch exactly,
+and decoding in DataLoader worker processes gives the same batches as one process.
 """
 
 from __future__ import annotations
 
-import io
+import os
+import tarfile
 from dataclasses import dataclass, field
 from typing import Iterator
 
+import cv2
 import numpy as np
 import pyarrow as pa
 import torch
-import webdataset as wds
-from PIL import Image
-from torchvision import tv_tensors
-from torchvision.transforms import v2
 
 from labelers.store import read_labels
 from schemas.info import DatasetVersion
@@ -32,8 +32,10 @@ from schemas.tables import SCENES, SCORES, label_vectors, read_table
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 DEPTH_MAX_M = 4.0  # depth target = clip(depth_m / 4 m, 0, 1): the face sits near 0.5, background at 1
-SIZE = (160, 128)  # H x W, as the crops are written
-SHUFFLE_BUFFER = 1000
+DEPTH_MAX_MM = int(DEPTH_MAX_M * 1000)
+SIZE = (160, 128)  # H x W, as the crops are written (the thesis input size)
+MEMBERS = ("face.jpg", "depth.png")
+cv2.setNumThreads(1)  # per-sample work is tiny; and OpenCV's thread pool deadlocks in forked DataLoader workers
 
 
 class DataError(ValueError):
@@ -67,13 +69,107 @@ def label_index(version: DatasetVersion, column: str) -> LabelIndex:
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files()])
     score_of = {k: s for k, s in zip(scores.column("key").to_pylist(), scores.column("score").to_pylist()) if k}
     targets, split_of = {}, {}
+    scene_ids = table.column("scene_id").to_pylist()
     for i, key in enumerate(keys):
         if valid[i]:
             targets[key] = (h[i].astype(np.float32), v[i].astype(np.float32))
-            split_of[key] = scene_split[int(table.column("scene_id")[i].as_py())]
+            split_of[key] = scene_split[scene_ids[i]]
     if not targets:
         raise DataError(f"label column {column!r} of {version.path} labels no cell; the grid may be smaller than twice its border")
     return LabelIndex(column, targets, split_of, score_of)
+
+
+class ShardIndex:
+    """Where each sample's members lie in a set of tar shards; reads them by key.
+
+    Building it reads only the tar headers. A shard whose headers break off, whose data
+    runs past its end, or that holds a key twice is refused, naming the shard."""
+
+    def __init__(self, urls: list[str] | tuple[str, ...]):
+        self.urls = tuple(str(u) for u in urls)
+        self.where: dict[str, tuple[int, dict[str, tuple[int, int]]]] = {}
+        for number, url in enumerate(self.urls):
+            for key, members in _scan_shard(url).items():
+                if key in self.where:
+                    raise DataError(f"{url}: sample {key} appears twice in the shards; the version is corrupt, "
+                                    "`make verify` lists the problems")
+                self.where[key] = (number, members)
+        self._files: dict[int, int] = {}
+        self._pid = os.getpid()
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.where
+
+    def keys(self) -> list[str]:
+        return list(self.where)
+
+    def url_of(self, key: str) -> str:
+        return self.urls[self.where[key][0]]
+
+    def _fd(self, number: int) -> int:
+        if os.getpid() != self._pid:  # a forked worker opens its own files
+            self._files, self._pid = {}, os.getpid()
+        if number not in self._files:
+            self._files[number] = os.open(self.urls[number], os.O_RDONLY)
+        return self._files[number]
+
+    def read(self, key: str, members: tuple[str, ...] = MEMBERS) -> tuple[bytes, ...]:
+        number, where = self.where[key]
+        missing = [m for m in members if m not in where]
+        if missing:
+            raise DataError(f"{self.urls[number]}: sample {key} lacks {missing}")
+        return tuple(os.pread(self._fd(number), where[m][1], where[m][0]) for m in members)
+
+    def damaged(self, key: str) -> str | None:
+        """The first crop member of `key` whose bytes do not start and end as a whole JPEG / PNG does
+        (a cheap check of a few bytes, before training starts), or None."""
+        number, where = self.where[key]
+        for member, head, tail in (("face.jpg", b"\xff\xd8", b"\xff\xd9"), ("depth.png", b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82")):
+            offset, size = where[member]
+            if size < len(head) + len(tail) or os.pread(self._fd(number), len(head), offset) != head \
+                    or os.pread(self._fd(number), len(tail), offset + size - len(tail)) != tail:
+                return member
+        return None
+
+
+def _scan_shard(url: str) -> dict[str, dict[str, tuple[int, int]]]:
+    """{key: {member suffix: (data offset, size)}} of a tar shard, from its headers only."""
+    broken = f"{url}: corrupt shard ({{}}); rebuild the version or delete and re-sweep it"
+    samples: dict[str, dict[str, tuple[int, int]]] = {}
+    try:
+        size = os.path.getsize(url)
+        with tarfile.open(url, "r:") as tar:
+            for member in tar:
+                if not member.isfile():
+                    continue
+                if member.offset_data + member.size > size:
+                    raise DataError(broken.format(f"{member.name} runs past the end of the file"))
+                key, _, suffix = member.name.partition(".")
+                if suffix in samples.setdefault(key, {}):
+                    raise DataError(f"{url}: sample {key} appears twice in the shards ({member.name}); the version is "
+                                    "corrupt, `make verify` lists the problems")
+                samples[key][suffix] = (member.offset_data, member.size)
+            end = tar.offset
+        with open(url, "rb") as fh:  # tarfile stops quietly at a broken header: only zero blocks may follow
+            fh.seek(end)
+            if fh.read().strip(b"\x00"):
+                raise DataError(broken.format(f"unreadable data after byte {end}"))
+    except DataError:
+        raise
+    except (tarfile.TarError, OSError) as exc:
+        raise DataError(broken.format(exc)) from exc
+    return samples
+
+
+_INDEXES: dict[tuple, ShardIndex] = {}
+
+
+def shard_index(urls: list[str]) -> ShardIndex:
+    """A ShardIndex, built once per process for the same files (same sizes and times)."""
+    stamp = tuple((u, os.stat(u).st_size, os.stat(u).st_mtime_ns) for u in urls)
+    if stamp not in _INDEXES:
+        _INDEXES[stamp] = ShardIndex(urls)
+    return _INDEXES[stamp]
 
 
 @dataclass(frozen=True)
@@ -86,6 +182,7 @@ class DataSpec:
     augment: bool = False
     shuffle: bool = False
     max_score: float | None = None
+    input_size: tuple[int, int] = SIZE  # network input H x W
     shards: tuple[str, ...] = field(default=())
 
     def shard_urls(self) -> list[str]:
@@ -98,108 +195,201 @@ class DataSpec:
         return len(self.index.keys(self.split, self.max_score))
 
 
-def _raw_samples(urls: list[str]) -> Iterator[dict]:
-    def reraise(exn: Exception) -> bool:
-        where = next((a for a in exn.args if isinstance(a, str) and a.endswith(".tar")), "a shard")
-        raise DataError(f"{where}: corrupt shard ({exn}); rebuild the version or delete and re-sweep it") from exn
+# ---- decoding and augmentation, per sample with OpenCV (uint8 / uint16 throughout)
 
-    try:
-        for sample in wds.WebDataset(urls, shardshuffle=False, handler=reraise, empty_check=False):
-            yield sample
-    except DataError:
-        raise
-    except Exception as exn:  # errors raised outside the handler (e.g. while opening)
-        raise DataError(f"{urls}: unreadable shard ({exn})") from exn
+NORMALISE_MEAN = torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1)
+NORMALISE_STD = torch.tensor(IMAGENET_STD).view(1, 3, 1, 1)
+LUMA = np.array([0.299, 0.587, 0.114])
+TO_YIQ = np.array([[0.299, 0.587, 0.114], [0.596, -0.274, -0.322], [0.211, -0.523, 0.312]])
+JITTER = 0.3  # brightness, contrast and saturation factors drawn from [1 - JITTER, 1 + JITTER]
+HUE = 0.05  # hue rotation drawn from [-HUE, HUE] turns
+BLUR_P, BLUR_SIGMA, BLUR_TAPS = 0.3, (0.1, 1.5), 5
+PERSPECTIVE_P, PERSPECTIVE_DISTORTION = 0.3, 0.15
 
 
-def _joined(samples: Iterator[dict], spec: DataSpec) -> Iterator[dict]:
-    wanted = set(spec.index.keys(spec.split, spec.max_score))
-    seen: set[str] = set()
-    for sample in samples:
-        if sample["__key__"] in seen:  # would be trained on twice
-            raise DataError(f"{sample.get('__url__', 'a shard')}: sample {sample['__key__']} appears twice in the shards; "
-                            "the version is corrupt, `make verify` lists the problems")
-        seen.add(sample["__key__"])
-        if sample["__key__"] in wanted:
-            missing = {"face.jpg", "depth.png"} - set(sample)
-            if missing:
-                raise DataError(f"{sample.get('__url__', 'a shard')}: sample {sample['__key__']} lacks {sorted(missing)}")
-            yield sample
+def load_crops(face_jpg: bytes, depth_png: bytes, size: tuple[int, int] = SIZE) -> tuple[np.ndarray, np.ndarray]:
+    """(RGB image (H, W, 3) uint8, depth (H, W) uint16 millimetres clipped to DEPTH_MAX_M) at `size` (H, W)."""
+    height, width = size
+    bgr = cv2.imdecode(np.frombuffer(face_jpg, np.uint8), cv2.IMREAD_COLOR)
+    depth = cv2.imdecode(np.frombuffer(depth_png, np.uint8), cv2.IMREAD_UNCHANGED)
+    if bgr is None or depth is None or depth.dtype != np.uint16:
+        raise ValueError("face.jpg or depth.png is not a valid image (depth must be 16-bit)")
+    if bgr.shape[:2] != size:
+        bgr = cv2.resize(bgr, (width, height), interpolation=cv2.INTER_AREA)
+    if depth.shape != size:  # nearest neighbour: no mixed depths at occluder edges
+        depth = depth[np.arange(height) * depth.shape[0] // height][:, np.arange(width) * depth.shape[1] // width]
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.minimum(depth, DEPTH_MAX_MM)
 
 
-def _shuffled(samples: Iterator[dict], rng: np.random.Generator, size: int) -> Iterator[dict]:
-    buffer: list[dict] = []
-    for sample in samples:
-        buffer.append(sample)
-        if len(buffer) >= size:
-            yield buffer.pop(int(rng.integers(len(buffer))))
-    while buffer:
-        yield buffer.pop(int(rng.integers(len(buffer))))
+def homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """(3, 3) H with H @ [x, y, 1] ~ dst for the 4 point pairs (x, y) in src."""
+    return cv2.getPerspectiveTransform(np.float32(src), np.float32(dst)).astype(np.float64)
 
 
-AUGMENT = v2.Compose([
-    v2.ColorJitter(brightness=0.3, contrast=0.3, saturation=0.3, hue=0.05),
-    v2.RandomApply([v2.GaussianBlur(kernel_size=5, sigma=(0.1, 1.5))], p=0.3),
-    v2.RandomPerspective(distortion_scale=0.15, p=0.3),  # geometric: moves the depth target identically
-])
-NORMALISE = v2.Normalize(IMAGENET_MEAN, IMAGENET_STD)
+def colour_transform(brightness: float, contrast: float, saturation: float, hue: float, mean_grey: float) -> np.ndarray:
+    """Brightness, contrast (about the brightened mean grey), saturation and hue (YIQ rotation by `hue`
+    turns) as one affine map of RGB values: (3, 4) for cv2.transform."""
+    saturate = (1 - saturation) * np.outer(np.ones(3), LUMA) + saturation * np.eye(3)
+    c, s = np.cos(2 * np.pi * hue), np.sin(2 * np.pi * hue)
+    turn = np.linalg.inv(TO_YIQ) @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ TO_YIQ @ saturate
+    offset = turn @ np.full(3, (1 - contrast) * brightness * mean_grey)
+    return np.hstack([turn * contrast * brightness, offset[:, None]])
 
 
-def decode_crops(face_jpg: bytes, depth_png: bytes, sample_seed: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """(normalised image (3, H, W), depth target (1, H, W) in [0, 1]) from the stored crop bytes.
+def augment(image: np.ndarray, depth: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Colour jitter, blur (p 0.3) and a random perspective (p 0.3) that moves image and depth alike.
 
-    The closed-loop evaluator feeds live crops through this same function."""
-    face = Image.open(io.BytesIO(face_jpg)).convert("RGB")
-    depth_mm = np.asarray(Image.open(io.BytesIO(depth_png)), dtype=np.float32)
-    image = tv_tensors.Image(torch.from_numpy(np.asarray(face).copy()).permute(2, 0, 1))
-    depth = tv_tensors.Mask(torch.from_numpy(np.clip(depth_mm / 1000.0 / DEPTH_MAX_M, 0.0, 1.0))[None])
-    if image.shape[-2:] != SIZE:
-        image, depth = v2.Resize(SIZE, antialias=True)(image), v2.Resize(SIZE, interpolation=v2.InterpolationMode.NEAREST)(depth)
+    image (H, W, 3) uint8 RGB, depth (H, W) uint16 mm; every draw comes from `seed`."""
+    rng = np.random.default_rng(seed)
+    height, width = depth.shape
+    brightness, contrast, saturation = rng.uniform(1 - JITTER, 1 + JITTER, 3)
+    hue = rng.uniform(-HUE, HUE)
+    mean_grey = float(cv2.mean(image)[:3] @ LUMA)
+    image = cv2.transform(image, colour_transform(brightness, contrast, saturation, hue, mean_grey))  # rounds, saturates
+    if rng.random() < BLUR_P:
+        sigma = rng.uniform(*BLUR_SIGMA)
+        image = cv2.GaussianBlur(image, (BLUR_TAPS, BLUR_TAPS), sigma, borderType=cv2.BORDER_REFLECT_101)
+    if rng.random() < PERSPECTIVE_P:
+        corners = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]], dtype=np.float64)
+        inward = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
+        moved = corners + inward * rng.uniform(0, 1, (4, 2)) * [PERSPECTIVE_DISTORTION * width / 2, PERSPECTIVE_DISTORTION * height / 2]
+        matrix = homography(corners, moved)  # the picture's corners land on `moved`: one matrix for both
+        image = cv2.warpPerspective(image, matrix, (width, height), flags=cv2.INTER_LINEAR, borderValue=(0, 0, 0))
+        depth = cv2.warpPerspective(depth, matrix, (width, height), flags=cv2.INTER_NEAREST, borderValue=DEPTH_MAX_MM)
+    return image, depth
+
+
+def finish(images: torch.Tensor, depths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Network input from stacked integers: (B, H, W, 3) uint8 -> (B, 3, H, W) ImageNet-normalised float;
+    (B, H, W) uint16 mm -> (B, 1, H, W) depth target in [0, 1]."""
+    images = images.permute(0, 3, 1, 2).float().mul_(1 / 255.0).sub_(NORMALISE_MEAN).div_(NORMALISE_STD)
+    return images.contiguous(), depths.to(torch.float32).mul_(1 / DEPTH_MAX_MM)[:, None]
+
+
+def decode_crops(face_jpg: bytes, depth_png: bytes, sample_seed: int | None = None,
+                 size: tuple[int, int] = SIZE) -> tuple[torch.Tensor, torch.Tensor]:
+    """(normalised image (3, H, W), depth target (1, H, W)) of one sample, as training sees it.
+
+    The closed-loop evaluator and replay feed live or recorded crops through this same function."""
+    image, depth = load_crops(face_jpg, depth_png, size)
     if sample_seed is not None:
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(sample_seed)
-            image, depth = AUGMENT(image, depth)
-    return NORMALISE(image.float() / 255.0), depth.as_subclass(torch.Tensor).float()
+        image, depth = augment(image, depth, sample_seed)
+    images, depths = finish(torch.from_numpy(image)[None], torch.from_numpy(depth.astype(np.int16))[None])
+    return images[0], depths[0]
 
 
-def decode(sample: dict, spec: DataSpec, sample_seed: int | None) -> dict:
-    try:
-        image, depth = decode_crops(sample["face.jpg"], sample["depth.png"], sample_seed)
-    except Exception as exc:
-        raise DataError(f"{sample.get('__url__', 'a shard')}: sample {sample['__key__']} does not decode ({exc})") from exc
-    h, v = spec.index.targets[sample["__key__"]]
-    return {"image": image, "depth": depth, "h": torch.from_numpy(h), "v": torch.from_numpy(v), "key": sample["__key__"]}
+class SampleSet(torch.utils.data.Dataset):
+    """Map-style view of a split: item (key, sample seed or None) -> decoded sample."""
+
+    def __init__(self, spec: DataSpec, shards: ShardIndex):
+        self.spec, self.shards = spec, shards
+
+    def __len__(self) -> int:
+        return self.spec.size()
+
+    def __getitem__(self, item: tuple[str, int | None]) -> dict:
+        key, seed = item
+        face, depth = self.shards.read(key)
+        try:
+            image, depth_mm = load_crops(face, depth, self.spec.input_size)
+            if seed is not None:
+                image, depth_mm = augment(image, depth_mm, seed)
+        except Exception as exc:
+            raise DataError(f"{self.shards.url_of(key)}: sample {key} does not decode ({exc})") from exc
+        h, v = self.spec.index.targets[key]
+        return {"image": torch.from_numpy(image), "depth": torch.from_numpy(depth_mm.astype(np.int16)),
+                "h": torch.from_numpy(h), "v": torch.from_numpy(v), "key": key}
 
 
-def samples(spec: DataSpec, epoch: int, skip: int = 0) -> Iterator[dict]:
-    """Decoded samples of one epoch, the first `skip` left out (exact resume)."""
-    rng = np.random.default_rng([spec.seed, epoch])
-    urls = spec.shard_urls()
+class CropSet(torch.utils.data.Dataset):
+    """Map-style: key -> (key, uint8 image, int16 depth mm) at `size`, no labels, no augmentation."""
+
+    def __init__(self, shards: ShardIndex, size: tuple[int, int]):
+        self.shards, self.size = shards, size
+
+    def __getitem__(self, key: str) -> tuple[str, torch.Tensor, torch.Tensor]:
+        face, depth = self.shards.read(key)
+        try:
+            image, depth_mm = load_crops(face, depth, self.size)
+        except Exception as exc:
+            raise DataError(f"{self.shards.url_of(key)}: sample {key} does not decode ({exc})") from exc
+        return key, torch.from_numpy(image), torch.from_numpy(depth_mm.astype(np.int16))
+
+
+def _stack_crops(items: list) -> tuple[list[str], torch.Tensor, torch.Tensor]:
+    return [i[0] for i in items], torch.stack([i[1] for i in items]), torch.stack([i[2] for i in items])
+
+
+def crop_batches(shards: ShardIndex, keys: list[str], size: tuple[int, int] = SIZE, batch_size: int = 256,
+                 workers: int = 0) -> Iterator[tuple[list[str], torch.Tensor, torch.Tensor]]:
+    """(keys, normalised images (B, 3, H, W), depth mm (B, H, W) int16) of recorded crops, in key order."""
+    chunks = [keys[i:i + batch_size] for i in range(0, len(keys), batch_size)]
+    dataset = CropSet(shards, size)
+    if workers == 0 or not chunks:
+        stream = (_stack_crops([dataset[k] for k in chunk]) for chunk in chunks)
+    else:
+        stream = torch.utils.data.DataLoader(dataset, batch_sampler=chunks, num_workers=workers, collate_fn=_stack_crops,
+                                             worker_init_fn=_worker_init, prefetch_factor=4, multiprocessing_context="fork")
+    for names, images, depths in stream:
+        yield names, finish(images, depths)[0], depths
+
+
+def split_shards(spec: DataSpec) -> ShardIndex:
+    """The split's shard index, checked to hold every labelled key."""
+    shards = shard_index(spec.shard_urls())
+    wanted = spec.index.keys(spec.split, spec.max_score)
+    missing = [k for k in wanted if k not in shards]
+    if missing:
+        raise DataError(f"{len(missing)} labelled {spec.split} samples (first {missing[0]}) are in no shard of "
+                        f"{spec.version.path / 'shards'}; the labels belong to another version or the shards are damaged")
+    for key in wanted:
+        lacking = [m for m in MEMBERS if m not in shards.where[key][1]]
+        if lacking:
+            raise DataError(f"{shards.url_of(key)}: sample {key} lacks {lacking}; the shard is damaged: rebuild the version")
+        broken = shards.damaged(key)
+        if broken:
+            raise DataError(f"{shards.url_of(key)}: sample {key}: {broken} does not decode (not a whole JPEG / PNG); "
+                            "the shard is damaged: rebuild the version")
+    return shards
+
+
+def epoch_items(spec: DataSpec, epoch: int) -> list[tuple[str, int | None]]:
+    """(key, augmentation seed) of every sample of an epoch, in order."""
+    shards = split_shards(spec)
+    order = spec.index.keys(spec.split, spec.max_score)
+    position = {k: i for i, k in enumerate(shards.keys())}
+    order.sort(key=position.__getitem__)  # shard order: independent of the label table's row order
     if spec.shuffle:
-        urls = [urls[i] for i in rng.permutation(len(urls))]
-    stream = _joined(_raw_samples(urls), spec)
-    if spec.shuffle:
-        stream = _shuffled(stream, rng, SHUFFLE_BUFFER)
-    for position, sample in enumerate(stream):
-        if position < skip:
-            continue
-        seed = int(np.random.SeedSequence([spec.seed, epoch, position]).generate_state(1)[0]) if spec.augment else None
-        yield decode(sample, spec, seed)
+        rng = np.random.default_rng([spec.seed, epoch])
+        order = [order[i] for i in rng.permutation(len(order))]
+    if not spec.augment:
+        return [(key, None) for key in order]
+    seeds = np.random.SeedSequence([spec.seed, epoch]).generate_state(len(order), np.uint64) if order else []
+    return [(key, int(s)) for key, s in zip(order, seeds)]
 
 
-def batches(spec: DataSpec, epoch: int, skip_batches: int = 0) -> Iterator[dict]:
-    batch: list[dict] = []
-    for sample in samples(spec, epoch, skip=skip_batches * spec.batch_size):
-        batch.append(sample)
-        if len(batch) == spec.batch_size:
-            yield collate(batch)
-            batch = []
-    if batch:
-        yield collate(batch)
+def _worker_init(_: int) -> None:
+    torch.set_num_threads(1)
+
+
+def batches(spec: DataSpec, epoch: int, skip_batches: int = 0, workers: int = 0) -> Iterator[dict]:
+    """The epoch's batches from `skip_batches` on; `workers` > 0 decodes and augments in that many
+    processes (same batches as 0 workers, in the same order)."""
+    items = epoch_items(spec, epoch)
+    chunks = [items[i:i + spec.batch_size] for i in range(skip_batches * spec.batch_size, len(items), spec.batch_size)]
+    dataset = SampleSet(spec, split_shards(spec))
+    if workers == 0 or not chunks:
+        stream = (collate([dataset[item] for item in chunk]) for chunk in chunks)
+    else:
+        stream = torch.utils.data.DataLoader(dataset, batch_sampler=chunks, num_workers=workers, collate_fn=collate,
+                                             worker_init_fn=_worker_init, prefetch_factor=4, multiprocessing_context="fork")
+    for batch in stream:
+        batch["image"], batch["depth"] = finish(batch["image"], batch["depth"])
+        yield batch
 
 
 def collate(items: list[dict]) -> dict:
+    """Stack decoded samples; still integers (4x less to pass between processes than floats)."""
     out = {k: torch.stack([item[k] for item in items]) for k in ("image", "depth", "h", "v")}
     out["key"] = [item["key"] for item in items]
     return out
-

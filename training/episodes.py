@@ -7,6 +7,10 @@ Each step renders the current view, detects and scores the face with the dataset
 backend, hands the crop to the policy and applies its move (one grid step per axis at
 most). A lost face scores 0 and is flagged; the episode goes on. Views are cached per
 episode on the integer lattice of moves, so the oracle's look-ahead costs little.
+
+Starts `center` and `random` redraw the placement (a new scene seed drawn from the
+episode's) until the start view shows a detected face, at most `max_redraws` times;
+the redraws are counted in the table. Start `any` is the centre without redraws.
 """
 
 from __future__ import annotations
@@ -31,10 +35,14 @@ class EpisodeSetup:
     policies: tuple[str, ...]
     steps: int
     step_size: float
-    start: str  # "center" | "random"
+    start: str  # "center" | "random" | "any" (centre, no redraw)
     checkpoint: str | None
     soft: bool
     none_threshold: float
+    max_redraws: int = 20
+
+
+START_MODES = ("center", "random", "any")
 
 
 @dataclass(frozen=True)
@@ -47,6 +55,13 @@ def episode_seed(seed: int, episode: int) -> int:
     return int(np.random.SeedSequence([seed, 4, episode]).generate_state(1, np.uint64)[0] & (2**63 - 1))
 
 
+def redraw_seed(seed: int, attempt: int) -> int:
+    """Scene seed of the `attempt`-th redraw of an episode whose first seed is `seed` (attempt 0: itself)."""
+    if attempt == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, 6, attempt]).generate_state(1, np.uint64)[0] & (2**63 - 1))
+
+
 class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
@@ -55,13 +70,14 @@ class EpisodeWorker:
                                            none_threshold=setup.none_threshold) if name == "model" else make_policy(name)
                          for name in setup.policies}
 
-    def run(self, plan: EpisodePlan) -> list[dict]:
+    def views(self, seed: int):
+        """Stage the scene of `seed`; return (staged scene, view(ih, iv) -> row dict, cached per lattice cell)."""
         setup, config = self.setup, self.setup.config
-        staged = self.scenes.stage(plan.seed, "val")
+        staged = self.scenes.stage(seed, "val")
         rng = staged.rng
         half_h = (config.grid.cols - 1) / 2 * config.grid.spacing
         half_v = (config.grid.rows - 1) / 2 * config.grid.spacing
-        start = (0.0, 0.0) if setup.start == "center" else (float(rng.uniform(-half_h, half_h)), float(rng.uniform(-half_v, half_v)))
+        start = (float(rng.uniform(-half_h, half_h)), float(rng.uniform(-half_v, half_v))) if setup.start == "random" else (0.0, 0.0)
         cache: dict[tuple[int, int], dict] = {}
 
         def view(ih: int, iv: int) -> dict:
@@ -81,6 +97,16 @@ class EpisodeWorker:
                 cache[(ih, iv)] = row
             return cache[(ih, iv)]
 
+        return staged, view
+
+    def run(self, plan: EpisodePlan) -> list[dict]:
+        setup = self.setup
+        redraws = setup.max_redraws if setup.start in ("center", "random") else 0
+        for attempt in range(redraws + 1):
+            seed = redraw_seed(plan.seed, attempt)
+            staged, view = self.views(seed)
+            if view(0, 0)["detected"]:
+                break
         rows = []
         for index, name in enumerate(setup.policies):
             policy = self.policies[name]
@@ -89,7 +115,7 @@ class EpisodeWorker:
             last = (0, 0)
             for step in range(setup.steps + 1):
                 current = view(ih, iv)
-                rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": plan.seed,
+                rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": seed, "start_redraws": attempt,
                              "human_id": staged.human.human_id, "scenario": self.scenes.scenario.name,
                              "face_lost": not current["detected"],
                              **{k: v for k, v in current.items() if k != "crops"}})

@@ -33,10 +33,15 @@ def _per_step(rows: dict[str, np.ndarray], mask: np.ndarray, steps: int) -> list
 
 def summarise(table: pa.Table) -> dict:
     rows = {c: np.asarray(table.column(c).to_numpy(zero_copy_only=False)) for c in
-            ("episode", "policy", "step", "score", "true_score", "correct", "face_lost")}
+            ("episode", "policy", "step", "score", "true_score", "correct", "face_lost", "start_redraws")}
     steps = int(rows["step"].max())
     policies = list(dict.fromkeys(rows["policy"].tolist()))
-    summary = {"steps": steps, "episodes": int(len(np.unique(rows["episode"]))), "policies": {}}
+    first = (rows["step"] == 0) & (rows["policy"] == policies[0])  # one row per episode
+    summary = {"steps": steps, "episodes": int(len(np.unique(rows["episode"]))), "policies": {},
+               "start_redraws": {"total": int(rows["start_redraws"][first].sum()),
+                                 "episodes_redrawn": int((rows["start_redraws"][first] > 0).sum()),
+                                 "max": int(rows["start_redraws"][first].max()),
+                                 "starts_without_face": int(rows["face_lost"][first].sum())}}
     for name in policies:
         mine = rows["policy"] == name
         lost_episodes = set(rows["episode"][mine & rows["face_lost"]].tolist())
@@ -55,14 +60,19 @@ def summarise(table: pa.Table) -> dict:
 
 
 def _table(summary: dict, view: str) -> str:
-    lines = ["| policy | step 0 score (%) | final score (%) | final rank-1 | face lost (final) | episodes |", "|---|---|---|---|---|---|"]
+    lines = ["| policy | step 0 score (%) | final score (%) | gain over stay (pts) | fraction of oracle gain | final rank-1 | "
+             "face lost (final) | episodes |", "|---|---|---|---|---|---|---|---|"]
+    final = {n: p[view][-1]["score_mean"] for n, p in summary["policies"].items()}
+    stay, oracle = final.get("stay"), final.get("oracle")
     for name, p in summary["policies"].items():
         first, last = p[view][0], p[view][-1]
         if last["score_mean"] is None:
-            lines.append(f"| {name} | - | - | - | - | 0 |")
+            lines.append(f"| {name} | - | - | - | - | - | - | 0 |")
             continue
+        gain = "-" if stay is None else f"{100 * (last['score_mean'] - stay):+.2f}"
+        frac = "-" if stay is None or oracle is None or oracle - stay <= 0 else f"{(last['score_mean'] - stay) / (oracle - stay):.2f}"
         lines.append(f"| {name} | {100 * first['score_mean']:.2f} ± {100 * first['score_std']:.2f} | "
-                     f"{100 * last['score_mean']:.2f} ± {100 * last['score_std']:.2f} | {100 * last['rank1']:.1f} % | "
+                     f"{100 * last['score_mean']:.2f} ± {100 * last['score_std']:.2f} | {gain} | {frac} | {100 * last['rank1']:.1f} % | "
                      f"{100 * last['face_lost_rate']:.1f} % | {last['episodes']} |")
     return "\n".join(lines)
 
@@ -70,8 +80,12 @@ def _table(summary: dict, view: str) -> str:
 def write_results(summary: dict, out: Path, title: str) -> list[Path]:
     gain = summary.get("final_gain_over_stay", {})
     frac = summary.get("fraction_of_oracle_gain", {})
+    redraws = summary["start_redraws"]
     text = [f"# {title}", "", f"{summary['episodes']} episodes x {summary['steps']} steps; score = exp(-d) to the nearest gallery "
-            "embedding (right or wrong identity), 0 when the face is lost.", "", "## All episodes (unfiltered)", "",
+            "embedding (right or wrong identity), 0 when the face is lost.", "",
+            f"Start redraws: {redraws['total']} placements redrawn in {redraws['episodes_redrawn']} episodes (at most "
+            f"{redraws['max']} in one) so that the start view shows a face; {redraws['starts_without_face']} episodes start "
+            "without one.", "", "## All episodes (unfiltered)", "",
             _table(summary, "unfiltered"), "",
             "## Face-lost episodes removed (each policy: episodes in which it never lost the face)", "",
             _table(summary, "face_lost_removed"), ""]

@@ -36,9 +36,9 @@ from pipelines.sweep import scenario_objects  # noqa: E402
 from schemas.info import DatasetError, open_version  # noqa: E402
 from schemas.tables import EPISODES, SchemaError, write_table  # noqa: E402
 from training.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
-from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode  # noqa: E402
+from training.episodes import START_MODES, EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode  # noqa: E402
 from training.eval_report import summarise, write_results  # noqa: E402
-from training.policies import POLICIES  # noqa: E402
+from training.policies import POLICIES, none_threshold_of  # noqa: E402
 
 USER_ERRORS = (DatasetError, SchemaError, CheckpointError, ConfigError, ScenarioError, RayUnavailable, WorkerDied)
 
@@ -54,9 +54,12 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=500, help="(default: %(default)s)")
     p.add_argument("--steps", type=int, default=10, help="moves per episode (default: %(default)s)")
     p.add_argument("--scenario", default=None, help="scenario pack name or *.toml (default: the dataset's)")
-    p.add_argument("--start", choices=("center", "random"), default="center", help="face-aligned start (ref) or random in the grid")
+    p.add_argument("--start", choices=START_MODES, default="center",
+                   help="center: face-aligned start; random: anywhere in the grid; both redraw the placement until the "
+                        "start view shows a face (--redraws). any: the centre as drawn, face or not (default: %(default)s)")
+    p.add_argument("--redraws", type=int, default=20, help="most placements redrawn per episode for a detected start (default: %(default)s)")
     p.add_argument("--step-size", type=float, default=None, help="metres per move (default: the grid spacing)")
-    p.add_argument("--policies", default="model,stay,random,oracle", help=f"comma list from {sorted(POLICIES)}")
+    p.add_argument("--policies", default="model,stay,random,oracle,parallax", help=f"comma list from {sorted(POLICIES)} (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="(default: %(default)s)")
     p.add_argument("--workers", type=int, default=2, help="episode worker processes (default: %(default)s)")
     p.add_argument("--engine", choices=("local", "ray"), default="local",
@@ -73,6 +76,8 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
         raise EvalError(f"unknown policies {unknown}; choose from {sorted(POLICIES)}")
     if args.episodes < 1 or args.steps < 1 or args.workers < 1:
         raise EvalError("--episodes, --steps and --workers must be >= 1")
+    if not 0 <= args.redraws <= 1000:
+        raise EvalError(f"--redraws {args.redraws} is out of range; must be between 0 and 1000")
     state = load_checkpoint(Path(args.checkpoint)) if args.checkpoint else None
     if "model" in policies and state is None:
         raise EvalError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
@@ -92,11 +97,10 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
         objects = split_assets(gallery.identity, sorted(scenario_objects(config)), config.splits, config.dataset.seed).objects
     pools = AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
-    spec = info.labels.get(state["label_column"], {}).get("spec", {}) if state else {}
+    threshold = none_threshold_of(info.labels.get(state["label_column"], {}).get("spec", {})) if state else 0.0
     setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
-                         step_size=args.step_size or config.grid.spacing, start=args.start,
-                         checkpoint=args.checkpoint, soft=spec.get("rule") in ("symmetric", "estimation_correction"),
-                         none_threshold=float(spec.get("none_threshold", 0.0)))
+                         step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,
+                         soft=threshold > 0, none_threshold=threshold, max_redraws=args.redraws)
     return setup, {"dataset": info.version, "data": str(version.path), "label_column": state["label_column"] if state else None}
 
 
@@ -124,8 +128,8 @@ def main(args: argparse.Namespace) -> int:
                 bar.update(1)
     table = EPISODES.from_rows(rows)
     write_table(table, out / "episodes.parquet", EPISODES)
-    summary = {**meta, "scenario": scenario, "start": args.start, "step_size": setup.step_size, "seed": args.seed,
-               "checkpoint": args.checkpoint, **summarise(table)}
+    summary = {**meta, "scenario": scenario, "start": args.start, "max_redraws": setup.max_redraws if args.start != "any" else 0,
+               "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     write_results(summary, out, f"closed loop, scenario {scenario}, start {args.start}, {meta['dataset']}")
     print((out / "results.md").read_text())

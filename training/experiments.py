@@ -1,11 +1,13 @@
 """`make experiments`: the thesis's 8 trainings (4 label methods x with/without depth head), one table.
 
-    python -m training.experiments --data data/default/latest --epochs 3
-    python -m training.experiments --data data/smoke/latest --max-steps 2 --backbone resnet18
+    python -m training.experiments --data /tmp/policy-data/policy/latest --max-steps 600 --episodes 100
+    python -m training.experiments --data data/smoke/latest --max-steps 2 --episodes 2 --backbone resnet18
 
-Each configuration trains as `training/train.py` would, into <out>/<labels>-<depth|nodepth>/;
-the comparison goes to <out>/results.md and <out>/results.json (best validation loss,
-the per-axis accuracy at that epoch, steps and time).
+Each configuration trains with the chosen recipe (training/recipe.py; default the CPU one)
+on the same fixed budget of optimiser steps, into <out>/<labels>-<depth|nodepth>/, then is
+replayed on the recorded val grids and flown live. The live baselines (stay, oracle,
+parallax, random) fly the same episodes once. The comparison goes to <out>/results.md
+(beside the thesis's table) and <out>/results.json.
 """
 
 from __future__ import annotations
@@ -14,65 +16,149 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from training import train
+from training import evaluate, replay, train
+from training.recipe import RECIPES
 
 METHODS = ("ds", "ir", "ss", "ec")
+THESIS = {  # THESIS.md section 6: final verification score (%) after 10 steps, ref's filtered episodes
+    ("ds", False): "94.04 ± 3.96", ("ds", True): "94.06 ± 4.10", ("ir", False): "92.41 ± 5.20", ("ir", True): "91.84 ± 5.63",
+    ("ss", False): "93.32 ± 4.72", ("ss", True): "92.40 ± 5.31", ("ec", False): "93.68 ± 4.57", ("ec", True): "94.87 ± 3.96",
+}
 
 
 def get_args_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     p.add_argument("--labels", default=",".join(METHODS), help="comma list of label columns (default: %(default)s)")
-    p.add_argument("--backbone", default="efficientnet_b0", help="(default: %(default)s)")
-    p.add_argument("--epochs", type=int, default=100, help="per configuration (default: %(default)s)")
-    p.add_argument("--max-steps", type=int, default=None, help="per configuration")
-    p.add_argument("--batch-size", type=int, default=32)
-    p.add_argument("--lr", type=float, default=5e-5)
+    p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="training recipe (default: %(default)s)")
+    p.add_argument("--backbone", default=None, help="override the recipe's backbone")
+    p.add_argument("--max-steps", type=int, default=600, help="optimiser steps per configuration (default: %(default)s)")
+    p.add_argument("--batch-size", type=int, default=None, help="override the recipe's batch size")
+    p.add_argument("--episodes", type=int, default=100, help="live episodes per configuration, 0 = no live runs (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=10, help="moves per replay walk and live episode (default: %(default)s)")
+    p.add_argument("--eval-workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default="runs/experiments", help="(default: %(default)s)")
     return p
 
 
-def best_row(run_dir: Path) -> dict:
-    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
-    return min(rows, key=lambda r: r["val_total"])
+def must(code: int, what: str) -> None:
+    if code != 0:
+        raise SystemExit(f"experiments: {what} failed (exit {code}); fix what it printed and rerun (finished runs are kept)")
+
+
+def final_row(run_dir: Path) -> dict:
+    return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()][-1]
+
+
+def detected(summary_path: Path) -> dict:
+    """Replay stats of the detected interior starts."""
+    return json.loads(summary_path.read_text())["results"]["interior"]["detected"]
+
+
+def live_final(summary_path: Path) -> dict[str, dict]:
+    summary = json.loads(summary_path.read_text())
+    return {name: p["unfiltered"][-1] for name, p in summary["policies"].items()}
+
+
+def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dict | None, replayed: dict) -> dict:
+    name = f"{labels}-{'depth' if depth else 'nodepth'}"
+    run_dir = out / name
+    config = replace(recipe, labels=labels, depth=depth, epochs=10**6)  # the step budget ends each run
+    argv = [*config.train_args(), "--data", args.data, "--max-steps", str(args.max_steps), "--seed", str(args.seed),
+            "--device", args.device, "--out", str(out), "--name", name, "--no-progress"]
+    if (run_dir / "last.pt").exists():
+        argv.append("--resume")  # a rerun continues (or confirms) each configuration
+    print(f"== {name}", flush=True)
+    start = time.perf_counter()
+    must(train.cli(argv), f"training {name}")
+    seconds = time.perf_counter() - start
+    checkpoint = str(run_dir / "best.pt")
+    must(replay.cli(["--checkpoint", checkpoint, "--policies", "stay,model", "--steps", str(args.steps),
+                     "--out", str(run_dir / "replay"), "--no-progress"]), f"replay of {name}")
+    rep = detected(run_dir / "replay" / "summary.json")
+    row = final_row(run_dir)
+    result = {"labels": labels, "depth_head": depth, "steps": row["step"], "train_seconds": round(seconds, 1),
+              "val_loss": round(row["val_total"], 4), "val_agree_h": round(row["val_agree_h"], 4),
+              "val_agree_v": round(row["val_agree_v"], 4), "replay_model_gain": rep["model"]["gain_over_stay"],
+              "replay_labels_gain": replayed[f"labels:{labels}"]["gain_over_stay"], "replay_parallax_gain": replayed["parallax"]["gain_over_stay"]}
+    result["parallax_agree_h"], result["parallax_agree_v"] = replayed["agreement"][labels]["h"], replayed["agreement"][labels]["v"]
+    result["replay_fraction_of_labels"] = result["replay_model_gain"] / result["replay_labels_gain"] if result["replay_labels_gain"] > 0 else None
+    if args.episodes and baselines is not None:
+        must(evaluate.cli(["--checkpoint", checkpoint, "--episodes", str(args.episodes), "--steps", str(args.steps),
+                           "--policies", "model,stay", "--seed", str(args.seed), "--workers", str(args.eval_workers),
+                           "--out", str(run_dir / "eval"), "--no-progress"]), f"live evaluation of {name}")
+        live = live_final(run_dir / "eval" / "summary.json")
+        stay, oracle = live["stay"]["score_mean"], baselines["oracle"]["score_mean"]
+        result.update(live_final_score=live["model"]["score_mean"], live_final_std=live["model"]["score_std"],
+                      live_gain=live["model"]["score_mean"] - stay, live_face_lost=live["model"]["face_lost_rate"],
+                      live_stay_face_lost=live["stay"]["face_lost_rate"],
+                      live_fraction_of_oracle=(live["model"]["score_mean"] - stay) / (oracle - stay) if oracle > stay else None)
+    return result
+
+
+def fmt(value, pattern: str, scale: float = 1.0) -> str:
+    return "-" if value is None else pattern.format(scale * value)
+
+
+def write_results(args, recipe, results: list[dict], baselines: dict | None, out: Path) -> None:
+    lines = [f"# Experiment matrix: 4 label methods x depth head, {args.recipe} recipe", "",
+             f"Data `{args.data}`; {recipe.backbone} at {recipe.input_size[0]}x{recipe.input_size[1]}, batch {recipe.batch_size}, "
+             f"lr {recipe.lr} ({recipe.schedule}), **{args.max_steps} optimiser steps per configuration** "
+             f"({args.max_steps * recipe.batch_size} samples), best.pt by {recipe.select}. Replay: detected interior starts of the "
+             f"val grids, {args.steps} steps. Live: {args.episodes} episodes x {args.steps} steps, centre starts with a detected face, "
+             "val humans and objects, unfiltered.", "",
+             "| labels | depth head | val agreement h / v (parallax) | replay gain (pts) | of labels' gain | live final score (%) | live gain (pts) "
+             "| of oracle's gain | face lost (model / stay) | thesis final score (%) | train s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in results:
+        lines.append(
+            f"| {r['labels']} | {'yes' if r['depth_head'] else 'no'} | {r['val_agree_h']:.3f} / {r['val_agree_v']:.3f} "
+            f"({fmt(r['parallax_agree_h'], '{:.3f}')} / {fmt(r['parallax_agree_v'], '{:.3f}')}) | "
+            f"{100 * r['replay_model_gain']:+.2f} (labels {100 * r['replay_labels_gain']:+.2f}, parallax {100 * r['replay_parallax_gain']:+.2f}) | "
+            f"{fmt(r['replay_fraction_of_labels'], '{:.2f}')} | "
+            f"{fmt(r.get('live_final_score'), '{:.2f}', 100)}{fmt(r.get('live_final_std'), ' ± {:.2f}', 100) if r.get('live_final_std') is not None else ''} | "
+            f"{fmt(r.get('live_gain'), '{:+.2f}', 100)} | {fmt(r.get('live_fraction_of_oracle'), '{:.2f}')} | "
+            f"{fmt(r.get('live_face_lost'), '{:.1f}', 100)} / {fmt(r.get('live_stay_face_lost'), '{:.1f} %', 100)} | "
+            f"{THESIS.get((r['labels'], r['depth_head']), '-')} | {r['train_seconds']:.0f} |")
+    if baselines:
+        lines += ["", "Live baselines on the same episodes (final score %, unfiltered): " +
+                  ", ".join(f"{n} {100 * b['score_mean']:.2f} ± {100 * b['score_std']:.2f} (face lost {100 * b['face_lost_rate']:.1f} %)"
+                            for n, b in baselines.items()) + "."]
+    lines += ["", "The thesis column is ref's number: 500 episodes, 15 cm moves in 1 cm steps, episodes that lost the face "
+              "dropped, a GPU-trained EfficientNet-B0 at 160x128 on its own data; it is not measured on the same episodes."]
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps({"data": args.data, "recipe": args.recipe, "max_steps": args.max_steps,
+                                                  "episodes": args.episodes, "baselines": baselines, "results": results}, indent=2) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
+    recipe = RECIPES[args.recipe]
+    recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v})
     out = Path(args.out)
-    results = []
-    for labels in [m.strip() for m in args.labels.split(",") if m.strip()]:
-        for depth in (True, False):
-            name = f"{labels}-{'depth' if depth else 'nodepth'}"
-            argv_run = ["--labels", labels, "--data", args.data, "--backbone", args.backbone, "--epochs", str(args.epochs),
-                        "--batch-size", str(args.batch_size), "--lr", str(args.lr), "--seed", str(args.seed),
-                        "--device", args.device, "--out", str(out), "--name", name, "--no-progress"]
-            if args.max_steps:
-                argv_run += ["--max-steps", str(args.max_steps)]
-            if not depth:
-                argv_run.append("--no-depth")
-            if (out / name / "last.pt").exists():
-                argv_run.append("--resume")  # a rerun continues (or confirms) each configuration
-            print(f"== {name}")
-            start = time.perf_counter()
-            code = train.cli(argv_run)
-            if code != 0:
-                return code
-            best = best_row(out / name)
-            results.append({"labels": labels, "depth_head": depth, "best_epoch": best["epoch"], "steps": best["step"],
-                            "val_loss": round(best["val_total"], 4), "val_acc_h": round(best["val_acc_h"], 4),
-                            "val_acc_v": round(best["val_acc_v"], 4), "seconds": round(time.perf_counter() - start, 1)})
-    lines = ["| labels | depth head | best epoch | val loss | val acc h | val acc v | seconds |", "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['labels']} | {'yes' if r['depth_head'] else 'no'} | {r['best_epoch']} | {r['val_loss']:.4f} | "
-              f"{100 * r['val_acc_h']:.1f} % | {100 * r['val_acc_v']:.1f} % | {r['seconds']} |" for r in results]
-    header = f"Experiment matrix on `{args.data}` ({args.backbone}, epochs ≤ {args.epochs}, max steps {args.max_steps}).\n\n"
-    (out / "results.md").write_text(header + "\n".join(lines) + "\n")
-    (out / "results.json").write_text(json.dumps({"data": args.data, "backbone": args.backbone, "results": results}, indent=2) + "\n")
-    print("\n".join(lines))
+    out.mkdir(parents=True, exist_ok=True)
+    baselines = None
+    if args.episodes:
+        if not (out / "baselines" / "summary.json").is_file():
+            must(evaluate.cli(["--data", args.data, "--episodes", str(args.episodes), "--steps", str(args.steps),
+                               "--policies", "stay,random,oracle,parallax", "--seed", str(args.seed),
+                               "--workers", str(args.eval_workers), "--out", str(out / "baselines"), "--no-progress"]),
+                 "live baselines")
+        baselines = live_final(out / "baselines" / "summary.json")
+    if not (out / "replay-baselines" / "summary.json").is_file():  # the label columns and parallax: the same for every run
+        must(replay.cli(["--data", args.data, "--steps", str(args.steps), "--out", str(out / "replay-baselines"), "--no-progress"]),
+             "replay of the baselines")
+    replayed = detected(out / "replay-baselines" / "summary.json")
+    replayed["agreement"] = json.loads((out / "replay-baselines" / "summary.json").read_text())["agreement"]["parallax"]
+    results = [run_config(args, recipe, labels, depth, out, baselines, replayed)
+               for labels in [m.strip() for m in args.labels.split(",") if m.strip()] for depth in (True, False)]
+    write_results(args, recipe, results, baselines, out)
+    print((out / "results.md").read_text())
     print(f"wrote {out / 'results.md'}")
     return 0
 

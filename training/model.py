@@ -29,6 +29,13 @@ def _efficientnet_b0(weights):
     return net.features, 1280
 
 
+def _mobilenet_v3(name: str):
+    def build(weights):
+        net = getattr(torchvision.models, name)(weights=weights)
+        return net.features, net.features[-1].out_channels
+    return build
+
+
 def _resnet(name: str):
     def build(weights):
         net = getattr(torchvision.models, name)(weights=weights)
@@ -40,6 +47,8 @@ def _resnet(name: str):
 # name -> (builder(weights) -> (feature extractor to the last conv map, channels), torchvision weights enum name)
 BACKBONES = {
     "efficientnet_b0": (_efficientnet_b0, "EfficientNet_B0_Weights"),
+    "mobilenet_v3_small": (_mobilenet_v3("mobilenet_v3_small"), "MobileNet_V3_Small_Weights"),
+    "mobilenet_v3_large": (_mobilenet_v3("mobilenet_v3_large"), "MobileNet_V3_Large_Weights"),
     "resnet18": (_resnet("resnet18"), "ResNet18_Weights"),
     "resnet34": (_resnet("resnet34"), "ResNet34_Weights"),
     "resnet50": (_resnet("resnet50"), "ResNet50_Weights"),

@@ -22,12 +22,11 @@ from schemas.tables import LABEL_CLASSES  # noqa: E402
 NAMES = {"h": ("left", "none", "right"), "v": ("down", "none", "up")}
 
 
-def decisions(probs: torch.Tensor) -> torch.Tensor:
-    """Class of each target row: argmax, with equal outer probabilities counted as none."""
-    out = probs.argmax(dim=1)
-    tie = (probs[:, 0] == probs[:, 2]) & (probs[:, 1] < probs[:, 0])
-    out[tie] = 1
-    return out
+def decisions(probs: torch.Tensor, none_threshold: float = 0.0) -> torch.Tensor:
+    """Class of each target row (0 negative, 1 none, 2 positive), as `policies.axis_moves` decides it."""
+    from training.policies import axis_moves
+
+    return torch.from_numpy(axis_moves(probs.numpy(), none_threshold).astype(np.int64) + 1)
 
 
 def confusion(predicted: torch.Tensor, target: torch.Tensor) -> np.ndarray:

@@ -27,7 +27,7 @@ def indoor(checkpoint, tmp_path_factory):
 
 
 def test_policy_registry():
-    assert set(POLICIES) == {"model", "stay", "random", "oracle"}
+    assert set(POLICIES) == {"model", "stay", "random", "oracle", "parallax"}
     with pytest.raises(ValueError, match="unknown policy"):
         make_policy("teleport")
 
@@ -36,9 +36,22 @@ def test_outputs_and_episode_table(indoor):
     for name in ("episodes.parquet", "summary.json", "results.md", "curves.png"):
         assert (indoor / name).is_file(), name
     table = pq.read_table(indoor / "episodes.parquet").to_pylist()
-    assert len(table) == 3 * 4 * 3  # episodes x policies x (steps + 1)
+    assert len(table) == 3 * 5 * 3  # episodes x policies x (steps + 1)
     text = (indoor / "results.md").read_text()
-    assert "unfiltered" in text and "Face-lost episodes removed" in text
+    assert "unfiltered" in text and "Face-lost episodes removed" in text and "Start redraws" in text
+
+
+def test_centre_starts_are_redrawn_until_a_face_shows_and_any_keeps_them(checkpoint, indoor, tmp_path):
+    import json
+
+    rows = pq.read_table(indoor / "episodes.parquet").to_pylist()
+    summary = json.loads((indoor / "summary.json").read_text())
+    starts = [r for r in rows if r["step"] == 0 and r["policy"] == "stay"]
+    assert summary["start_redraws"]["total"] == sum(r["start_redraws"] for r in starts)
+    assert all(not r["face_lost"] or r["start_redraws"] == 20 for r in starts)
+    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--start", "any", "--policies", "stay",
+                         "--out", str(tmp_path)]) == 0
+    assert {r["start_redraws"] for r in pq.read_table(tmp_path / "episodes.parquet").to_pylist()} == {0}
 
 
 def test_every_policy_starts_from_the_same_view_and_the_oracle_never_loses_at_step_1(indoor):

@@ -108,7 +108,9 @@ def test_corrupt_shard_is_named_and_no_checkpoint_is_half_written(smoke_labelled
 def test_experiment_matrix_runs_all_eight_configurations(smoke_labelled, tmp_path):
     out = tmp_path / "exp"
     assert experiments.main(["--data", str(smoke_labelled), "--backbone", "resnet18", "--max-steps", "1",
-                             "--batch-size", "4", "--out", str(out)]) == 0
+                             "--batch-size", "4", "--episodes", "1", "--steps", "2", "--eval-workers", "1", "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())["results"]
     assert [(r["labels"], r["depth_head"]) for r in results] == [(m, d) for m in ("ds", "ir", "ss", "ec") for d in (True, False)]
-    assert "| ec | yes |" in (out / "results.md").read_text()
+    assert all(r["steps"] == 1 and "replay_model_gain" in r and "live_gain" in r for r in results)
+    text = (out / "results.md").read_text()
+    assert "| ec | yes |" in text and "94.87 ± 3.96" in text and "1 optimiser steps per configuration" in text

@@ -1,0 +1,143 @@
+"""`make policy`: from a dataset config to a flown policy, each stage resumed or skipped when done.
+
+    python -m training.recipe                                   # CPU recipe on configs/policy.toml, data under data/
+    python -m training.recipe --out /tmp/policy-data --runs /tmp/runs
+    python -m training.recipe --recipe thesis --epochs 100      # the thesis configuration (a GPU job)
+
+Stages: sweep (only if the version is missing; an unfinished sweep resumes) -> labels
+(only if a column is missing or stale) -> train (resumes runs/<name>/last.pt) -> replay
+on the val grids -> live closed-loop evaluation. Each stage's wall time goes to
+runs/<name>/cost.json, so the README's cost table can be re-measured with one command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Recipe:
+    backbone: str
+    depth: bool
+    input_size: tuple[int, int]
+    batch_size: int
+    lr: float
+    schedule: str
+    epochs: int
+    patience: int
+    select: str
+    workers: int  # DataLoader workers (and replay decoders)
+    labels: str = "ec"
+    episodes: int = 300
+    steps: int = 10
+    eval_workers: int = 2
+    policies: str = "model,stay,random,oracle,parallax"
+
+    def train_args(self) -> list[str]:
+        args = ["--labels", self.labels, "--backbone", self.backbone, "--input-size", *map(str, self.input_size),
+                "--batch-size", str(self.batch_size), "--lr", str(self.lr), "--schedule", self.schedule,
+                "--epochs", str(self.epochs), "--patience", str(self.patience), "--select", self.select,
+                "--workers", str(self.workers)]
+        return args + ([] if self.depth else ["--no-depth"])
+
+
+RECIPES = {
+    # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (README, "A policy on 2 CPU cores")
+    "cpu": Recipe(backbone="mobilenet_v3_small", depth=False, input_size=(80, 64), batch_size=64, lr=1e-3,
+                  schedule="cosine", epochs=5, patience=5, select="replay", workers=1),
+    # THESIS.md section 4, unchanged: EfficientNet-B0 + depth head at 160x128, Adam 5e-5, plateau schedule
+    "thesis": Recipe(backbone="efficientnet_b0", depth=True, input_size=(160, 128), batch_size=32, lr=5e-5,
+                     schedule="plateau", epochs=100, patience=5, select="loss", workers=2),
+}
+
+
+class RecipeError(ValueError):
+    """A stage of the recipe failed or was asked for wrongly (the message names it)."""
+
+
+def get_args_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="(default: %(default)s)")
+    p.add_argument("--config", default="configs/policy.toml", help="dataset config to sweep if missing (default: %(default)s)")
+    p.add_argument("--out", default="data", help="dataset root (default: %(default)s)")
+    p.add_argument("--runs", default="runs", help="runs root (default: %(default)s)")
+    p.add_argument("--name", default="policy", help="run folder name (default: %(default)s)")
+    p.add_argument("--labels", default=None, help="label column (default: the recipe's, ec)")
+    p.add_argument("--epochs", type=int, default=None, help="override the recipe's epochs")
+    p.add_argument("--episodes", type=int, default=None, help="override the recipe's live episodes (300)")
+    p.add_argument("--no-live", action="store_true", help="stop after replay (no live evaluation)")
+    return p
+
+
+def run_stage(name: str, cost: dict, call) -> None:
+    print(f"== {name}", flush=True)
+    start = time.perf_counter()
+    code = call()
+    cost[name] = round(time.perf_counter() - start, 1)
+    if code != 0:
+        raise RecipeError(f"stage {name!r} failed (exit {code}); fix what it printed and rerun `make policy` (done stages are kept)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = get_args_parser().parse_args(argv)
+    recipe = RECIPES[args.recipe]
+    recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes)) if v})
+    try:
+        from pipelines.config import ConfigError, load_config
+
+        try:
+            config = load_config(args.config)
+        except ConfigError as exc:
+            raise RecipeError(str(exc)) from exc
+        version_dir = Path(args.out) / config.dataset.name / "latest"
+        run_dir = Path(args.runs) / args.name
+        run_dir.mkdir(parents=True, exist_ok=True)
+        cost: dict[str, float] = {}
+        if not (version_dir / "info.json").is_file():
+            from pipelines.cli import main as sweep
+
+            run_stage("sweep", cost, lambda: sweep(["--config", args.config, "--out", args.out]))
+        from labelers.cli import main as labels
+        from schemas.info import open_version
+
+        from labelers.store import check_labels
+
+        version = open_version(version_dir)
+        if recipe.labels not in version.info.labels or check_labels(version):
+            run_stage("labels", cost, lambda: labels(["--data", str(version_dir), "--method", "all"]))
+        from training import evaluate, replay, train
+
+        train_argv = [*recipe.train_args(), "--data", str(version_dir), "--out", args.runs, "--name", args.name, "--no-progress"]
+        if (run_dir / "last.pt").is_file():
+            train_argv.append("--resume")
+        run_stage("train", cost, lambda: train.cli(train_argv))
+        checkpoint = str(run_dir / "best.pt")
+        run_stage("replay", cost, lambda: replay.cli(["--checkpoint", checkpoint, "--out", str(run_dir / "replay"),
+                                                      "--workers", str(recipe.workers), "--no-progress"]))
+        if not args.no_live:
+            run_stage("live", cost, lambda: evaluate.cli(["--checkpoint", checkpoint, "--episodes", str(recipe.episodes),
+                                                          "--steps", str(recipe.steps), "--policies", recipe.policies,
+                                                          "--workers", str(recipe.eval_workers), "--out", str(run_dir / "eval"),
+                                                          "--no-progress"]))
+        previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
+        stages = {**previous.get("stages", {}), **cost}
+        (run_dir / "cost.json").write_text(json.dumps({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
+                                                       "total_seconds": round(sum(stages.values()), 1)}, indent=2) + "\n")
+        print(f"policy: {run_dir} ({', '.join(f'{k} {v:.0f} s' for k, v in cost.items())})")
+        return 0
+    except Exception as exc:
+        from schemas.info import DatasetError
+
+        if not isinstance(exc, (RecipeError, DatasetError)):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
