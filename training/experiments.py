@@ -4,8 +4,9 @@
     python -m training.experiments --data data/smoke/latest --max-steps 2 --episodes 2 --backbone resnet18
 
 Each configuration trains with the chosen recipe (training/recipe.py; default the CPU one)
-on the same fixed budget of optimiser steps, into <out>/<labels>-<depth|nodepth>/, then is
-replayed on the recorded val grids and flown live. The live baselines (stay, oracle,
+on the same fixed budget of optimiser steps, into <out>/<labels>-<depth|nodepth>/; its
+replay gain on the recorded val grids is the trainer's selection replay (or a replay run
+when the recipe selects by loss), then it is flown live. The live baselines (stay, oracle,
 parallax, random) fly the same episodes once. The comparison goes to <out>/results.md
 (beside the thesis's table) and <out>/results.json.
 """
@@ -15,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -51,6 +51,11 @@ def must(code: int, what: str) -> None:
         raise SystemExit(f"experiments: {what} failed (exit {code}); fix what it printed and rerun (finished runs are kept)")
 
 
+def row_seconds(run_dir: Path) -> float:
+    """Training wall time of a run (all its epochs, also across resumes)."""
+    return sum(json.loads(line)["seconds"] for line in (run_dir / "metrics.jsonl").read_text().splitlines())
+
+
 def final_row(run_dir: Path) -> dict:
     return [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()][-1]
 
@@ -74,17 +79,18 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
     if (run_dir / "last.pt").exists():
         argv.append("--resume")  # a rerun continues (or confirms) each configuration
     print(f"== {name}", flush=True)
-    start = time.perf_counter()
     must(train.cli(argv), f"training {name}")
-    seconds = time.perf_counter() - start
     checkpoint = str(run_dir / "best.pt")
-    must(replay.cli(["--checkpoint", checkpoint, "--policies", "stay,model", "--steps", str(args.steps),
-                     "--out", str(run_dir / "replay"), "--no-progress"]), f"replay of {name}")
-    rep = detected(run_dir / "replay" / "summary.json")
     row = final_row(run_dir)
-    result = {"labels": labels, "depth_head": depth, "steps": row["step"], "train_seconds": round(seconds, 1),
+    if "val_replay_gain" in row:  # the trainer's selection replay: the same walks as `replay.py --policies stay,model`
+        model_gain = row["val_replay_gain"]
+    else:
+        must(replay.cli(["--checkpoint", checkpoint, "--policies", "stay,model", "--steps", str(args.steps),
+                         "--out", str(run_dir / "replay"), "--no-progress"]), f"replay of {name}")
+        model_gain = detected(run_dir / "replay" / "summary.json")["model"]["gain_over_stay"]
+    result = {"labels": labels, "depth_head": depth, "steps": row["step"], "train_seconds": round(row_seconds(run_dir), 1),
               "val_loss": round(row["val_total"], 4), "val_agree_h": round(row["val_agree_h"], 4),
-              "val_agree_v": round(row["val_agree_v"], 4), "replay_model_gain": rep["model"]["gain_over_stay"],
+              "val_agree_v": round(row["val_agree_v"], 4), "replay_model_gain": model_gain,
               "replay_labels_gain": replayed[f"labels:{labels}"]["gain_over_stay"], "replay_parallax_gain": replayed["parallax"]["gain_over_stay"]}
     result["parallax_agree_h"], result["parallax_agree_v"] = replayed["agreement"][labels]["h"], replayed["agreement"][labels]["v"]
     result["replay_fraction_of_labels"] = result["replay_model_gain"] / result["replay_labels_gain"] if result["replay_labels_gain"] > 0 else None
