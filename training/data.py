@@ -353,9 +353,9 @@ def split_shards(spec: DataSpec) -> ShardIndex:
     return shards
 
 
-def epoch_items(spec: DataSpec, epoch: int) -> list[tuple[str, int | None]]:
-    """(key, augmentation seed) of every sample of an epoch, in order."""
-    shards = split_shards(spec)
+def epoch_items(spec: DataSpec, epoch: int, shards: ShardIndex | None = None) -> list[tuple[str, int | None]]:
+    """(key, augmentation seed) of every sample of an epoch, in order (`shards`: the split's checked index)."""
+    shards = shards or split_shards(spec)
     order = spec.index.keys(spec.split, spec.max_score)
     position = {k: i for i, k in enumerate(shards.keys())}
     order.sort(key=position.__getitem__)  # shard order: independent of the label table's row order
@@ -375,9 +375,10 @@ def _worker_init(_: int) -> None:
 def batches(spec: DataSpec, epoch: int, skip_batches: int = 0, workers: int = 0) -> Iterator[dict]:
     """The epoch's batches from `skip_batches` on; `workers` > 0 decodes and augments in that many
     processes (same batches as 0 workers, in the same order)."""
-    items = epoch_items(spec, epoch)
+    shards = split_shards(spec)  # index and integrity check once per epoch
+    items = epoch_items(spec, epoch, shards)
     chunks = [items[i:i + spec.batch_size] for i in range(skip_batches * spec.batch_size, len(items), spec.batch_size)]
-    dataset = SampleSet(spec, split_shards(spec))
+    dataset = SampleSet(spec, shards)
     if workers == 0 or not chunks:
         stream = (collate([dataset[item] for item in chunk]) for chunk in chunks)
     else:
