@@ -56,13 +56,15 @@ $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 assets: setup $(ASSETS_STAMP)
 
 $(ASSETS_STAMP):
-	$(PY) -m pipelines.occluders --out $(CACHE)/objects
+	$(PY) -m pipelines.make_assets --out $(CACHE)/objects
 
 dataset: setup assets
 	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO)) $(if $(ENGINE),--engine $(ENGINE))
 
+# labels, then the card (if the version has one): it shows label statistics
 labels: setup
 	$(PY) -m labelers.cli --data $(DATA) $(if $(METHOD),--method $(METHOD)) $(if $(SPEC),--spec $(SPEC))
+	if [ -f $(DATA)/README.md ]; then $(PY) -m datacards.cli card --data $(DATA) --no-figures; fi
 
 labels-check: setup
 	$(PY) -m labelers.cli --data $(DATA) --check $(if $(SPEC),--spec $(SPEC))
@@ -84,17 +86,17 @@ publish: setup
 	$(PY) -m datacards.cli publish --data $(DATA) --dist $(DIST) $(if $(PUSH),--push $(PUSH))
 
 train: setup
-	$(PY) training/train.py --labels $(LABELS) --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
+	$(PY) -m training.train --labels $(LABELS) --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
 
 experiments: setup
 	$(PY) -m training.experiments --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
 
 eval: setup
-	$(PY) training/evaluate.py --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --steps $(STEPS) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
+	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --steps $(STEPS) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
 
 # offline replay on the recorded val grids: baselines, label columns, parallax (+ model with CHECKPOINT=)
 replay: setup
-	$(PY) training/replay.py --data $(DATA) --steps $(STEPS) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT))
+	$(PY) -m training.replay --data $(DATA) --steps $(STEPS) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT))
 
 # sweep configs/policy.toml if missing -> labels -> train (CPU recipe) -> replay -> live eval, into $(RUNS)/policy
 policy: setup assets
@@ -113,6 +115,7 @@ bench: setup assets
 	$(PY) -m benchmarks.window
 	$(PY) -m benchmarks.sweep
 	$(PY) -m benchmarks.memory
+	$(PY) -m benchmarks.cli
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -20,11 +20,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from benchmarks.results import RESULTS, write_result  # noqa: E402
 from labelers.engine import label_grids  # noqa: E402
 from labelers.reference import labelled, reference_labels  # noqa: E402
 from labelers.spec import builtin_specs  # noqa: E402
-from benchmarks.results import RESULTS, write_result  # noqa: E402
-
 
 
 def synthetic_grids(scenes: int, side: int, seed: int = 0) -> np.ndarray:

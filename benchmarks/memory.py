@@ -20,11 +20,12 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
+from pipelines.assets.scenarios import scenario_objects  # noqa: E402
+from pipelines.assets.splits import split_assets  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
-from pipelines.gallery import render_gallery  # noqa: E402
-from pipelines.splits import split_assets  # noqa: E402
-from pipelines.sweep import SceneWorker, plan_scenes, scenario_objects  # noqa: E402
+from pipelines.face.gallery import render_gallery  # noqa: E402
+from pipelines.sweep import SceneWorker, plan_scenes  # noqa: E402
 from pipelines.writers import write_scene_result  # noqa: E402
 
 

@@ -18,18 +18,17 @@ import argparse
 import os
 import platform
 import tempfile
-import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from pipelines.config import load_config  # noqa: E402
-from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
-from pipelines.gallery import render_gallery  # noqa: E402
-from pipelines.dataset import resolve_inputs  # noqa: E402
-from pipelines.splits import split_assets  # noqa: E402
-from pipelines.sweep import plan_scenes  # noqa: E402
 from benchmarks.results import RESULTS, write_result  # noqa: E402
+from pipelines.assets.splits import split_assets  # noqa: E402
+from pipelines.config import load_config  # noqa: E402
+from pipelines.dataset import resolve_inputs  # noqa: E402
+from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
+from pipelines.face.gallery import render_gallery  # noqa: E402
+from pipelines.sweep import plan_scenes  # noqa: E402
 
 PARTS = ("render", "occlusion", "detect", "embed", "encode", "write")
 WINDOWS = ("full", "face")

@@ -24,14 +24,16 @@ import dlib  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
+from pipelines.assets.scenarios import scenario_objects  # noqa: E402
+from pipelines.assets.splits import split_assets  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
-from pipelines.dlib_resnet import CHIP_PADDING, CHIP_SIZE  # noqa: E402
-from pipelines.gallery import render_gallery  # noqa: E402
-from pipelines.grid import camera_position, cell_offsets  # noqa: E402
-from pipelines.render import Renderer  # noqa: E402
-from pipelines.splits import split_assets  # noqa: E402
-from pipelines.sweep import SceneWorker, crop_box, plan_scenes, scenario_objects  # noqa: E402
+from pipelines.face.dlib_resnet import CHIP_PADDING, CHIP_SIZE  # noqa: E402
+from pipelines.face.gallery import render_gallery  # noqa: E402
+from pipelines.face.observe import crop_box  # noqa: E402
+from pipelines.sim.grid import camera_position, cell_offsets  # noqa: E402
+from pipelines.sim.render import Renderer  # noqa: E402
+from pipelines.sweep import SceneWorker, plan_scenes  # noqa: E402
 
 WIDE = 3.0
 CANDIDATES = (1.6, 1.8, 2.0, 2.2, 2.5)

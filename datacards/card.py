@@ -17,10 +17,11 @@ import datasets
 import pyarrow.parquet as pq
 import yaml
 
+from core.files import write_text_atomic
 from datacards.figures import card_figures
-from datacards.sections import assets_section, made_table, schema_section, splits_section, statistics_section
 from datacards.images import write_image_mirror
-from schemas.info import FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, DatasetVersion, write_text_atomic
+from datacards.sections import assets_section, made_table, schema_section, splits_section, statistics_section
+from schemas.info import FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, DatasetVersion
 from schemas.tables import IMAGES, SCORES
 
 TEMPLATE = Path(__file__).resolve().parent / "template.md"

@@ -1,10 +1,10 @@
 """Dataset cards, verification, versions and publishing.
 
-    python -m datacards.cli card --data data/default/latest        # README.md + figures + images/ mirror
-    python -m datacards.cli verify --data data/default/latest      # exit 1 and one line per problem
-    python -m datacards.cli versions --root data                   # every version, with card/verified status
-    python -m datacards.cli diff data/default/vA data/default/vB
-    python -m datacards.cli publish --data data/default/latest --dist dist [--push org/name]
+    activeface-card card --data data/default/latest        # README.md + figures + images/ mirror
+    activeface-card verify --data data/default/latest      # exit 1 and one line per problem
+    activeface-card versions --root data                   # every version, with card/verified status
+    activeface-card diff data/default/vA data/default/vB
+    activeface-card publish --data data/default/latest --dist dist [--push org/name]
 """
 
 from __future__ import annotations
@@ -13,12 +13,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from datacards.publish import PublishError
-from labelers.engine import LabelError
-from schemas.info import IMAGES_DIR, DatasetError, open_version
-from schemas.tables import SchemaError, check_version_tables
-
-USER_ERRORS = (DatasetError, SchemaError, PublishError, LabelError, FileNotFoundError)
+from core.cli import run
+from schemas.info import IMAGES_DIR, open_version
+from schemas.tables import check_version_tables
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -43,7 +40,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def run(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace) -> int:
     if args.command == "card":
         from datacards.card import write_card
         from datacards.rules import check_card
@@ -89,12 +86,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = get_args_parser().parse_args(argv)
-    try:
-        return run(args)
-    except USER_ERRORS as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
 
 
 if __name__ == "__main__":

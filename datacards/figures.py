@@ -10,18 +10,16 @@ import io
 import json
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pyarrow as pa
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pyarrow as pa  # noqa: E402
-from PIL import Image  # noqa: E402
+from core.figures import pyplot, save_figure
+from schemas.info import FIGURES_DIR, DatasetVersion
+from schemas.samples import read_samples
+from schemas.tables import SCORES, read_table
 
-from labelers.figures import save_figure  # noqa: E402
-from pipelines.writers import read_samples  # noqa: E402
-from schemas.info import FIGURES_DIR, DatasetVersion  # noqa: E402
-from schemas.tables import SCORES, read_table  # noqa: E402
+plt = pyplot()
 
 OCCLUSION_BINS = ((0.0, 0.05), (0.05, 0.15), (0.15, 0.3), (0.3, 0.5), (0.5, 1.01))
 PER_BIN = 6

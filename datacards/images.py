@@ -14,9 +14,9 @@ import json
 
 import pyarrow.parquet as pq
 
-from pipelines.grid import parse_key
-from pipelines.writers import read_samples
-from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion, sha256_file, write_text_atomic
+from core.files import sha256_file, write_text_atomic
+from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion
+from schemas.samples import parse_key, read_samples
 from schemas.tables import IMAGES, write_table
 
 ROWS_PER_FILE = 1000

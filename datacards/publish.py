@@ -15,12 +15,13 @@ import os
 import shutil
 from pathlib import Path
 
+from core.errors import UserError
 from datacards.card import CARD_FILE, split_front_matter
 from datacards.rules import check_card
 from schemas.info import FIGURES_DIR, INFO_FILE, DatasetVersion
 
 
-class PublishError(RuntimeError):
+class PublishError(UserError, RuntimeError):
     """Publishing cannot proceed (the message says why and the fix)."""
 
 

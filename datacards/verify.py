@@ -14,7 +14,6 @@ writes anything.
 from __future__ import annotations
 
 import datetime as dt
-import io
 import json
 import os
 import tarfile
@@ -24,15 +23,14 @@ from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
-from PIL import Image
 
-from pipelines.grid import parse_key
-from schemas.info import (IMAGES_DIR, INFO_FILE, LABELS_FILE, SCENES_FILE, SCORES_DIR, SHARDS_DIR, DatasetError, DatasetVersion,
-                          open_version, sha256_file, write_text_atomic)
+from core.files import sha256_file, write_text_atomic
+from schemas.info import IMAGES_DIR, INFO_FILE, LABELS_FILE, SCENES_FILE, SCORES_DIR, SHARDS_DIR, DatasetError, DatasetVersion, open_version
+from schemas.samples import DEPTH, FACE, MEMBERS, META, decode_depth, decode_face, members, parse_key
 from schemas.tables import IMAGES, LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, TableSpec, label_spec_table
 
 STAMP_FILE = ".verified.json"
-SAMPLE_MEMBERS = ("face.jpg", "depth.png", "json")
+DECODERS = {FACE: decode_face, DEPTH: decode_depth}
 LABEL_KEYS = [c.name for c in LABEL_KEY_COLUMNS]
 SHOWN = 5  # keys quoted per problem message
 
@@ -189,27 +187,23 @@ def _tar_samples(path: Path) -> tuple[list[tuple[str, dict]], list[str]]:
     """([(key, {member: bytes or size})], problems) in file order; json members are read, others sized."""
     samples, problems = [], []
     with tarfile.open(path) as tar:
-        for member in tar:
-            if not member.isfile():
-                continue
-            key, _, ext = member.name.partition(".")  # a name without extension shows as an unexpected '' member
+        for key, member, info in members(tar):  # a name without extension shows as an unexpected '' member
             if not samples or samples[-1][0] != key:
                 samples.append((key, {}))
-            if ext in samples[-1][1]:
-                problems.append(f"{member.name} (duplicate member)")
-            data = tar.extractfile(member).read()
-            if ext in ("face.jpg", "depth.png") and data and not _decodes(data):
-                problems.append(f"{member.name} (does not decode as an image)")
-            samples[-1][1][ext] = data if ext == "json" else len(data)
+            if member in samples[-1][1]:
+                problems.append(f"{info.name} (duplicate member)")
+            data = tar.extractfile(info).read()
+            if member in DECODERS and data and not _decodes(member, data):
+                problems.append(f"{info.name} (does not decode as an image)")
+            samples[-1][1][member] = data if member == META else len(data)
     return samples, problems
 
 
-def _decodes(data: bytes) -> bool:
+def _decodes(member: str, data: bytes) -> bool:
     try:
-        with Image.open(io.BytesIO(data)) as image:
-            image.load()
+        DECODERS[member](data)
         return True
-    except (OSError, ValueError, Image.DecompressionBombError):
+    except ValueError:
         return False
 
 
@@ -233,8 +227,8 @@ def _check_shards(version: DatasetVersion, entries: dict, detected: dict, report
                 duplicates.append(f"{key} (also in {seen[key]})")
                 continue
             seen[key] = rel
-            wrong = {"missing": [m for m in SAMPLE_MEMBERS if m not in parts], "unexpected": sorted(set(parts) - set(SAMPLE_MEMBERS)),
-                     "empty": [m for m in SAMPLE_MEMBERS if parts.get(m) in (0, b"")]}
+            wrong = {"missing": [m for m in MEMBERS if m not in parts], "unexpected": sorted(set(parts) - set(MEMBERS)),
+                     "empty": [m for m in MEMBERS if parts.get(m) in (0, b"")]}
             if any(wrong.values()):
                 members.append(f"{key} {({k: v for k, v in wrong.items() if v})}")
             if key not in detected:

@@ -1,9 +1,9 @@
 """`make labels`: materialise label columns of a dataset version.
 
-    python -m labelers.cli --data data/default/latest --method all
-    python -m labelers.cli --data data/default/latest --method ds,ec
-    python -m labelers.cli --data data/default/latest --spec my_variants/ec_zero.toml
-    python -m labelers.cli --data data/default/latest --check      # exit 1 if a column is stale
+    activeface-labels --data data/default/latest --method all
+    activeface-labels --data data/default/latest --method ds,ec
+    activeface-labels --data data/default/latest --spec my_variants/ec_zero.toml
+    activeface-labels --data data/default/latest --check      # exit 1 if a column is stale
 
 Re-running replaces the named columns in place (atomically) and keeps the others.
 """
@@ -14,12 +14,10 @@ import argparse
 import sys
 import time
 
-from labelers.engine import LabelError
+from core.cli import run
 from labelers.spec import SpecError, builtin_specs, load_spec
-from schemas.info import LABELS_FILE, DatasetError, open_version
-from schemas.tables import SchemaError, check_version_tables
-
-USER_ERRORS = (LabelError, SpecError, DatasetError, SchemaError)
+from schemas.info import LABELS_FILE, open_version
+from schemas.tables import check_version_tables
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -51,50 +49,48 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
     return chosen
 
 
-def main(argv: list[str] | None = None) -> int:
+def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
-    try:
-        version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,))
-        check_version_tables(version)  # nothing is written into a version with a bad table
-        if args.check:
-            from labelers.store import check_labels
+    version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,))
+    check_version_tables(version)  # nothing is written into a version with a bad table
+    if args.check:
+        from labelers.store import check_labels
 
-            extra = {s.name: s for s in (load_spec(p) for p in args.spec)}
-            problems = check_labels(version, extra)
-            for problem in problems:
-                print(f"stale: {problem}")
-            if not problems:
-                print(f"labels up to date: {version.path}")
-            return 1 if problems else 0
-        specs = select_specs(args.method, args.spec)
-        from labelers.store import apply_specs, read_scores
+        extra = {s.name: s for s in (load_spec(p) for p in args.spec)}
+        problems = check_labels(version, extra)
+        for problem in problems:
+            print(f"stale: {problem}")
+        if not problems:
+            print(f"labels up to date: {version.path}")
+        return 1 if problems else 0
+    specs = select_specs(args.method, args.spec)
+    from labelers.store import apply_specs, read_scores
 
-        start = time.perf_counter()
-        table = apply_specs(version, specs)
-        print(f"labelled {table.num_rows} cells with {', '.join(specs)} in {time.perf_counter() - start:.2f} s")
-        version = open_version(version.path)
-        for name in specs:
-            balance = version.info.labels[name]["class_balance"]
-            summary = "; ".join(f"{split} h {_fmt(b['h'])} v {_fmt(b['v'])}" for split, b in balance.items())
-            print(f"  {name}: {summary}")
-        if not args.no_figures:
-            from labelers.figures import write_label_figures
+    start = time.perf_counter()
+    table = apply_specs(version, specs)
+    print(f"labelled {table.num_rows} cells with {', '.join(specs)} in {time.perf_counter() - start:.2f} s")
+    version = open_version(version.path)
+    for name in specs:
+        balance = version.info.labels[name]["class_balance"]
+        summary = "; ".join(f"{split} h {_fmt(b['h'])} v {_fmt(b['v'])}" for split, b in balance.items())
+        print(f"  {name}: {summary}")
+    if not args.no_figures:
+        from labelers.figures import write_label_figures
 
-            for path in write_label_figures(version, table, read_scores(version)):
-                print(f"  figure {path}")
-        if version.file("README.md").exists():  # the card shows label statistics: regenerate it whole
-            from datacards.card import write_card
-
-            print(f"  card {write_card(open_version(version.path), figures=False)}")
-    except USER_ERRORS as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        for path in write_label_figures(version, table, read_scores(version)):
+            print(f"  figure {path}")
+    if version.file("README.md").exists():  # `make labels` refreshes the card after this command
+        print(f"  card: README.md shows the old label statistics; `activeface-card card --data {version.path}` refreshes it")
     print(version.path)
     return 0
 
 
 def _fmt(fractions: dict) -> str:
     return "/".join(f"{100 * fractions[c]:.0f}" for c in ("negative", "none", "positive")) + "%"
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(execute, argv)
 
 
 if __name__ == "__main__":

@@ -16,13 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 import pyarrow as pa
 
+from core.errors import UserError
 from labelers.rules import RULES, smooth
 from labelers.spec import LabelSpec
-from pipelines.grid import sample_key
+from schemas.samples import sample_key
 from schemas.tables import label_spec_table
 
 
-class LabelError(ValueError):
+class LabelError(UserError, ValueError):
     """The scores cannot be labelled as asked (the message says why and the fix)."""
 
 

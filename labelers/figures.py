@@ -1,38 +1,27 @@
 """Label figures: score heatmaps with each method's arrows, and class balance per split.
 
     from labelers.figures import write_label_figures
-    paths = write_label_figures(version, labels_table, scores_table, scenes_table)
+    paths = write_label_figures(version, labels_table, scores_table, scenes=3)   # 3 heatmaps + label balance
 
 Arrows point along (h_positive - h_negative, v_positive - v_negative): right/up is +.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pyarrow as pa  # noqa: E402
-import pyarrow.compute as pc  # noqa: E402
+from core.figures import pyplot, save_figure
+from labelers.engine import score_grids
+from schemas.info import FIGURES_DIR, DatasetVersion
+from schemas.tables import label_vectors
 
-from labelers.engine import score_grids  # noqa: E402
-from schemas.info import FIGURES_DIR, DatasetVersion  # noqa: E402
-from schemas.tables import label_vectors  # noqa: E402
+plt = pyplot()
 
 KEYS = ("scene_id", "gx", "gy", "key")
-
-
-def save_figure(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
 
 
 def _vectors(labels: pa.Table, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -16,6 +16,8 @@ import math
 
 import numpy as np
 
+from core.registry import Registry
+
 NEGATIVE, NONE, POSITIVE = 0, 1, 2
 
 
@@ -145,9 +147,10 @@ def estimation_correction(smoothed: np.ndarray, spec) -> np.ndarray:
     return _soft(*_gaussian_sides(smoothed, spec, symmetric=False), spec.none_threshold)
 
 
-RULES = {
+RULES: Registry = Registry("label rule", {
     "derivative": derivative,
     "integral_ratio": integral_ratio,
     "symmetric": symmetric,
     "estimation_correction": estimation_correction,
-}
+})
+SOFT_RULES = ("symmetric", "estimation_correction")  # rules whose labels are soft probabilities (none_threshold applies)

@@ -18,11 +18,11 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipelines.config import read_toml
+from core.errors import UserError
+from core.tomlfile import read_toml
+from labelers.rules import RULES, SOFT_RULES
 
 SPEC_DIR = Path(__file__).resolve().parent / "specs"
-RULES = ("derivative", "integral_ratio", "symmetric", "estimation_correction")
-SOFT_RULES = ("symmetric", "estimation_correction")
 MISSING = ("skip", "zero")
 # parameters each rule reads (beyond name, rule, smoothing, border, missing)
 RULE_PARAMS = {
@@ -33,7 +33,7 @@ RULE_PARAMS = {
 }
 
 
-class SpecError(ValueError):
+class SpecError(UserError, ValueError):
     """A label spec is invalid (the message names the file, key and what is allowed)."""
 
 

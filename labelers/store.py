@@ -16,10 +16,11 @@ import json
 import numpy as np
 import pyarrow as pa
 
+from core.files import sha256_file, write_text_atomic
 from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
-from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion, sha256_file, write_text_atomic
+from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion
 from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, label_spec_table, label_vectors, read_label_table, read_table, write_table
 
 META_PREFIX = "activeface.label."

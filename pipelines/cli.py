@@ -1,7 +1,7 @@
 """`make dataset`: sweep scenes into a versioned dataset.
 
-    python -m pipelines.cli --config configs/smoke.toml --workers 2 --out data
-    python -m pipelines.cli --config configs/default.toml --set grid.cols=10 --set grid.rows=10
+    activeface-dataset --config configs/smoke.toml --workers 2 --out data   # or python -m pipelines.cli
+    activeface-dataset --config configs/default.toml --set grid.cols=10 --set grid.rows=10
 
 The last line printed is the path of the version written (also linked as
 <out>/<name>/latest). Rerunning the same command resumes an interrupted sweep.
@@ -10,23 +10,15 @@ The last line printed is the path of the version written (also linked as
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+from core.cli import run
+from core.engines import ENGINES
+from core.errors import UserError
 
-from pipelines.config import ConfigError, load_config  # noqa: E402
-from pipelines.gallery import GalleryError  # noqa: E402
-from pipelines.humans import HumanPackError  # noqa: E402
-from pipelines.occluders import OccluderPoolError  # noqa: E402
-from pipelines.pools import WorkerDied  # noqa: E402
-from pipelines.ray_engine import RayUnavailable  # noqa: E402
-from pipelines.splits import SplitError  # noqa: E402
-from schemas.info import DatasetError  # noqa: E402
-from schemas.tables import SchemaError  # noqa: E402
 
-USER_ERRORS = (ConfigError, HumanPackError, OccluderPoolError, DatasetError, SchemaError, SplitError, GalleryError, RayUnavailable, WorkerDied)
+class OutputError(UserError, OSError):
+    """The output root cannot be written (disk full, read-only, no permission)."""
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -34,7 +26,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", default="configs/default.toml", help="sweep config TOML (default: %(default)s)")
     parser.add_argument("--out", help="output root; the version goes to <out>/<dataset.name>/<version> (default: output.root of the config, 'data')")
     parser.add_argument("--workers", type=int, help="worker processes, one scene each (default: engine.workers of the config)")
-    parser.add_argument("--engine", choices=("local", "ray"), help="local process pool or Ray actors (default: engine.kind of the config)")
+    parser.add_argument("--engine", choices=list(ENGINES), help="local process pool or Ray actors (default: engine.kind of the config)")
     parser.add_argument("--humans", help="human pack folder (default: assets.humans, $ACTIVEFACE_HUMANS, ../shared/assets/humans)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override any config key, e.g. --set grid.cols=6 (repeatable)")
@@ -42,7 +34,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
     overrides = list(args.overrides)
     if args.out is not None:
@@ -53,24 +45,22 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f'engine.kind="{args.engine}"')
     if args.humans is not None:
         overrides.append(f"assets.humans={args.humans!r}".replace("'", '"'))
-    try:
-        config = load_config(args.config, overrides)
-        from pipelines.dataset import build_dataset
+    from pipelines.config import load_config
+    from pipelines.dataset import build_dataset
 
+    config = load_config(args.config, overrides)
+    try:
         path = build_dataset(config, progress=not args.no_progress)
-    except USER_ERRORS as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     except OSError as exc:  # disk full, read-only or unwritable output
         where = exc.filename or (args.out or "the output root")
-        print(f"error: cannot write {where}: {exc.strerror or exc}; free space or pass a writable --out, "
-              "then rerun the same command (finished scenes are kept)", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted: rerun the same command to resume the sweep", file=sys.stderr)
-        return 130
+        raise OutputError(f"cannot write {where}: {exc.strerror or exc}; free space or pass a writable --out, "
+                          "then rerun the same command (finished scenes are kept)") from exc
     print(path)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(execute, argv, interrupted="rerun the same command to resume the sweep")
 
 
 if __name__ == "__main__":

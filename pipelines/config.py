@@ -10,20 +10,26 @@ what is allowed, before any rendering starts.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+from core.engines import ENGINES
+from core.env import REPO_ROOT
+from core.errors import UserError
+from core.tomlfile import build_dataclass, parse_override, read_toml
+from pipelines.assets.scenarios import ScenarioError, load_scenario
+from pipelines.face.backends import BACKENDS, RUNTIMES
+
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 CACHE_ENV = "ACTIVEFACE_CACHE"
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A configuration key or value is invalid (the message names it and the fix)."""
 
     def __init__(self, message: str, key: str | None = None):
@@ -150,8 +156,6 @@ class SweepConfig:
         return recipe
 
     def scenario_pack(self):
-        from pipelines.scenarios import load_scenario
-
         return load_scenario(self.scene.scenario)
 
     # resolved paths
@@ -200,9 +204,6 @@ def window_pixels(config: "SweepConfig") -> float:
 
 AIMS = ("straight", "face")
 WINDOWS = ("face", "full")
-ENGINES = ("local", "ray")
-BACKENDS = ("dlib",)
-RUNTIMES = ("torch", "dlib")
 
 
 def validate(config: SweepConfig) -> SweepConfig:
@@ -255,8 +256,6 @@ def validate(config: SweepConfig) -> SweepConfig:
     for key, ok, allowed in checks:
         if not ok:
             raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}", key)
-    from pipelines.scenarios import ScenarioError
-
     try:
         pack = config.scenario_pack()
     except ScenarioError as exc:
@@ -278,92 +277,18 @@ def _lookup(config: SweepConfig, key: str) -> Any:
     return dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
 
 
-def _build(cls: type, data: dict[str, Any], where: str) -> Any:
-    if not isinstance(data, dict):
-        raise ConfigError(f"config section {where!r} must be a table, got {data!r}")
-    hints = get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        full = f"{where}.{unknown[0]}" if where else unknown[0]
-        raise ConfigError(f"unknown config key {full!r}; valid keys here: {sorted(fields)}", full)
-    kwargs = {}
-    for name, value in data.items():
-        key = f"{where}.{name}" if where else name
-        hint = hints[name]
-        if dataclasses.is_dataclass(hint):
-            kwargs[name] = _build(hint, value, key)
-        else:
-            kwargs[name] = _coerce(value, hint, key)
-    return cls(**kwargs)
-
-
-def _coerce(value: Any, hint: Any, key: str) -> Any:
-    if hint is bool:
-        if isinstance(value, bool):
-            return value
-    elif hint is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif hint is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-    elif hint is str:
-        if isinstance(value, str):
-            return value
-    elif getattr(hint, "__origin__", None) is tuple and hint.__args__[-1] is Ellipsis:
-        if isinstance(value, (list, tuple)):
-            return tuple(_coerce(v, hint.__args__[0], key) for v in value)
-    elif getattr(hint, "__origin__", None) is tuple:
-        if isinstance(value, (list, tuple)) and len(value) == len(hint.__args__):
-            return tuple(_coerce(v, t, key) for v, t in zip(value, hint.__args__))
-    raise ConfigError(f"config key {key!r}: value {value!r} is not a valid {_type_name(hint)}", key)
-
-
-def _type_name(hint: Any) -> str:
-    if getattr(hint, "__origin__", None) is tuple and hint.__args__[-1] is Ellipsis:
-        return f"list of {_type_name(hint.__args__[0])}"
-    if getattr(hint, "__origin__", None) is tuple:
-        return f"list of {len(hint.__args__)} numbers"
-    return hint.__name__
-
-
-def _parse_override(text: str) -> tuple[list[str], Any]:
-    if "=" not in text:
-        raise ConfigError(f"override {text!r} must look like section.key=value (e.g. grid.cols=6)")
-    key, raw = text.split("=", 1)
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw  # bare strings need no quotes on the command line
-    return key.strip().split("."), value
-
-
-def read_toml(path: str | os.PathLike, error: type[Exception], what: str, example: str) -> dict[str, Any]:
-    """A TOML file as a dict; `error` names the file when it is missing or malformed."""
-    path = Path(path)
-    if not path.is_file():
-        raise error(f"{what} {str(path)!r} not found; pass an existing file such as {example}")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{what} {str(path)!r} is not valid TOML: {exc}") from exc
-
-
 def config_from_dict(data: dict[str, Any], overrides: list[str] | None = None) -> SweepConfig:
     """A config stored as a dict (e.g. info.json's `config`), with overrides, validated."""
-    import copy
-
     data = copy.deepcopy(data)
     for text in overrides or []:
-        keys, value = _parse_override(text)
+        keys, value = parse_override(text, ConfigError)
         node = data
         for part in keys[:-1]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"override {text!r}: {part!r} is not a section")
         node[keys[-1]] = value
-    return validate(_build(SweepConfig, data, ""))
+    return validate(build_dataclass(SweepConfig, data, "", ConfigError))
 
 
 def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:

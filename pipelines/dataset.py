@@ -25,20 +25,22 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from core.files import sha256_file, write_text_atomic
+from pipelines.assets.humans import HumanPack
+from pipelines.assets.pool import load_pool, pool_hash
+from pipelines.assets.scenarios import scenario_objects
+from pipelines.assets.splits import split_assets
 from pipelines.config import SweepConfig
 from pipelines.engine import RunStats, WorkerContext, run_scenes
-from pipelines.face import backend_for, model_hashes
-from schemas.failpoints import hit
-from pipelines.gallery import duplicate_check, render_gallery
-from pipelines.grid import cell_offsets
-from pipelines.humans import HumanPack
-from pipelines.occluders import load_pool, pool_hash
+from pipelines.face.backends import backend_for, model_hashes
+from pipelines.face.gallery import duplicate_check, render_gallery
 from pipelines.quality import format_report, realism_report
-from pipelines.splits import split_assets
-from pipelines.sweep import plan_scenes, scenario_objects
-from pipelines.writers import finalize_tables, finished_scenes, shard_sample_count
-from schemas.info import (CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, SCENES_FILE, SCORES_DIR, WORK_DIR, DatasetInfo,
-                          open_version, sha256_file, write_text_atomic)
+from pipelines.sim.grid import cell_offsets
+from pipelines.sweep import plan_scenes
+from pipelines.writers import finalize_tables, finished_scenes
+from schemas.failpoints import hit
+from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, SCENES_FILE, SCORES_DIR, WORK_DIR, DatasetInfo, open_version
+from schemas.samples import sample_count
 from schemas.tables import SCENES, SCORES, read_table
 
 HUMAN_LICENSE = ("research-only: MakeHuman characters from the thesis author's public repository (no licence file); "
@@ -177,7 +179,7 @@ def _file_entry(version_dir: Path, path: Path) -> dict:
     if path.suffix == ".parquet":
         entry["rows"] = pq.ParquetFile(path).metadata.num_rows
     elif path.suffix == ".tar":
-        entry["samples"] = shard_sample_count(path)
+        entry["samples"] = sample_count(path)
     return entry
 
 

@@ -15,11 +15,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from core.engines import process_map
+from pipelines.assets.scenarios import scenario_objects
+from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
-from pipelines.gallery import Gallery
-from pipelines.pools import process_map
-from pipelines.splits import AssetPools
-from pipelines.sweep import ScenePlan, SceneWorker, scenario_objects
+from pipelines.face.gallery import Gallery
+from pipelines.sweep import ScenePlan, SceneWorker
 from pipelines.writers import write_scene_result
 
 
@@ -99,7 +100,7 @@ def run_scenes(plans: list[ScenePlan], context: WorkerContext, version_dir: Path
 
     try:
         if engine == "ray":
-            from pipelines.ray_engine import ray_map
+            from core.engines import ray_map
 
             for outcome in ray_map(_init_worker, (context, version_dir), _run_scene, plans, workers):
                 record(outcome)

@@ -1,7 +1,7 @@
 """One scene: draw it from its seed, place the occluders, sweep the camera grid, score every cell.
 
     from pipelines.sweep import plan_scenes, SceneWorker
-    plans = plan_scenes(config, pools)                    # deterministic, one seed per scene
+    plans = plan_scenes(config)                           # deterministic, one seed per scene
     worker = SceneWorker(config, gallery, pools, objects) # one per process (GL context, models)
     result = worker.run(plans[0])                         # SceneResult: scene row, score rows, samples
 
@@ -11,28 +11,25 @@ seed is stored in the scenes table, so any scene can be regenerated alone.
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from PIL import Image
 
+from pipelines.assets.humans import Human
+from pipelines.assets.occluder import Occluder
+from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
-from pipelines.face import backend_for
-from pipelines.gallery import Gallery
-from pipelines.grid import FORWARD, camera_position, cell_offsets, sample_key
-from pipelines.humans import Human, HumanPack, as_occluder
-from pipelines.observe import Observer, View
-from pipelines.occluders import Occluder, load_pool
-from pipelines.placement import draw_placements, place_occluders
-from pipelines.render import Renderer
-from pipelines.scene import build_scene
-from pipelines.splits import AssetPools
-from pipelines.urban import build_urban
+from pipelines.face.backends import backend_for
+from pipelines.face.gallery import Gallery
+from pipelines.face.observe import Observer, View, encode_crops
+from pipelines.sim.grid import FORWARD, camera_position, cell_offsets
+from pipelines.sim.render import Renderer
+from pipelines.sim.staging import SceneStager, StagedScene
 from schemas.info import SPLITS
+from schemas.samples import sample_key
 
 
 @dataclass(frozen=True)
@@ -66,90 +63,19 @@ def plan_scenes(config: SweepConfig) -> list[ScenePlan]:
     return plans
 
 
-def crop_box(box: tuple[int, int, int, int], margin: float, height: int, width: int) -> tuple[float, float, float, float]:
-    """The detector box grown by `margin` per side, then widened to the crop's aspect ratio."""
-    x0, y0, x1, y1 = box
-    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
-    w, h = (x1 - x0) * (1 + 2 * margin), (y1 - y0) * (1 + 2 * margin)
-    if h / w < height / width:
-        h = w * height / width
-    else:
-        w = h * width / height
-    return cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2
-
-
-def encode_crops(view: View, config: SweepConfig) -> tuple[bytes, bytes]:
-    """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
-    face = config.face
-    region = view.frame.local(tuple(int(round(v)) for v in crop_box(view.detection.box, face.crop_margin, face.crop_height, face.crop_width)))
-    size = (face.crop_width, face.crop_height)
-    rgb = Image.fromarray(view.frame.rgb).crop(region).resize(size, Image.BILINEAR)
-    depth_m = Image.fromarray(view.frame.depth, mode="F").crop(region).resize(size, Image.NEAREST)
-    depth_mm = np.clip(np.asarray(depth_m) * 1000.0, 0, 65535).astype(np.uint16)
-    jpg, png = io.BytesIO(), io.BytesIO()
-    rgb.save(jpg, format="JPEG", quality=face.jpeg_quality)
-    Image.fromarray(depth_mm).save(png, format="PNG")
-    return jpg.getvalue(), png.getvalue()
-
-
-@dataclass
-class StagedScene:
-    human: Human
-    scene: object  # pipelines.scene.Scene, bound to the worker's renderer
-    placed: list
-    target_occlusion: float
-    center_occlusion: float
-    rng: np.random.Generator  # the scene's generator, after the scene's own draws
-
-
-def scenario_objects(config: SweepConfig) -> dict[str, Occluder]:
-    """The occluders a scenario draws from: the asset pool, generated street props, or none (humans)."""
-    pack = config.scenario_pack()
-    if pack.source == "pool":
-        return {o.object_id: o for o in load_pool(config.objects_dir())}
-    if pack.source == "urban":
-        return {o.object_id: o for o in build_urban(np.random.default_rng([config.dataset.seed, 3]), pack.props)}
-    return {}
-
-
 class SceneWorker:
     """Holds one GL context, the face models and the gallery; runs scenes one after another."""
 
     def __init__(self, config: SweepConfig, gallery: Gallery, pools: AssetPools, objects: dict[str, Occluder]):
         self.config = config
-        self.scenario = config.scenario_pack()
         self.gallery = gallery
-        self.pools = pools
-        self.objects = objects
-        self.pack = HumanPack(config.humans_dir())
-        self.renderer = Renderer(config.camera.width, config.camera.height)
+        self.stager = SceneStager(config, pools, objects, Renderer(config.camera.width, config.camera.height))
+        self.scenario = self.stager.scenario
+        self.renderer = self.stager.renderer
         self.observer = Observer(self.renderer, backend_for(config.face), config.camera, config.face)
 
-    def stage(self, seed: int, split: str) -> "StagedScene":
-        """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer."""
-        config, pack = self.config, self.scenario
-        rng = np.random.default_rng(seed)
-        humans, object_ids = self.pools.for_split(split)
-        human_id = int(humans[rng.integers(len(humans))])
-        human = self.pack.load(human_id)
-        if pack.source == "humans":  # another person of the split, of another identity
-            others = [h for h in humans if self.gallery.identity[h] != self.gallery.identity[human_id]]
-            picks = rng.choice(len(others), size=min(pack.occluders, len(others)), replace=False)
-            occluders = [as_occluder(self.pack.load(int(others[i]))) for i in sorted(picks)]
-        else:
-            picks = rng.choice(len(object_ids), size=min(pack.occluders, len(object_ids)), replace=False)
-            occluders = [self.objects[object_ids[i]] for i in sorted(picks)]
-        drawn = draw_placements(occluders, human, pack, config.scene.scale_jitter, rng)
-        scene = build_scene(human, [d.placement for d in drawn], config.camera)
-        self.renderer.bind(scene)
-        center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
-        # Placement measures occlusion on the full frame whatever camera.window says: its bisection
-        # would otherwise turn 1e-4 rasteriser differences into other object positions (~2 % of a sweep).
-        self.renderer.set_window(None)
-        placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene.placement_steps)
-        scene.set_camera(center)
-        center_occlusion, _ = self.renderer.face_occlusion()
-        return StagedScene(human, scene, placed, float(drawn[0].target) if drawn else 0.0, center_occlusion, rng)
+    def stage(self, seed: int, split: str) -> StagedScene:
+        return self.stager.stage(seed, split)
 
     def run(self, plan: ScenePlan) -> SceneResult:
         config = self.config
@@ -192,7 +118,7 @@ class SceneWorker:
                     chips.append(self.observer.chip(view))
                     timings["embed"] = timings.get("embed", 0.0) + time.perf_counter() - start
                     start = time.perf_counter()
-                    crops.append(encode_crops(view, config))
+                    crops.append(encode_crops(view, config.face))
                     timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
                 cells.append((gx, gy, position, off_h, off_v, replace(view, frame=None)))
         start = time.perf_counter()

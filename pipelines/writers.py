@@ -13,19 +13,20 @@ from __future__ import annotations
 
 import os
 import shutil
-import tarfile
 from pathlib import Path
 
 import pyarrow as pa
 import webdataset as wds
 
 from pipelines.config import SweepConfig
-from schemas.failpoints import hit
 from pipelines.sweep import SceneResult
-from schemas.info import SCENES_FILE, SCORES_DIR, SCORES_FILE, SHARD_PATTERN, SHARDS_DIR, SPLITS, WORK_DIR, DatasetError
+from schemas.failpoints import hit
+from schemas.info import SCENES_FILE, SCORES_DIR, SCORES_FILE, SHARD_PATTERN, SHARDS_DIR, SPLITS, WORK_DIR
+from schemas.samples import read_samples
 from schemas.tables import SCENES, SCORES, read_table, write_table
 
 SCORES_PART_ROWS = 500_000
+SCENE_FIX = "delete its scene folder and rerun to redo the scene"
 TAR_MTIME = 0.0  # fixed, so that equal content gives byte-identical shards
 
 
@@ -56,23 +57,6 @@ def finished_scenes(version_dir: Path) -> set[int]:
     if not work.is_dir():
         return set()
     return {int(p.name.split("-")[1]) for p in work.iterdir() if p.name.startswith("scene-") and (p / "samples.tar").is_file()}
-
-
-def read_samples(path: Path) -> list[dict]:
-    """Samples of a tar in file order, grouped by key (the part of a name before its first dot)."""
-    samples: list[dict] = []
-    try:
-        with tarfile.open(path) as tar:
-            for member in tar:
-                if not member.isfile():
-                    continue
-                key, ext = member.name.split(".", 1)
-                if not samples or samples[-1]["__key__"] != key:
-                    samples.append({"__key__": key})
-                samples[-1][ext] = tar.extractfile(member).read()
-    except (tarfile.TarError, OSError, ValueError) as exc:
-        raise DatasetError(f"{path}: corrupt sample tar ({exc}); delete its scene folder and rerun to redo the scene") from exc
-    return samples
 
 
 def remove_stale_temporaries(version_dir: Path) -> None:
@@ -118,7 +102,7 @@ def _write_shards(version_dir: Path, split: str, scene_ids: list[int], config: S
     with wds.ShardWriter(tmp_pattern, maxcount=config.output.shard_max_count, maxsize=config.output.shard_max_bytes,
                          verbose=0, mtime=TAR_MTIME) as sink:
         for scene_id in scene_ids:
-            for sample in read_samples(scene_dir(version_dir, scene_id) / "samples.tar"):
+            for sample in read_samples(scene_dir(version_dir, scene_id) / "samples.tar", SCENE_FIX):
                 sink.write(sample)
                 count += 1
                 hit("shard_write")
@@ -133,8 +117,3 @@ def _write_shards(version_dir: Path, split: str, scene_ids: list[int], config: S
         os.replace(tmp, final)
         paths.append(final)
     return paths
-
-
-def shard_sample_count(path: Path) -> int:
-    with tarfile.open(path) as tar:
-        return len({m.name.split(".", 1)[0] for m in tar if m.isfile()})

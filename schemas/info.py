@@ -10,12 +10,14 @@ Path templates live here as constants so that no stage spells a file name twice.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from core.errors import UserError
+from core.files import strict_json
 
 CODEBASE_VERSION = "v1.0"  # bump when a table or file contract changes incompatibly
 
@@ -34,7 +36,7 @@ WORK_DIR = ".work"  # per-scene outputs of an unfinished sweep
 SPLITS = ("train", "val", "test")
 
 
-class DatasetError(RuntimeError):
+class DatasetError(UserError, RuntimeError):
     """A dataset version is missing, unfinished, or inconsistent (the message says the fix)."""
 
 
@@ -84,22 +86,6 @@ class DatasetInfo:
         return cls(**raw)
 
 
-def strict_json(text: str) -> Any:
-    """json.loads that refuses duplicate keys and the non-standard NaN / Infinity tokens."""
-
-    def pairs(items):
-        keys = [k for k, _ in items]
-        duplicates = sorted({k for k in keys if keys.count(k) > 1})
-        if duplicates:
-            raise ValueError(f"duplicate key {duplicates[0]!r}")
-        return dict(items)
-
-    def constant(name):
-        raise ValueError(f"{name} is not a number JSON allows")
-
-    return json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
-
-
 def _count(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
@@ -132,24 +118,6 @@ def _info_problem(raw: dict) -> str | None:
         if not _count(entry.get("bytes")) or not (isinstance(entry.get("sha256"), str) and len(entry["sha256"]) == 64):
             return f"files entry {path!r} lacks a byte count or sha256"
     return None
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def sha256_file(path: Path, chunk: int = 1 << 20) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 @dataclass(frozen=True)

@@ -21,11 +21,13 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from core.errors import UserError
+from core.files import atomic_path
 from schemas.failpoints import hit
 from schemas.info import LABELS_FILE, SCENES_FILE, SCORES_DIR
 
 
-class SchemaError(ValueError):
+class SchemaError(UserError, ValueError):
     """A table does not match its declared schema (the message names file and column)."""
 
 
@@ -128,13 +130,9 @@ def write_table(table: pa.Table, path: str | os.PathLike, spec: TableSpec, metad
         merged = dict(table.schema.metadata or {})
         merged.update({k.encode(): v.encode() for k, v in metadata.items()})
         table = table.replace_schema_metadata(merged)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:
         pq.write_table(table, tmp, compression="zstd")
         hit("table_write")  # crash tests: a kill here leaves only the hidden temp file
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

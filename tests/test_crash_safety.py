@@ -16,9 +16,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from pipelines.writers import read_samples
+from core.files import sha256_file
 from schemas.failpoints import ENV
-from schemas.info import open_version, sha256_file
+from schemas.info import open_version
+from schemas.samples import read_samples
 from tests.conftest import REPO, SMOKE
 
 pytestmark = pytest.mark.slow

@@ -145,7 +145,7 @@ def entry(name: str):
     elif name == "card":
         from datacards.cli import main
     elif name == "train":
-        from training.train import cli as main
+        from training.train import main
     else:
         from pipelines.cli import main
     return main

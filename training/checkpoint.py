@@ -11,24 +11,21 @@ RNG state, and the best validation loss so far.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import torch
 
+from core.errors import UserError
+from core.files import atomic_path
 
-class CheckpointError(RuntimeError):
+
+class CheckpointError(UserError, RuntimeError):
     """A checkpoint is missing, unreadable or does not fit the requested run."""
 
 
 def save_checkpoint(path: Path, state: dict) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:
         torch.save(state, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -16,7 +16,6 @@ and decoding in DataLoader worker processes gives the same batches as one proces
 from __future__ import annotations
 
 import os
-import tarfile
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -25,20 +24,21 @@ import numpy as np
 import pyarrow as pa
 import torch
 
+from core.errors import UserError
 from labelers.store import read_labels
 from schemas.info import DatasetVersion
+from schemas.samples import CROPS, SIGNATURES, ShardError, decode_depth, decode_face, scan_shard
 from schemas.tables import SCENES, SCORES, label_vectors, read_table
+from training.backbones import INPUT_SIZE as SIZE  # H x W, as the crops are written (the thesis input size)
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 DEPTH_MAX_M = 4.0  # depth target = clip(depth_m / 4 m, 0, 1): the face sits near 0.5, background at 1
 DEPTH_MAX_MM = int(DEPTH_MAX_M * 1000)
-SIZE = (160, 128)  # H x W, as the crops are written (the thesis input size)
-MEMBERS = ("face.jpg", "depth.png")
 cv2.setNumThreads(1)  # per-sample work is tiny; and OpenCV's thread pool deadlocks in forked DataLoader workers
 
 
-class DataError(ValueError):
+class DataError(UserError, ValueError):
     """Training data is missing or broken (the message names the file and the fix)."""
 
 
@@ -89,9 +89,9 @@ class ShardIndex:
         self.urls = tuple(str(u) for u in urls)
         self.where: dict[str, tuple[int, dict[str, tuple[int, int]]]] = {}
         for number, url in enumerate(self.urls):
-            for key, members in _scan_shard(url).items():
+            for key, members in scan_shard(url).items():
                 if key in self.where:
-                    raise DataError(f"{url}: sample {key} appears twice in the shards; the version is corrupt, "
+                    raise ShardError(f"{url}: sample {key} appears twice in the shards; the version is corrupt, "
                                     "`make verify` lists the problems")
                 self.where[key] = (number, members)
         self._files: dict[int, int] = {}
@@ -113,7 +113,7 @@ class ShardIndex:
             self._files[number] = os.open(self.urls[number], os.O_RDONLY)
         return self._files[number]
 
-    def read(self, key: str, members: tuple[str, ...] = MEMBERS) -> tuple[bytes, ...]:
+    def read(self, key: str, members: tuple[str, ...] = CROPS) -> tuple[bytes, ...]:
         number, where = self.where[key]
         missing = [m for m in members if m not in where]
         if missing:
@@ -124,41 +124,13 @@ class ShardIndex:
         """The first crop member of `key` whose bytes do not start and end as a whole JPEG / PNG does
         (a cheap check of a few bytes, before training starts), or None."""
         number, where = self.where[key]
-        for member, head, tail in (("face.jpg", b"\xff\xd8", b"\xff\xd9"), ("depth.png", b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82")):
+        for member in CROPS:
+            head, tail = SIGNATURES[member]
             offset, size = where[member]
             if size < len(head) + len(tail) or os.pread(self._fd(number), len(head), offset) != head \
                     or os.pread(self._fd(number), len(tail), offset + size - len(tail)) != tail:
                 return member
         return None
-
-
-def _scan_shard(url: str) -> dict[str, dict[str, tuple[int, int]]]:
-    """{key: {member suffix: (data offset, size)}} of a tar shard, from its headers only."""
-    broken = f"{url}: corrupt shard ({{}}); rebuild the version or delete and re-sweep it"
-    samples: dict[str, dict[str, tuple[int, int]]] = {}
-    try:
-        size = os.path.getsize(url)
-        with tarfile.open(url, "r:") as tar:
-            for member in tar:
-                if not member.isfile():
-                    continue
-                if member.offset_data + member.size > size:
-                    raise DataError(broken.format(f"{member.name} runs past the end of the file"))
-                key, _, suffix = member.name.partition(".")
-                if suffix in samples.setdefault(key, {}):
-                    raise DataError(f"{url}: sample {key} appears twice in the shards ({member.name}); the version is "
-                                    "corrupt, `make verify` lists the problems")
-                samples[key][suffix] = (member.offset_data, member.size)
-            end = tar.offset
-        with open(url, "rb") as fh:  # tarfile stops quietly at a broken header: only zero blocks may follow
-            fh.seek(end)
-            if fh.read().strip(b"\x00"):
-                raise DataError(broken.format(f"unreadable data after byte {end}"))
-    except DataError:
-        raise
-    except (tarfile.TarError, OSError) as exc:
-        raise DataError(broken.format(exc)) from exc
-    return samples
 
 
 _INDEXES: dict[tuple, ShardIndex] = {}
@@ -210,15 +182,12 @@ PERSPECTIVE_P, PERSPECTIVE_DISTORTION = 0.3, 0.15
 def load_crops(face_jpg: bytes, depth_png: bytes, size: tuple[int, int] = SIZE) -> tuple[np.ndarray, np.ndarray]:
     """(RGB image (H, W, 3) uint8, depth (H, W) uint16 millimetres clipped to DEPTH_MAX_M) at `size` (H, W)."""
     height, width = size
-    bgr = cv2.imdecode(np.frombuffer(face_jpg, np.uint8), cv2.IMREAD_COLOR)
-    depth = cv2.imdecode(np.frombuffer(depth_png, np.uint8), cv2.IMREAD_UNCHANGED)
-    if bgr is None or depth is None or depth.dtype != np.uint16:
-        raise ValueError("face.jpg or depth.png is not a valid image (depth must be 16-bit)")
-    if bgr.shape[:2] != size:
-        bgr = cv2.resize(bgr, (width, height), interpolation=cv2.INTER_AREA)
+    rgb, depth = decode_face(face_jpg), decode_depth(depth_png)
+    if rgb.shape[:2] != size:
+        rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
     if depth.shape != size:  # nearest neighbour: no mixed depths at occluder edges
         depth = depth[np.arange(height) * depth.shape[0] // height][:, np.arange(width) * depth.shape[1] // width]
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), np.minimum(depth, DEPTH_MAX_MM)
+    return rgb, np.minimum(depth, DEPTH_MAX_MM)
 
 
 def homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
@@ -324,13 +293,7 @@ def crop_batches(shards: ShardIndex, keys: list[str], size: tuple[int, int] = SI
                  workers: int = 0) -> Iterator[tuple[list[str], torch.Tensor, torch.Tensor]]:
     """(keys, normalised images (B, 3, H, W), depth mm (B, H, W) int16) of recorded crops, in key order."""
     chunks = [keys[i:i + batch_size] for i in range(0, len(keys), batch_size)]
-    dataset = CropSet(shards, size)
-    if workers == 0 or not chunks:
-        stream = (_stack_crops([dataset[k] for k in chunk]) for chunk in chunks)
-    else:
-        stream = torch.utils.data.DataLoader(dataset, batch_sampler=chunks, num_workers=workers, collate_fn=_stack_crops,
-                                             worker_init_fn=_worker_init, prefetch_factor=4, multiprocessing_context="fork")
-    for names, images, depths in stream:
+    for names, images, depths in _stream(CropSet(shards, size), chunks, _stack_crops, workers):
         yield names, finish(images, depths)[0], depths
 
 
@@ -343,7 +306,7 @@ def split_shards(spec: DataSpec) -> ShardIndex:
         raise DataError(f"{len(missing)} labelled {spec.split} samples (first {missing[0]}) are in no shard of "
                         f"{spec.version.path / 'shards'}; the labels belong to another version or the shards are damaged")
     for key in wanted:
-        lacking = [m for m in MEMBERS if m not in shards.where[key][1]]
+        lacking = [m for m in CROPS if m not in shards.where[key][1]]
         if lacking:
             raise DataError(f"{shards.url_of(key)}: sample {key} lacks {lacking}; the shard is damaged: rebuild the version")
         broken = shards.damaged(key)
@@ -372,19 +335,21 @@ def _worker_init(_: int) -> None:
     torch.set_num_threads(1)
 
 
+def _stream(dataset, chunks: list[list], collate_fn, workers: int) -> Iterator:
+    """collate_fn of each chunk's items, in chunk order: in this process, or decoded by `workers` forked processes."""
+    if workers == 0 or not chunks:
+        return (collate_fn([dataset[item] for item in chunk]) for chunk in chunks)
+    return iter(torch.utils.data.DataLoader(dataset, batch_sampler=chunks, num_workers=workers, collate_fn=collate_fn,
+                                            worker_init_fn=_worker_init, prefetch_factor=4, multiprocessing_context="fork"))
+
+
 def batches(spec: DataSpec, epoch: int, skip_batches: int = 0, workers: int = 0) -> Iterator[dict]:
     """The epoch's batches from `skip_batches` on; `workers` > 0 decodes and augments in that many
     processes (same batches as 0 workers, in the same order)."""
     shards = split_shards(spec)  # index and integrity check once per epoch
     items = epoch_items(spec, epoch, shards)
     chunks = [items[i:i + spec.batch_size] for i in range(skip_batches * spec.batch_size, len(items), spec.batch_size)]
-    dataset = SampleSet(spec, shards)
-    if workers == 0 or not chunks:
-        stream = (collate([dataset[item] for item in chunk]) for chunk in chunks)
-    else:
-        stream = torch.utils.data.DataLoader(dataset, batch_sampler=chunks, num_workers=workers, collate_fn=collate,
-                                             worker_init_fn=_worker_init, prefetch_factor=4, multiprocessing_context="fork")
-    for batch in stream:
+    for batch in _stream(SampleSet(spec, shards), chunks, collate, workers):
         batch["image"], batch["depth"] = finish(batch["image"], batch["depth"])
         yield batch
 

@@ -19,12 +19,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipelines.assets.scenarios import scenario_objects
+from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
-from pipelines.gallery import Gallery
-from pipelines.grid import FORWARD, camera_position
-from pipelines.splits import AssetPools
-from pipelines.sweep import SceneWorker, encode_crops, scenario_objects
-from training.policies import Context, make_policy
+from pipelines.face.backends import backend_for
+from pipelines.face.gallery import Gallery
+from pipelines.face.observe import Observer, encode_crops
+from pipelines.sim.grid import FORWARD, camera_position
+from pipelines.sim.render import Renderer
+from pipelines.sim.staging import SceneStager
+from training.moves import Context
+from training.policies import make_policy
 
 
 @dataclass(frozen=True)
@@ -42,7 +47,6 @@ class EpisodeSetup:
     max_redraws: int = 20
 
 
-START_MODES = ("center", "random", "any")
 
 
 @dataclass(frozen=True)
@@ -65,7 +69,9 @@ def redraw_seed(seed: int, attempt: int) -> int:
 class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
-        self.scenes = SceneWorker(setup.config, setup.gallery, setup.pools, scenario_objects(setup.config))
+        config = setup.config
+        self.stager = SceneStager(config, setup.pools, scenario_objects(config), Renderer(config.camera.width, config.camera.height))
+        self.observer = Observer(self.stager.renderer, backend_for(config.face), config.camera, config.face)
         self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft,
                                            none_threshold=setup.none_threshold) if name == "model" else make_policy(name)
                          for name in setup.policies}
@@ -73,7 +79,7 @@ class EpisodeWorker:
     def views(self, seed: int):
         """Stage the scene of `seed`; return (staged scene, view(ih, iv) -> row dict, cached per lattice cell)."""
         setup, config = self.setup, self.setup.config
-        staged = self.scenes.stage(seed, "val")
+        staged = self.stager.stage(seed, "val")
         rng = staged.rng
         half_h = (config.grid.cols - 1) / 2 * config.grid.spacing
         half_v = (config.grid.rows - 1) / 2 * config.grid.spacing
@@ -86,14 +92,14 @@ class EpisodeWorker:
                 position = camera_position(staged.human.face_center, config.grid.distance, off_h, off_v)
                 forward = FORWARD if config.grid.aim == "straight" else staged.human.face_center - position
                 staged.scene.set_camera(position, forward)
-                seen = self.scenes.observer.look(staged.scene, staged.human)
+                seen = self.observer.look(staged.scene, staged.human)
                 row = {"offset_h": off_h, "offset_v": off_v, "cam_x": float(position[0]), "cam_y": float(position[1]),
                        "cam_z": float(position[2]), "occlusion": float(seen.occlusion), "detected": seen.embedding is not None,
                        "score": 0.0, "true_score": 0.0, "correct": False, "crops": None}
                 if seen.embedding is not None:
                     match = setup.gallery.match(seen.embedding, staged.human.human_id)
                     row.update(score=match.score, true_score=match.true_score, correct=match.correct,
-                               crops=encode_crops(seen, config))
+                               crops=encode_crops(seen, config.face))
                 cache[(ih, iv)] = row
             return cache[(ih, iv)]
 
@@ -116,7 +122,7 @@ class EpisodeWorker:
             for step in range(setup.steps + 1):
                 current = view(ih, iv)
                 rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": seed, "start_redraws": attempt,
-                             "human_id": staged.human.human_id, "scenario": self.scenes.scenario.name,
+                             "human_id": staged.human.human_id, "scenario": self.stager.scenario.name,
                              "face_lost": not current["detected"],
                              **{k: v for k, v in current.items() if k != "crops"}})
                 if step == setup.steps:
@@ -128,15 +134,13 @@ class EpisodeWorker:
         return rows
 
     def close(self) -> None:
-        self.scenes.close()
+        self.stager.renderer.close()
 
 
 _WORKER: EpisodeWorker | None = None
 
 
 def init_worker(setup: EpisodeSetup) -> None:
-    import os
-
     import torch
 
     torch.set_num_threads(1)

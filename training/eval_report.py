@@ -8,14 +8,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pyarrow as pa
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pyarrow as pa  # noqa: E402
+from core.figures import pyplot, save_figure
 
-from labelers.figures import save_figure  # noqa: E402
+plt = pyplot()
 
 
 def _per_step(rows: dict[str, np.ndarray], mask: np.ndarray, steps: int) -> list[dict]:

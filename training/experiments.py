@@ -19,8 +19,10 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from core.cli import run
+from core.errors import UserError
 from training import evaluate, replay, train
-from training.recipe import RECIPES
+from training.recipe import RECIPES, stage
 
 METHODS = ("ds", "ir", "ss", "ec")
 THESIS = {  # THESIS.md section 6: final verification score (%) after 10 steps, ref's filtered episodes
@@ -30,7 +32,7 @@ THESIS = {  # THESIS.md section 6: final verification score (%) after 10 steps, 
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="activeface-experiments", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     p.add_argument("--labels", default=",".join(METHODS), help="comma list of label columns (default: %(default)s)")
     p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="training recipe (default: %(default)s)")
@@ -46,9 +48,13 @@ def get_args_parser() -> argparse.ArgumentParser:
     return p
 
 
+class StageFailed(UserError):
+    """A stage of the matrix (training, replay, live) exited with an error; it printed why."""
+
+
 def must(code: int, what: str) -> None:
     if code != 0:
-        raise SystemExit(f"experiments: {what} failed (exit {code}); fix what it printed and rerun (finished runs are kept)")
+        raise StageFailed(f"experiments: {what} failed (exit {code}); fix what it printed and rerun (finished runs are kept)")
 
 
 def row_seconds(run_dir: Path) -> float:
@@ -79,13 +85,13 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
     if (run_dir / "last.pt").exists():
         argv.append("--resume")  # a rerun continues (or confirms) each configuration
     print(f"== {name}", flush=True)
-    must(train.cli(argv), f"training {name}")
+    must(stage(train, argv), f"training {name}")
     checkpoint = str(run_dir / "best.pt")
     row = final_row(run_dir)
     if "val_replay_gain" in row:  # the trainer's selection replay: the same walks as `replay.py --policies stay,model`
         model_gain = row["val_replay_gain"]
     else:
-        must(replay.cli(["--checkpoint", checkpoint, "--policies", "stay,model", "--steps", str(args.steps),
+        must(stage(replay, ["--checkpoint", checkpoint, "--policies", "stay,model", "--steps", str(args.steps),
                          "--out", str(run_dir / "replay"), "--no-progress"]), f"replay of {name}")
         model_gain = detected(run_dir / "replay" / "summary.json")["model"]["gain_over_stay"]
     result = {"labels": labels, "depth_head": depth, "steps": row["step"], "train_seconds": round(row_seconds(run_dir), 1),
@@ -95,7 +101,7 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
     result["parallax_agree_h"], result["parallax_agree_v"] = replayed["agreement"][labels]["h"], replayed["agreement"][labels]["v"]
     result["replay_fraction_of_labels"] = result["replay_model_gain"] / result["replay_labels_gain"] if result["replay_labels_gain"] > 0 else None
     if args.episodes and baselines is not None:
-        must(evaluate.cli(["--checkpoint", checkpoint, "--episodes", str(args.episodes), "--steps", str(args.steps),
+        must(stage(evaluate, ["--checkpoint", checkpoint, "--episodes", str(args.episodes), "--steps", str(args.steps),
                            "--policies", "model,stay", "--seed", str(args.seed), "--workers", str(args.eval_workers),
                            "--out", str(run_dir / "eval"), "--no-progress"]), f"live evaluation of {name}")
         live = live_final(run_dir / "eval" / "summary.json")
@@ -142,7 +148,7 @@ def write_results(args, recipe, results: list[dict], baselines: dict | None, out
                                                   "episodes": args.episodes, "baselines": baselines, "results": results}, indent=2) + "\n")
 
 
-def main(argv: list[str] | None = None) -> int:
+def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v})
@@ -151,13 +157,13 @@ def main(argv: list[str] | None = None) -> int:
     baselines = None
     if args.episodes:
         if not (out / "baselines" / "summary.json").is_file():
-            must(evaluate.cli(["--data", args.data, "--episodes", str(args.episodes), "--steps", str(args.steps),
+            must(stage(evaluate, ["--data", args.data, "--episodes", str(args.episodes), "--steps", str(args.steps),
                                "--policies", "stay,random,oracle,parallax", "--seed", str(args.seed),
                                "--workers", str(args.eval_workers), "--out", str(out / "baselines"), "--no-progress"]),
                  "live baselines")
         baselines = live_final(out / "baselines" / "summary.json")
     if not (out / "replay-baselines" / "summary.json").is_file():  # the label columns and parallax: the same for every run
-        must(replay.cli(["--data", args.data, "--steps", str(args.steps), "--out", str(out / "replay-baselines"), "--no-progress"]),
+        must(stage(replay, ["--data", args.data, "--steps", str(args.steps), "--out", str(out / "replay-baselines"), "--no-progress"]),
              "replay of the baselines")
     replayed = detected(out / "replay-baselines" / "summary.json")
     replayed["agreement"] = json.loads((out / "replay-baselines" / "summary.json").read_text())["agreement"]["parallax"]
@@ -167,6 +173,10 @@ def main(argv: list[str] | None = None) -> int:
     print((out / "results.md").read_text())
     print(f"wrote {out / 'results.md'}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(execute, argv)
 
 
 if __name__ == "__main__":

@@ -19,40 +19,14 @@ import torch.nn.functional as F
 import torchvision
 from torch import nn
 
+from core.errors import UserError
+from training.backbones import BACKBONES
 
-class PretrainedUnavailable(RuntimeError):
+
+class PretrainedUnavailable(UserError, RuntimeError):
     """ImageNet weights were asked for but cannot be had (offline, no cached copy)."""
 
 
-def _efficientnet_b0(weights):
-    net = torchvision.models.efficientnet_b0(weights=weights)
-    return net.features, 1280
-
-
-def _mobilenet_v3(name: str):
-    def build(weights):
-        net = getattr(torchvision.models, name)(weights=weights)
-        return net.features, net.features[-1].out_channels
-    return build
-
-
-def _resnet(name: str):
-    def build(weights):
-        net = getattr(torchvision.models, name)(weights=weights)
-        body = nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3, net.layer4)
-        return body, net.fc.in_features
-    return build
-
-
-# name -> (builder(weights) -> (feature extractor to the last conv map, channels), torchvision weights enum name)
-BACKBONES = {
-    "efficientnet_b0": (_efficientnet_b0, "EfficientNet_B0_Weights"),
-    "mobilenet_v3_small": (_mobilenet_v3("mobilenet_v3_small"), "MobileNet_V3_Small_Weights"),
-    "mobilenet_v3_large": (_mobilenet_v3("mobilenet_v3_large"), "MobileNet_V3_Large_Weights"),
-    "resnet18": (_resnet("resnet18"), "ResNet18_Weights"),
-    "resnet34": (_resnet("resnet34"), "ResNet34_Weights"),
-    "resnet50": (_resnet("resnet50"), "ResNet50_Weights"),
-}
 DECODER_CHANNELS = (256, 128, 64, 32)  # then 1: five x2 upsamplings undo stride 32
 
 
@@ -68,7 +42,7 @@ class ModelArgs:
 
 
 def _pretrained_weights(backbone: str):
-    enum = getattr(torchvision.models, BACKBONES[backbone][1])
+    enum = getattr(torchvision.models, BACKBONES[backbone].weights)
     weights = enum.DEFAULT  # opt-in only (--pretrained): torchvision downloads these on first use
     try:
         weights.get_state_dict(progress=False, check_hash=True)
@@ -97,10 +71,8 @@ def _decoder(channels: int) -> nn.Sequential:
 class HydraNet(nn.Module):
     def __init__(self, args: ModelArgs):
         super().__init__()
-        if args.backbone not in BACKBONES:
-            raise ValueError(f"unknown backbone {args.backbone!r}; choose one of {sorted(BACKBONES)}")
         self.args = args
-        build, _ = BACKBONES[args.backbone]
+        build = BACKBONES[args.backbone].build  # an unknown name raises UnknownName, listing the registered ones
         self.backbone, channels = build(_pretrained_weights(args.backbone) if args.pretrained else None)
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.horizontal = _head(channels, args.hidden)

@@ -19,6 +19,9 @@ import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+from core.cli import run
+from core.errors import UserError
+
 
 @dataclass(frozen=True)
 class Recipe:
@@ -56,12 +59,12 @@ RECIPES = {
 }
 
 
-class RecipeError(ValueError):
+class RecipeError(UserError, ValueError):
     """A stage of the recipe failed or was asked for wrongly (the message names it)."""
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(prog="activeface-policy", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="(default: %(default)s)")
     p.add_argument("--config", default="configs/policy.toml", help="dataset config to sweep if missing (default: %(default)s)")
     p.add_argument("--out", default="data", help="dataset root (default: %(default)s)")
@@ -74,6 +77,11 @@ def get_args_parser() -> argparse.ArgumentParser:
     return p
 
 
+def stage(module, argv: list[str]) -> int:
+    """A training command run in this process; its user errors propagate (one `error:` line in all)."""
+    return module.execute(module.get_args_parser().parse_args(argv))
+
+
 def run_stage(name: str, cost: dict, call) -> None:
     print(f"== {name}", flush=True)
     start = time.perf_counter()
@@ -83,60 +91,52 @@ def run_stage(name: str, cost: dict, call) -> None:
         raise RecipeError(f"stage {name!r} failed (exit {code}); fix what it printed and rerun `make policy` (done stages are kept)")
 
 
-def main(argv: list[str] | None = None) -> int:
+def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes)) if v})
-    try:
-        from pipelines.config import ConfigError, load_config
+    from pipelines.config import load_config
 
-        try:
-            config = load_config(args.config)
-        except ConfigError as exc:
-            raise RecipeError(str(exc)) from exc
-        version_dir = Path(args.out) / config.dataset.name / "latest"
-        run_dir = Path(args.runs) / args.name
-        run_dir.mkdir(parents=True, exist_ok=True)
-        cost: dict[str, float] = {}
-        if not (version_dir / "info.json").is_file():
-            from pipelines.cli import main as sweep
+    config = load_config(args.config)
+    version_dir = Path(args.out) / config.dataset.name / "latest"
+    run_dir = Path(args.runs) / args.name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cost: dict[str, float] = {}
+    if not (version_dir / "info.json").is_file():
+        from pipelines.cli import execute as sweep
 
-            run_stage("sweep", cost, lambda: sweep(["--config", args.config, "--out", args.out]))
-        from labelers.cli import main as labels
-        from schemas.info import open_version
+        run_stage("sweep", cost, lambda: sweep(["--config", args.config, "--out", args.out]))
+    from labelers.cli import execute as labels
+    from labelers.store import check_labels
+    from schemas.info import open_version
 
-        from labelers.store import check_labels
+    version = open_version(version_dir)
+    if recipe.labels not in version.info.labels or check_labels(version):
+        run_stage("labels", cost, lambda: labels(["--data", str(version_dir), "--method", "all"]))
+    from training import evaluate, replay, train
 
-        version = open_version(version_dir)
-        if recipe.labels not in version.info.labels or check_labels(version):
-            run_stage("labels", cost, lambda: labels(["--data", str(version_dir), "--method", "all"]))
-        from training import evaluate, replay, train
+    train_argv = [*recipe.train_args(), "--data", str(version_dir), "--out", args.runs, "--name", args.name, "--no-progress"]
+    if (run_dir / "last.pt").is_file():
+        train_argv.append("--resume")
+    run_stage("train", cost, lambda: stage(train, train_argv))
+    checkpoint = str(run_dir / "best.pt")
+    run_stage("replay", cost, lambda: stage(replay, ["--checkpoint", checkpoint, "--out", str(run_dir / "replay"),
+                                                  "--workers", str(recipe.workers), "--no-progress"]))
+    if not args.no_live:
+        run_stage("live", cost, lambda: stage(evaluate, ["--checkpoint", checkpoint, "--episodes", str(recipe.episodes),
+                                                      "--steps", str(recipe.steps), "--policies", recipe.policies,
+                                                      "--workers", str(recipe.eval_workers), "--out", str(run_dir / "eval"),
+                                                      "--no-progress"]))
+    previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
+    stages = {**previous.get("stages", {}), **cost}
+    (run_dir / "cost.json").write_text(json.dumps({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
+                                                   "total_seconds": round(sum(stages.values()), 1)}, indent=2) + "\n")
+    print(f"policy: {run_dir} ({', '.join(f'{k} {v:.0f} s' for k, v in cost.items())})")
+    return 0
 
-        train_argv = [*recipe.train_args(), "--data", str(version_dir), "--out", args.runs, "--name", args.name, "--no-progress"]
-        if (run_dir / "last.pt").is_file():
-            train_argv.append("--resume")
-        run_stage("train", cost, lambda: train.cli(train_argv))
-        checkpoint = str(run_dir / "best.pt")
-        run_stage("replay", cost, lambda: replay.cli(["--checkpoint", checkpoint, "--out", str(run_dir / "replay"),
-                                                      "--workers", str(recipe.workers), "--no-progress"]))
-        if not args.no_live:
-            run_stage("live", cost, lambda: evaluate.cli(["--checkpoint", checkpoint, "--episodes", str(recipe.episodes),
-                                                          "--steps", str(recipe.steps), "--policies", recipe.policies,
-                                                          "--workers", str(recipe.eval_workers), "--out", str(run_dir / "eval"),
-                                                          "--no-progress"]))
-        previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
-        stages = {**previous.get("stages", {}), **cost}
-        (run_dir / "cost.json").write_text(json.dumps({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
-                                                       "total_seconds": round(sum(stages.values()), 1)}, indent=2) + "\n")
-        print(f"policy: {run_dir} ({', '.join(f'{k} {v:.0f} s' for k, v in cost.items())})")
-        return 0
-    except Exception as exc:
-        from schemas.info import DatasetError
 
-        if not isinstance(exc, (RecipeError, DatasetError)):
-            raise
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+def main(argv: list[str] | None = None) -> int:
+    return run(execute, argv)
 
 
 if __name__ == "__main__":

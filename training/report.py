@@ -9,22 +9,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+from core.figures import pyplot, save_figure
+from schemas.tables import LABEL_CLASSES
 
-from labelers.figures import save_figure  # noqa: E402
-from schemas.tables import LABEL_CLASSES  # noqa: E402
+plt = pyplot()
 
 NAMES = {"h": ("left", "none", "right"), "v": ("down", "none", "up")}
 
 
 def decisions(probs: torch.Tensor, none_threshold: float = 0.0) -> torch.Tensor:
     """Class of each target row (0 negative, 1 none, 2 positive), as `policies.axis_moves` decides it."""
-    from training.policies import axis_moves
+    from training.moves import axis_moves
 
     return torch.from_numpy(axis_moves(probs.numpy(), none_threshold).astype(np.int64) + 1)
 

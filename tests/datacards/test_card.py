@@ -1,6 +1,5 @@
 """Cards on the real smoke dataset: generation, rules, `datasets` loading, publishing."""
 
-import os
 import shutil
 
 import pytest
@@ -111,8 +110,9 @@ def test_push_refuses_offline_or_without_token_before_writing(carded, tmp_path, 
 
 
 def test_verify_checks_the_image_mirror(carded, tmp_path):
-    from datacards.verify import verify_version
     import pyarrow.parquet as pq
+
+    from datacards.verify import verify_version
 
     copy = tmp_path / carded.name
     shutil.copytree(carded, copy)

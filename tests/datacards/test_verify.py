@@ -1,7 +1,6 @@
 """verify_version on copies of the real smoke version: clean, then one corruption at a time."""
 
 import json
-import shutil
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -9,8 +8,8 @@ import pytest
 import webdataset as wds
 
 from datacards.verify import STAMP_FILE, verified_status, verify_version, write_stamp
-from pipelines.writers import read_samples
 from schemas.info import INFO_FILE, LABELS_FILE
+from schemas.samples import read_samples
 from schemas.tables import label_spec_table
 
 pytestmark = pytest.mark.slow

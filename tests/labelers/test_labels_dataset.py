@@ -5,14 +5,13 @@ import shutil
 import pyarrow.parquet as pq
 import pytest
 
-from tests.conftest import relist
-
 from labelers.cli import main
 from labelers.reference import reference_labels
 from labelers.spec import builtin_specs, load_spec, make_spec
 from labelers.store import check_labels, read_labels
 from schemas.info import LABELS_FILE, open_version
 from schemas.tables import SCORES, read_table
+from tests.conftest import relist
 
 pytestmark = pytest.mark.slow
 

@@ -9,10 +9,11 @@ import pyarrow.compute as pc
 import pytest
 from PIL import Image
 
+from core.files import sha256_file
 from pipelines import engine
 from pipelines.cli import main
-from pipelines.writers import read_samples
-from schemas.info import IN_PROGRESS_FILE, DatasetError, open_version, sha256_file
+from schemas.info import IN_PROGRESS_FILE, DatasetError, open_version
+from schemas.samples import read_samples
 from schemas.tables import SCENES, SCORES, read_table
 from tests.conftest import SMOKE
 

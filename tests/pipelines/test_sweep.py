@@ -1,7 +1,8 @@
 import pytest
 
 from pipelines.config import load_config
-from pipelines.sweep import crop_box, plan_scenes, scene_seed
+from pipelines.face.observe import crop_box
+from pipelines.sweep import plan_scenes, scene_seed
 
 
 def test_crop_box_has_the_crop_aspect_and_contains_the_grown_box():

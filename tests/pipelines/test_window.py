@@ -22,10 +22,11 @@ SCORE_SHARE = 0.9  # share of detected cells whose scores agree within 1e-3 (mea
 
 def sweep_both(path, scenes: int) -> dict[str, list]:
     """SceneResults of the first `scenes` scenes, swept with the full frame and with the window."""
+    from pipelines.assets.scenarios import scenario_objects
+    from pipelines.assets.splits import split_assets
     from pipelines.dataset import resolve_inputs
-    from pipelines.gallery import render_gallery
-    from pipelines.splits import split_assets
-    from pipelines.sweep import SceneWorker, plan_scenes, scenario_objects
+    from pipelines.face.gallery import render_gallery
+    from pipelines.sweep import SceneWorker, plan_scenes
 
     base = load_config(path)
     inputs = resolve_inputs(base)
@@ -96,10 +97,10 @@ def test_window_renders_the_full_frame_pixels(smoke_config):
     """Low level: an off-centre window equals the same box of the full frame, RGB and depth."""
     import numpy as np
 
-    from pipelines.grid import camera_position
-    from pipelines.humans import HumanPack
-    from pipelines.render import Renderer
-    from pipelines.scene import build_scene
+    from pipelines.assets.humans import HumanPack
+    from pipelines.sim.grid import camera_position
+    from pipelines.sim.render import Renderer
+    from pipelines.sim.scene import build_scene
 
     pack = HumanPack(smoke_config.humans_dir())
     human = pack.load(pack.ids[0])
@@ -123,9 +124,9 @@ def test_window_renders_the_full_frame_pixels(smoke_config):
 
 
 def test_read_depth_refuses_a_stale_buffer(smoke_config):
-    from pipelines.humans import HumanPack
-    from pipelines.render import Renderer
-    from pipelines.scene import build_scene
+    from pipelines.assets.humans import HumanPack
+    from pipelines.sim.render import Renderer
+    from pipelines.sim.scene import build_scene
 
     pack = HumanPack(smoke_config.humans_dir())
     human = pack.load(pack.ids[0])
@@ -164,13 +165,13 @@ def test_render_path_is_part_of_the_version_id():
 
 def test_occlusion_in_a_tight_box_equals_the_full_frame(smoke_config):
     """The segmentation passes may run in a small box; a box that cuts the face mask falls back."""
-    from pipelines.grid import camera_position
-    from pipelines.humans import HumanPack
-    from pipelines.observe import MASK_SCALE, Observer
-    from pipelines.occluders import load_pool
-    from pipelines.placement import random_quaternion
-    from pipelines.render import Renderer
-    from pipelines.scene import Placement, build_scene
+    from pipelines.assets.humans import HumanPack
+    from pipelines.assets.pool import load_pool
+    from pipelines.face.observe import MASK_SCALE, Observer
+    from pipelines.sim.grid import camera_position
+    from pipelines.sim.placement import random_quaternion
+    from pipelines.sim.render import Renderer
+    from pipelines.sim.scene import Placement, build_scene
 
     pack = HumanPack(smoke_config.humans_dir())
     human = pack.load(pack.ids[0])

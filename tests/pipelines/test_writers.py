@@ -7,10 +7,9 @@ import pytest
 import webdataset as wds
 
 from pipelines.config import load_config
-from pipelines.grid import sample_key
 from pipelines.sweep import SceneResult
-from pipelines.writers import finalize_tables, finished_scenes, read_samples, scene_dir, write_scene_result
-from schemas.info import DatasetError
+from pipelines.writers import finalize_tables, finished_scenes, scene_dir, write_scene_result
+from schemas.samples import ShardError, read_samples, sample_key
 from tests.schemas.test_tables import scene_row, score_row, undetected_row
 
 
@@ -65,5 +64,5 @@ def test_corrupt_sample_tar_is_named(tmp_path):
     write_scene_result(tmp_path, fake_result(0, "train"))
     tar = scene_dir(tmp_path, 0) / "samples.tar"
     tar.write_bytes(b"not a tar at all" * 40)
-    with pytest.raises(DatasetError, match="samples.tar: corrupt"):
+    with pytest.raises(ShardError, match="samples.tar: corrupt"):
         read_samples(tar)

@@ -8,8 +8,18 @@ import numpy as np
 import pytest
 import torch
 
-from training.data import (DEPTH_MAX_MM, PERSPECTIVE_P, DataError, DataSpec, ShardIndex, augment, batches, decode_crops,
-                           label_index, load_crops)
+from schemas.samples import ShardError
+from training.data import (
+    DEPTH_MAX_MM,
+    PERSPECTIVE_P,
+    DataSpec,
+    ShardIndex,
+    augment,
+    batches,
+    decode_crops,
+    label_index,
+    load_crops,
+)
 
 
 def encode(image: np.ndarray, depth: np.ndarray) -> tuple[bytes, bytes]:
@@ -76,12 +86,12 @@ def test_shard_index_reads_by_key_and_refuses_duplicates_and_damage(tmp_path):
     a, b = shard(tmp_path / "a.tar", ["k1", "k2"]), shard(tmp_path / "b.tar", ["k3"])
     index = ShardIndex([a, b])
     assert index.read("k3") == (b"Fk3", b"Dk3") and index.url_of("k1") == a
-    with pytest.raises(DataError, match="appears twice"):
+    with pytest.raises(ShardError, match="appears twice"):
         ShardIndex([a, shard(tmp_path / "c.tar", ["k2"])])
     data = open(a, "rb").read()
     broken = tmp_path / "broken.tar"
     broken.write_bytes(data[:1500] + b"\x00garbage" * 200)
-    with pytest.raises(DataError, match="broken.tar"):
+    with pytest.raises(ShardError, match="broken.tar"):
         ShardIndex([str(broken)])
 
 

@@ -13,7 +13,7 @@ def worker(start: str, max_redraws: int, detected_from_attempt: int | None) -> t
     w = EpisodeWorker.__new__(EpisodeWorker)
     w.setup = SimpleNamespace(start=start, max_redraws=max_redraws, policies=("stay",), steps=2)
     w.policies = {"stay": Stay()}
-    w.scenes = SimpleNamespace(scenario=SimpleNamespace(name="indoor"))
+    w.stager = SimpleNamespace(scenario=SimpleNamespace(name="indoor"))
     staged_seeds: list[int] = []
     attempts = {redraw_seed(100, a): a for a in range(50)}
 

@@ -4,8 +4,11 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from core.registry import UnknownName
 from training import evaluate, train
-from training.policies import POLICIES, Context, ModelPolicy, make_policy
+from training.crop_policies import ModelPolicy
+from training.moves import Context
+from training.policies import POLICIES, make_policy
 
 pytestmark = pytest.mark.slow
 ARGS = ["--episodes", "3", "--steps", "2", "--no-progress"]
@@ -14,7 +17,7 @@ ARGS = ["--episodes", "3", "--steps", "2", "--no-progress"]
 @pytest.fixture(scope="module")
 def checkpoint(smoke_labelled, tmp_path_factory):
     out = tmp_path_factory.mktemp("eval-runs")
-    assert train.cli(["--labels", "ec", "--data", str(smoke_labelled), "--out", str(out), "--name", "r", "--backbone", "resnet18",
+    assert train.main(["--labels", "ec", "--data", str(smoke_labelled), "--out", str(out), "--name", "r", "--backbone", "resnet18",
                       "--max-steps", "1", "--batch-size", "4", "--no-progress"]) == 0
     return out / "r" / "best.pt"
 
@@ -22,13 +25,13 @@ def checkpoint(smoke_labelled, tmp_path_factory):
 @pytest.fixture(scope="module")
 def indoor(checkpoint, tmp_path_factory):
     out = tmp_path_factory.mktemp("eval-indoor")
-    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--out", str(out)]) == 0
+    assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--out", str(out)]) == 0
     return out
 
 
 def test_policy_registry():
     assert set(POLICIES) == {"model", "stay", "random", "oracle", "parallax"}
-    with pytest.raises(ValueError, match="unknown policy"):
+    with pytest.raises(UnknownName, match="unknown policy"):
         make_policy("teleport")
 
 
@@ -49,7 +52,7 @@ def test_centre_starts_are_redrawn_until_a_face_shows_and_any_keeps_them(checkpo
     starts = [r for r in rows if r["step"] == 0 and r["policy"] == "stay"]
     assert summary["start_redraws"]["total"] == sum(r["start_redraws"] for r in starts)
     assert all(not r["face_lost"] or r["start_redraws"] == 20 for r in starts)
-    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--start", "any", "--policies", "stay",
+    assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--start", "any", "--policies", "stay",
                          "--out", str(tmp_path)]) == 0
     assert {r["start_redraws"] for r in pq.read_table(tmp_path / "episodes.parquet").to_pylist()} == {0}
 
@@ -68,13 +71,13 @@ def test_every_policy_starts_from_the_same_view_and_the_oracle_never_loses_at_st
 
 
 def test_same_seed_same_episodes_whatever_the_worker_count(checkpoint, indoor, tmp_path):
-    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--out", str(tmp_path)]) == 0
+    assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--out", str(tmp_path)]) == 0
     assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))
 
 
 @pytest.mark.parametrize("scenario", ["urban", "over_the_shoulder"])
 def test_other_scenarios_run_end_to_end(checkpoint, tmp_path, scenario):
-    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--scenario", scenario,
+    assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--scenario", scenario,
                          "--policies", "model,stay,oracle", "--out", str(tmp_path)]) == 0
     rows = pq.read_table(tmp_path / "episodes.parquet").to_pylist()
     assert {r["scenario"] for r in rows} == {scenario} and len(rows) == 3 * 3 * 3
@@ -87,12 +90,12 @@ def test_model_policy_undoes_its_last_move_when_the_face_is_lost(checkpoint):
 
 
 def test_bad_requests(checkpoint, capsys, tmp_path):
-    assert evaluate.cli(["--checkpoint", str(checkpoint), "--policies", "model,teleport", "--out", str(tmp_path)]) == 2
+    assert evaluate.main(["--checkpoint", str(checkpoint), "--policies", "model,teleport", "--out", str(tmp_path)]) == 2
     assert "unknown policies ['teleport']" in capsys.readouterr().err
-    assert evaluate.cli(["--policies", "model", "--out", str(tmp_path)]) == 2
+    assert evaluate.main(["--policies", "model", "--out", str(tmp_path)]) == 2
     assert "needs --checkpoint" in capsys.readouterr().err
 
 
 def test_ray_engine_gives_the_local_engine_s_episodes(checkpoint, indoor, tmp_path):
-    assert evaluate.cli(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--engine", "ray", "--out", str(tmp_path)]) == 0
+    assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--engine", "ray", "--out", str(tmp_path)]) == 0
     assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))

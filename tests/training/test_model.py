@@ -4,6 +4,7 @@ import pytest
 import torch
 import torchvision
 
+from core.registry import UnknownName
 from training.model import BACKBONES, HydraNet, ModelArgs, PretrainedUnavailable, hydra_loss
 
 
@@ -49,5 +50,5 @@ def test_pretrained_offline_fails_at_once_with_a_clear_message(monkeypatch, tmp_
 
 
 def test_unknown_backbone_lists_the_choices():
-    with pytest.raises(ValueError, match="efficientnet_b0"):
+    with pytest.raises(UnknownName, match="efficientnet_b0"):
         HydraNet(ModelArgs(backbone="vgg11"))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from training import replay
-from training.replay import NO_DECISION, GridOracle, Grids, RandomReplay, StayReplay, TablePolicy, starts, walk
+from training import replay, replay_report, walks
+from training.walks import NO_DECISION, GridOracle, Grids, RandomReplay, StayReplay, TablePolicy, starts, walk
 
 
 def make_grids(score: np.ndarray, detected: np.ndarray | None = None, border: int = 1) -> Grids:
@@ -80,7 +80,7 @@ def test_summary_gains_and_fractions():
     grids = make_grids(ridge())
     start = starts(grids, "interior")
     results = {"interior": {"stay": walk(grids, start, StayReplay(), 6), "grid-oracle": walk(grids, start, GridOracle(), 6)}}
-    summary = replay.summarise(results, {"interior": grids.detected[start[:, 0], start[:, 1], start[:, 2]]})
+    summary = replay_report.summarise(results, {"interior": grids.detected[start[:, 0], start[:, 1], start[:, 2]]})
     oracle = summary["interior"]["all"]["grid-oracle"]
     assert oracle["fraction_of_oracle_gain"] == pytest.approx(1.0) and oracle["gain_over_stay"] > 0
     assert summary["interior"]["undetected"]["stay"]["walks"] == 0
@@ -91,11 +91,11 @@ def test_labels_policy_equals_following_the_labels_by_hand(smoke_labelled):
     from labelers.store import read_labels
     from schemas.info import open_version
     from schemas.tables import label_vectors
-    from training.policies import axis_moves
+    from training.moves import axis_moves
 
     version = open_version(smoke_labelled)
-    grids = replay.load_grids(version, "val")
-    policy = replay.label_policy(version, grids, "ec")
+    grids = walks.load_grids(version, "val")
+    policy = walks.label_policy(version, grids, "ec")
     table, _ = read_labels(version)
     h, valid = label_vectors(table.column("ec"), "h")
     v, _ = label_vectors(table.column("ec"), "v")
@@ -123,7 +123,7 @@ def test_replay_cli_writes_its_outputs(smoke_labelled, tmp_path):
 
     import pyarrow.parquet as pq
 
-    assert replay.cli(["--data", str(smoke_labelled), "--out", str(tmp_path), "--steps", "3", "--no-progress"]) == 0
+    assert replay.main(["--data", str(smoke_labelled), "--out", str(tmp_path), "--steps", "3", "--no-progress"]) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     policies = set(summary["results"]["interior"]["all"])
     assert {"stay", "random", "grid-oracle", "labels:ec", "parallax"} <= policies
@@ -133,9 +133,9 @@ def test_replay_cli_writes_its_outputs(smoke_labelled, tmp_path):
 
 
 def test_replay_cli_bad_requests(tmp_path, capsys):
-    assert replay.cli(["--data", str(tmp_path / "nothing")]) == 2
+    assert replay.main(["--data", str(tmp_path / "nothing")]) == 2
     assert "no dataset version" in capsys.readouterr().err
-    assert replay.cli(["--data", str(tmp_path), "--steps", "0"]) == 2
+    assert replay.main(["--data", str(tmp_path), "--steps", "0"]) == 2
     assert "--steps" in capsys.readouterr().err
 
 
@@ -144,5 +144,5 @@ def test_agreement_counts_only_axes_where_the_label_moves():
     dh = np.ones((1, 3, 3), np.int8)
     dv = np.zeros((1, 3, 3), np.int8)
     labels = {"s000000_y00_x00": (1, 0), "s000000_y00_x01": (-1, 1), "s000000_y00_x02": (0, -1)}
-    got = replay.agreement(TablePolicy(dh, dv), grids, labels)
+    got = walks.agreement(TablePolicy(dh, dv), grids, labels)
     assert got == {"h": 0.5, "cells_h": 2, "v": 0.0, "cells_v": 2}

@@ -7,18 +7,18 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from tests.conftest import relist
-
 from schemas.info import LABELS_FILE, open_version
+from schemas.samples import ShardError
+from tests.conftest import relist
 from training import experiments, train
-from training.data import DataError, DataSpec, batches, label_index
+from training.data import DataSpec, batches, label_index
 
 pytestmark = pytest.mark.slow
 FAST = ["--backbone", "resnet18", "--batch-size", "2", "--no-progress"]
 
 
 def run(version, out, *extra):
-    return train.cli(["--labels", "ec", "--data", str(version), "--out", str(out), *FAST, *extra])
+    return train.main(["--labels", "ec", "--data", str(version), "--out", str(out), *FAST, *extra])
 
 
 def test_labels_join_by_key_whatever_the_row_order(smoke_labelled, tmp_path):
@@ -66,7 +66,7 @@ def test_resume_equals_an_uninterrupted_run(smoke_labelled, tmp_path):
 
 def test_resume_refuses_another_label_spec_or_model(smoke_labelled, tmp_path, capsys):
     assert run(smoke_labelled, tmp_path, "--max-steps", "1", "--name", "r") == 0
-    assert train.cli(["--labels", "ec", "--data", str(smoke_labelled), "--out", str(tmp_path), "--name", "r",
+    assert train.main(["--labels", "ec", "--data", str(smoke_labelled), "--out", str(tmp_path), "--name", "r",
                       "--backbone", "resnet34", "--resume", "--no-progress"]) == 2
     assert "cannot resume" in capsys.readouterr().err
     assert run(smoke_labelled, tmp_path, "--max-steps", "1", "--name", "r") == 2  # an existing run needs --resume
@@ -80,7 +80,7 @@ def test_resume_refuses_another_label_spec_or_model(smoke_labelled, tmp_path, ca
 ])
 def test_bad_input_is_refused_before_training(smoke_labelled, tmp_path, capsys, extra, needle):
     argv = ["--labels", "ec", "--data", str(smoke_labelled), "--out", str(tmp_path), "--no-progress", *extra]
-    assert train.cli(argv) == 2
+    assert train.main(argv) == 2
     assert needle in capsys.readouterr().err
     assert not any(tmp_path.rglob("*.pt"))
 
@@ -101,7 +101,7 @@ def test_corrupt_shard_is_named_and_no_checkpoint_is_half_written(smoke_labelled
     err = capsys.readouterr().err
     assert shard.name in err
     assert not list((tmp_path / "runs").rglob("*.pt")) and not list((tmp_path / "runs").rglob(".*tmp*"))
-    with pytest.raises(DataError):
+    with pytest.raises(ShardError):
         next(batches(DataSpec(open_version(copy), label_index(open_version(copy), "ec"), "train", 2), 0))
 
 

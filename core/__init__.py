@@ -1,0 +1,1 @@
+"""Building blocks every layer uses; imports nothing of the project."""

@@ -1,0 +1,1 @@
+"""Assets: the human pack, occluder objects (pool, wheels, procedural, urban props), scenario packs, splits."""

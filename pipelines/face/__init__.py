@@ -1,0 +1,1 @@
+"""Face recognition: detection and embedding backends, observing a rendered view, the gallery."""

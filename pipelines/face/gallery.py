@@ -1,0 +1,198 @@
+"""The gallery ("database"): 5 unoccluded views per human, embedded once and cached by hash.
+
+    from pipelines.face.gallery import build_gallery
+    gallery = build_gallery(pack, observer, config)     # renders only humans missing from the cache
+    gallery = render_gallery(pack, config)              # the same with a GL context of its own
+    match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
+
+Score = exp(-distance to the nearest gallery embedding) (THESIS.md section 2).
+Near-duplicate characters (mean same-view distance below a threshold) form one
+identity; a match inside the group counts as correct.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from core.errors import UserError
+from core.files import atomic_path
+from pipelines.assets.humans import HumanPack
+from pipelines.face.backends import backend_for
+from pipelines.face.observe import Observer
+from pipelines.sim.render import Renderer
+from pipelines.sim.scene import build_scene
+from schemas.info import CODEBASE_VERSION
+
+if TYPE_CHECKING:  # annotations only: the config lives in the layer above
+    from pipelines.config import SweepConfig
+
+VIEWS = ("front", "above", "below", "left", "right")
+
+
+class GalleryError(UserError, RuntimeError):
+    """A gallery view could not be rendered or detected."""
+
+
+@dataclass(frozen=True)
+class Match:
+    nearest_id: int
+    distance: float
+    score: float
+    true_distance: float
+    true_score: float
+    correct: bool
+
+
+@dataclass(frozen=True)
+class Gallery:
+    human_ids: np.ndarray  # (M,) human id of each embedding
+    embeddings: np.ndarray  # (M, D)
+    identity: dict[int, int]  # human id -> identity group id (smallest member)
+
+    def match(self, vector: np.ndarray, true_human: int) -> Match:
+        distances = np.linalg.norm(self.embeddings - vector[None, :], axis=1)
+        best = int(np.argmin(distances))
+        nearest = int(self.human_ids[best])
+        group = self.identity[true_human]
+        same = self.embedding_identity == group
+        true_distance = float(distances[same].min())
+        return Match(nearest, float(distances[best]), math.exp(-float(distances[best])), true_distance,
+                     math.exp(-true_distance), self.identity[nearest] == group)
+
+    @cached_property
+    def embedding_identity(self) -> np.ndarray:
+        """Identity group of each embedding (computed once; match() runs per detected cell)."""
+        return np.array([self.identity[int(h)] for h in self.human_ids])
+
+    def groups(self) -> list[list[int]]:
+        members: dict[int, list[int]] = {}
+        for human, group in sorted(self.identity.items()):
+            members.setdefault(group, []).append(human)
+        return list(members.values())
+
+
+def view_directions(config: "SweepConfig") -> dict[str, np.ndarray]:
+    """Unit vectors from the face to the camera for the 5 gallery views."""
+    el, az = math.radians(config.gallery.elevation), math.radians(config.gallery.azimuth)
+    return {
+        "front": np.array([1.0, 0.0, 0.0]),
+        "above": np.array([math.cos(el), 0.0, math.sin(el)]),
+        "below": np.array([math.cos(el), 0.0, -math.sin(el)]),
+        "left": np.array([math.cos(az), -math.sin(az), 0.0]),
+        "right": np.array([math.cos(az), math.sin(az), 0.0]),
+    }
+
+
+def cache_key(pack: HumanPack, human_id: int, config: "SweepConfig", backend_info: dict) -> str:
+    human = pack.load(human_id)  # pose as placed by this code, so a change of facing invalidates the cache
+    recipe = {
+        "codebase": CODEBASE_VERSION,
+        "human": pack.human_hash(human_id),
+        "pose": [round(human.yaw_deg, 4)] + [round(float(v), 5) for v in human.face_center],
+        "gallery": config.to_dict()["gallery"],
+        "camera": config.to_dict()["camera"],
+        "face": config.to_dict()["face"],
+        "backend": backend_info,
+    }
+    return hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:20]
+
+
+def render_views(pack: HumanPack, human_id: int, observer: Observer, config: "SweepConfig") -> np.ndarray:
+    human = pack.load(human_id)
+    scene = build_scene(human, [], config.camera)
+    observer.renderer.bind(scene)
+    vectors = []
+    for name, direction in view_directions(config).items():
+        scene.set_camera(human.face_center + config.gallery.distance * direction, forward=-direction)
+        view = observer.look(scene, human, occlusion=False)
+        if view.embedding is None:
+            raise GalleryError(f"gallery view {name!r} of human {human_id}: no face detected; check camera.fovy/gallery angles")
+        vectors.append(view.embedding)
+    return np.stack(vectors)
+
+
+def build_gallery(pack: HumanPack, observer: Observer, config: "SweepConfig", progress=None) -> Gallery:
+    """Embeddings of every human's 5 views, from the cache where present."""
+    folder = config.cache_dir() / "gallery"
+    folder.mkdir(parents=True, exist_ok=True)
+    info = observer.backend.describe()
+    ids, vectors = [], []
+    for human_id in pack.ids:
+        path = folder / f"human_{human_id:02d}-{cache_key(pack, human_id, config, info)}.npy"
+        try:
+            emb = np.load(path)
+            if emb.shape[0] != len(VIEWS):
+                raise ValueError(f"{path}: {emb.shape[0]} views")
+        except (OSError, ValueError, EOFError):  # missing or corrupt cache entry: render it again
+            emb = render_views(pack, human_id, observer, config)
+            with atomic_path(path, suffix=".npy") as tmp:
+                np.save(tmp, emb)
+        ids.extend([human_id] * len(VIEWS))
+        vectors.append(emb)
+        if progress is not None:
+            progress.update(1)
+    embeddings = np.concatenate(vectors).astype(np.float32)
+    human_ids = np.array(ids, dtype=np.int16)
+    groups = identity_groups(human_ids, embeddings, config.splits.duplicate_distance, config.splits.known_duplicates)
+    return Gallery(human_ids, embeddings, groups)
+
+
+def render_gallery(pack: HumanPack, config: "SweepConfig", progress=None, backend=None) -> Gallery:
+    """build_gallery with a renderer of its own (freed after) and `backend`, by default the config's."""
+    renderer = Renderer(config.camera.width, config.camera.height)
+    try:
+        observer = Observer(renderer, backend or backend_for(config.face), config.camera, config.face)
+        return build_gallery(pack, observer, config, progress)
+    finally:
+        renderer.close()
+
+
+def identity_groups(human_ids: np.ndarray, embeddings: np.ndarray, threshold: float, known: tuple[tuple[int, ...], ...] = ()) -> dict[int, int]:
+    """Union humans whose mean same-view embedding distance is below `threshold`, and `known` groups."""
+    unique = sorted(set(int(h) for h in human_ids))
+    per_human = {h: embeddings[human_ids == h] for h in unique}
+    parent = {h: h for h in unique}
+
+    def root(h: int) -> int:
+        while parent[h] != h:
+            h = parent[h]
+        return h
+
+    def union(a: int, b: int) -> None:
+        ra, rb = root(a), root(b)
+        parent[max(ra, rb)] = min(ra, rb)
+
+    for i, a in enumerate(unique):
+        for b in unique[i + 1:]:
+            if float(np.linalg.norm(per_human[a] - per_human[b], axis=1).mean()) < threshold:
+                union(a, b)
+    for group in known:
+        members = [h for h in group if h in parent]
+        for other in members[1:]:
+            union(members[0], other)
+    return {h: root(h) for h in unique}
+
+
+def duplicate_check(gallery: Gallery, threshold: float) -> dict:
+    """What the near-duplicate check found, for info.json: groups and the distances behind them."""
+    unique = sorted(set(int(h) for h in gallery.human_ids))
+
+    def distance(a: int, b: int) -> float:
+        return float(np.linalg.norm(gallery.embeddings[gallery.human_ids == a] - gallery.embeddings[gallery.human_ids == b], axis=1).mean())
+
+    between = [distance(a, b) for i, a in enumerate(unique) for b in unique[i + 1:] if gallery.identity[a] != gallery.identity[b]]
+    groups = [g for g in gallery.groups() if len(g) > 1]
+    return {
+        "threshold": threshold,
+        "groups": groups,
+        "group_distances": {f"{g[0]}-{h}": round(distance(g[0], h), 4) for g in groups for h in g[1:]},
+        "min_between_identities": round(min(between), 4) if between else None,
+        "mean_between_identities": round(float(np.mean(between)), 4) if between else None,
+    }

@@ -1,0 +1,1 @@
+"""Simulation: the camera grid, MuJoCo scenes, rendering, occluder placement and scene staging."""

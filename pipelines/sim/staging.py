@@ -1,0 +1,77 @@
+"""Scene staging: draw a scene from its seed (human, occluders, placement) and bind it to a renderer.
+
+    from pipelines.sim.staging import SceneStager
+    stager = SceneStager(config, pools, objects, Renderer(640, 480))
+    staged = stager.stage(seed, "val")      # StagedScene: human, scene (camera at the grid centre), placements
+    staged.scene.set_camera(position)
+
+What the sweep and the closed-loop evaluator share. Every random draw comes from
+`numpy.random.default_rng(seed)`; `staged.rng` continues that generator after the
+scene's own draws (the evaluator draws its random start from it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from pipelines.assets.humans import Human, HumanPack, as_occluder
+from pipelines.assets.occluder import Occluder
+from pipelines.assets.splits import AssetPools
+from pipelines.sim.grid import camera_position
+from pipelines.sim.placement import draw_placements, place_occluders
+from pipelines.sim.render import Renderer
+from pipelines.sim.scene import Scene, build_scene
+
+if TYPE_CHECKING:  # annotations only: the config lives in the layer above
+    from pipelines.config import SweepConfig
+
+
+@dataclass
+class StagedScene:
+    human: Human
+    scene: Scene  # bound to the stager's renderer
+    placed: list
+    target_occlusion: float
+    center_occlusion: float
+    rng: np.random.Generator  # the scene's generator, after the scene's own draws
+
+
+class SceneStager:
+    """Holds the human pack, the occluders and a renderer; stages scenes one after another."""
+
+    def __init__(self, config: "SweepConfig", pools: AssetPools, objects: dict[str, Occluder], renderer: Renderer):
+        self.config = config
+        self.scenario = config.scenario_pack()
+        self.pools = pools
+        self.objects = objects
+        self.pack = HumanPack(config.humans_dir())
+        self.renderer = renderer
+
+    def stage(self, seed: int, split: str) -> "StagedScene":
+        """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer."""
+        config, pack = self.config, self.scenario
+        rng = np.random.default_rng(seed)
+        humans, object_ids = self.pools.for_split(split)
+        human_id = int(humans[rng.integers(len(humans))])
+        human = self.pack.load(human_id)
+        if pack.source == "humans":  # another person of the split, of another identity
+            others = [h for h in humans if self.pools.identity[h] != self.pools.identity[human_id]]
+            picks = rng.choice(len(others), size=min(pack.occluders, len(others)), replace=False)
+            occluders = [as_occluder(self.pack.load(int(others[i]))) for i in sorted(picks)]
+        else:
+            picks = rng.choice(len(object_ids), size=min(pack.occluders, len(object_ids)), replace=False)
+            occluders = [self.objects[object_ids[i]] for i in sorted(picks)]
+        drawn = draw_placements(occluders, human, pack, config.scene.scale_jitter, rng)
+        scene = build_scene(human, [d.placement for d in drawn], config.camera)
+        self.renderer.bind(scene)
+        center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
+        # Placement measures occlusion on the full frame whatever camera.window says: its bisection
+        # would otherwise turn 1e-4 rasteriser differences into other object positions (~2 % of a sweep).
+        self.renderer.set_window(None)
+        placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene.placement_steps)
+        scene.set_camera(center)
+        center_occlusion, _ = self.renderer.face_occlusion()
+        return StagedScene(human, scene, placed, float(drawn[0].target) if drawn else 0.0, center_occlusion, rng)

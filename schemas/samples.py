@@ -1,0 +1,161 @@
+"""The WebDataset sample contract: keys, member names, crop encoding, and the one tar reader.
+
+    from schemas.samples import sample_key, parse_key, read_samples, scan_shard, FACE, DEPTH, META
+    sample_key(12, gy=3, gx=7)                         # 's000012_y03_x07'
+    parse_key("s000012_y03_x07")                       # (12, 3, 7)
+    samples = read_samples(Path("shards/train-000000.tar"))   # [{"__key__": ..., "face.jpg": b..., ...}]
+    where = scan_shard("shards/train-000000.tar")      # {key: {member: (offset, size)}}, headers only
+
+A sample is one detected grid cell: `face.jpg` (RGB crop), `depth.png` (16-bit depth in
+millimetres, same crop) and `json` (the cell's score row). A member's name is the key,
+a dot, and the member name; keys hold no dot, since WebDataset splits on the first one.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import tarfile
+from typing import Iterator
+
+import numpy as np
+
+from core.errors import UserError
+
+FACE, DEPTH, META = "face.jpg", "depth.png", "json"
+MEMBERS = (FACE, DEPTH, META)
+CROPS = (FACE, DEPTH)
+KEY_PATTERN = re.compile(r"s(\d{6})_y(\d{2})_x(\d{2})")
+SIGNATURES = {FACE: (b"\xff\xd8", b"\xff\xd9"), DEPTH: (b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82")}  # (head, tail)
+
+
+class ShardError(UserError):
+    """A sample tar is unreadable, truncated or holds a key twice (the message names the file)."""
+
+
+def sample_key(scene_id: int, gy: int, gx: int) -> str:
+    """WebDataset key of a cell; no dots, since WebDataset splits keys on the first dot."""
+    if not (0 <= scene_id < 1_000_000 and 0 <= gy < 100 and 0 <= gx < 100):
+        raise ValueError(f"key fields out of range: scene_id={scene_id}, gy={gy}, gx={gx}")
+    return f"s{scene_id:06d}_y{gy:02d}_x{gx:02d}"
+
+
+def parse_key(key: str) -> tuple[int, int, int]:
+    """Inverse of sample_key: (scene_id, gy, gx)."""
+    match = KEY_PATTERN.fullmatch(key)
+    if match is None:
+        raise ValueError(f"{key!r} is not a sample key like 's000012_y03_x07'")
+    scene_id, gy, gx = (int(g) for g in match.groups())
+    return scene_id, gy, gx
+
+
+# ---- encoding and decoding of the crops
+
+def encode_face(rgb: np.ndarray, quality: int) -> bytes:
+    """face.jpg of an (H, W, 3) uint8 RGB crop."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(rgb).save(buffer, format="JPEG", quality=quality)
+    return buffer.getvalue()
+
+
+def encode_depth(depth_mm: np.ndarray) -> bytes:
+    """depth.png of an (H, W) uint16 millimetre crop (lossless)."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(depth_mm).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def depth_millimetres(depth_m: np.ndarray) -> np.ndarray:
+    """Depth in metres as the uint16 millimetres depth.png stores (clipped to 0..65.535 m)."""
+    return np.clip(np.asarray(depth_m) * 1000.0, 0, 65535).astype(np.uint16)
+
+
+def decode_face(data: bytes) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of face.jpg bytes; ValueError if they are not an image."""
+    import cv2
+
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if _whole(FACE, data) else None
+    if bgr is None:  # OpenCV decodes a truncated JPEG without complaint: the end marker is checked first
+        raise ValueError(f"{FACE} is not a whole JPEG")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def decode_depth(data: bytes) -> np.ndarray:
+    """(H, W) uint16 millimetres of depth.png bytes; ValueError if they are not a 16-bit image."""
+    import cv2
+
+    depth = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if _whole(DEPTH, data) else None
+    if depth is None or depth.dtype != np.uint16 or depth.ndim != 2:
+        raise ValueError(f"{DEPTH} is not a valid 16-bit PNG")
+    return depth
+
+
+def _whole(member: str, data: bytes) -> bool:
+    head, tail = SIGNATURES[member]
+    return len(data) >= len(head) + len(tail) and data.startswith(head) and data.endswith(tail)
+
+
+# ---- the tar reader
+
+def members(tar: tarfile.TarFile) -> Iterator[tuple[str, str, tarfile.TarInfo]]:
+    """(key, member name, header) of each regular file, in file order."""
+    for info in tar:
+        if info.isfile():
+            key, _, member = info.name.partition(".")
+            yield key, member, info
+
+
+def read_samples(path: str | os.PathLike, fix: str = "rebuild the version (make dataset)") -> list[dict]:
+    """Samples of a tar in file order, grouped by key: [{"__key__": key, member: bytes, ...}]."""
+    samples: list[dict] = []
+    try:
+        with tarfile.open(path) as tar:
+            for key, member, info in members(tar):
+                if not samples or samples[-1]["__key__"] != key:
+                    samples.append({"__key__": key})
+                samples[-1][member] = tar.extractfile(info).read()
+    except (tarfile.TarError, OSError, ValueError) as exc:
+        raise ShardError(f"{path}: corrupt sample tar ({exc}); {fix}") from exc
+    return samples
+
+
+def sample_count(path: str | os.PathLike) -> int:
+    """Distinct keys in a tar (headers only)."""
+    try:
+        with tarfile.open(path) as tar:
+            return len({key for key, _, _ in members(tar)})
+    except (tarfile.TarError, OSError) as exc:
+        raise ShardError(f"{path}: corrupt sample tar ({exc}); rebuild the version (make dataset)") from exc
+
+
+def scan_shard(path: str | os.PathLike) -> dict[str, dict[str, tuple[int, int]]]:
+    """{key: {member: (data offset, size)}} of a tar shard, from its headers only.
+
+    Refused with ShardError: headers that break off, data past the end of the file,
+    anything but zero blocks after the last member, a member that appears twice."""
+    broken = f"{path}: corrupt shard ({{}}); rebuild the version or delete and re-sweep it"
+    samples: dict[str, dict[str, tuple[int, int]]] = {}
+    try:
+        size = os.path.getsize(path)
+        with tarfile.open(path, "r:") as tar:
+            for key, member, info in members(tar):
+                if info.offset_data + info.size > size:
+                    raise ShardError(broken.format(f"{info.name} runs past the end of the file"))
+                if member in samples.setdefault(key, {}):
+                    raise ShardError(f"{path}: sample {key} appears twice in the shards ({info.name}); the version is "
+                                     "corrupt, `make verify` lists the problems")
+                samples[key][member] = (info.offset_data, info.size)
+            end = tar.offset
+        with open(path, "rb") as fh:  # tarfile stops quietly at a broken header: only zero blocks may follow
+            fh.seek(end)
+            if fh.read().strip(b"\x00"):
+                raise ShardError(broken.format(f"unreadable data after byte {end}"))
+    except (tarfile.TarError, OSError) as exc:
+        raise ShardError(broken.format(exc)) from exc
+    return samples
+

@@ -1,0 +1,76 @@
+import math
+
+import numpy as np
+import pytest
+
+from pipelines.assets.humans import HumanPack
+from pipelines.config import load_config
+from pipelines.face import gallery as gallery_module
+from pipelines.face.gallery import Gallery, build_gallery, identity_groups
+
+
+def toy_gallery():
+    rng = np.random.default_rng(0)
+    centres = {1: rng.normal(size=8), 2: rng.normal(size=8), 3: rng.normal(size=8)}
+    ids, vectors = [], []
+    for human, centre in centres.items():
+        for _ in range(5):
+            ids.append(human)
+            vectors.append(centre + 0.01 * rng.normal(size=8))
+    return Gallery(np.array(ids, np.int16), np.array(vectors, np.float32), {1: 1, 2: 2, 3: 2}), centres
+
+
+def test_match_uses_the_nearest_embedding_and_the_thesis_score():
+    gallery, centres = toy_gallery()
+    match = gallery.match(centres[1].astype(np.float32), true_human=1)
+    assert match.nearest_id == 1 and match.correct
+    assert match.score == pytest.approx(math.exp(-match.distance))
+    assert match.true_distance == pytest.approx(match.distance)
+
+
+def test_a_match_inside_the_identity_group_is_correct_and_a_wrong_one_is_scored_anyway():
+    gallery, centres = toy_gallery()
+    inside = gallery.match(centres[3].astype(np.float32), true_human=2)
+    assert inside.nearest_id == 3 and inside.correct  # 2 and 3 are one identity
+    wrong = gallery.match(centres[1].astype(np.float32), true_human=3)
+    assert not wrong.correct and wrong.true_distance > wrong.distance
+    assert wrong.score > wrong.true_score  # the score is the nearest identity's, right or wrong
+
+
+def test_identity_groups_from_distance_and_from_known_pairs():
+    ids = np.repeat(np.arange(1, 5), 5).astype(np.int16)
+    base = np.eye(4, 8)[np.repeat(np.arange(4), 5)].astype(np.float32)
+    base[5:10] = base[0:5] + 0.01  # human 2 nearly equals human 1
+    groups = identity_groups(ids, base, threshold=0.1, known=((3, 4),))
+    assert groups == {1: 1, 2: 1, 3: 3, 4: 3}
+    assert identity_groups(ids, base, threshold=0.0) == {1: 1, 2: 2, 3: 3, 4: 4}
+
+
+class FakeBackend:
+    def describe(self):
+        return {"name": "fake"}
+
+
+class FakeObserver:
+    backend = FakeBackend()
+
+
+def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch):
+    config = load_config(None, [f'assets.cache="{tmp_path}"'])
+    pack = HumanPack(config.humans_dir())
+    observer = FakeObserver()
+    calls = []
+
+    def fake_render(pack, human_id, observer, config):
+        calls.append(human_id)
+        return np.full((5, 4), human_id, np.float32)
+
+    monkeypatch.setattr(gallery_module, "render_views", fake_render)
+    first = build_gallery(pack, observer, config)
+    assert sorted(calls) == pack.ids and first.embeddings.shape == (5 * len(pack.ids), 4)
+    calls.clear()
+    second = build_gallery(pack, observer, config)
+    assert calls == [] and np.array_equal(first.embeddings, second.embeddings)
+    other = load_config(None, [f'assets.cache="{tmp_path}"', "gallery.elevation=10"])
+    build_gallery(pack, observer, other)
+    assert sorted(calls) == pack.ids  # a different rig is a different cache entry

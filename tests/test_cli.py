@@ -1,0 +1,101 @@
+"""Every command line: an installed entry point, a `--help` that imports nothing heavy, and user
+errors from each layer it touches printed as one `error:` line with exit status 2 (no traceback)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from tests.conftest import REPO, SMOKE
+
+SCRIPTS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+# imported on first use only: each costs 0.2-3 s, and --help needs none of them
+HEAVY = ("torch", "torchvision", "cv2", "mujoco", "dlib", "webdataset", "matplotlib", "datasets", "ray", "trimesh")
+
+
+def test_every_command_line_module_is_an_entry_point():
+    mains = {str(p.relative_to(REPO).with_suffix("")).replace("/", ".") for package in ("pipelines", "labelers", "datacards", "training")
+             for p in (REPO / package).rglob("*.py") if 'if __name__ == "__main__"' in p.read_text()}
+    assert mains == {target.split(":")[0] for target in SCRIPTS.values()}
+
+
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
+def test_help_answers_without_importing_heavy_libraries(script):
+    module, function = SCRIPTS[script].split(":")
+    code = (f"import sys\nfrom {module} import {function}\ntry:\n    {function}(['--help'])\nexcept SystemExit as e:\n    code = e.code\n"
+            f"print('\\n' + __import__('json').dumps([code, sorted(m for m in {HEAVY!r} if m in sys.modules)]))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert done.returncode == 0, done.stderr
+    status, heavy = json.loads(done.stdout.strip().splitlines()[-1])
+    assert status == 0 and "usage:" in done.stdout
+    assert heavy == [], f"{script} --help imports {heavy}; move the import to where it is used"
+
+
+def one_error(capsys, code: int, needle: str) -> None:
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2, err
+    assert "Traceback" not in err and [line for line in lines if line.startswith("error: ")] == lines[-1:], err
+    assert needle in lines[-1], err
+
+
+def entry(script: str):
+    module, function = SCRIPTS[script].split(":")
+    return getattr(__import__(module, fromlist=[function]), function)
+
+
+# (script, argv, what the message names): argv may use {tmp}; each row is a user error of one layer
+FAST_ERRORS = [
+    ("activeface-assets", ["--seed", "-1", "--out", "{tmp}/pool"], "--seed"),  # core: argument range
+    ("activeface-dataset", ["--config", "{tmp}/none.toml"], "not found"),  # core: TOML reading
+    ("activeface-dataset", ["--config", str(SMOKE), "--set", "grid.cols=0", "--out", "{tmp}"], "grid.cols"),  # pipelines: config
+    ("activeface-dataset", ["--config", str(SMOKE), "--set", "scene.scenario=mars", "--out", "{tmp}"], "unknown scenario"),  # assets
+    ("activeface-dataset", ["--config", str(SMOKE), "--humans", "{tmp}/nobody", "--out", "{tmp}"], "human pack"),  # assets
+    ("activeface-labels", ["--data", "{tmp}/none"], "make dataset"),  # schemas: no version
+    ("activeface-labels", ["--data", "{tmp}/none", "--method", "xx"], "make dataset"),
+    ("activeface-card", ["card", "--data", "{tmp}/none"], "make dataset"),  # schemas
+    ("activeface-card", ["diff", "{tmp}/a", "{tmp}/b"], "make dataset"),
+    ("activeface-train", ["--labels", "ec", "--lr", "0", "--data", "{tmp}"], "--lr"),  # core: argument range
+    ("activeface-train", ["--labels", "ec", "--data", "{tmp}/none"], "make dataset"),  # schemas
+    ("activeface-eval", ["--policies", "teleport", "--data", "{tmp}"], "unknown policies"),  # training: arguments
+    ("activeface-eval", ["--checkpoint", "{tmp}/none.pt", "--policies", "stay"], "none.pt"),  # training: checkpoint
+    ("activeface-eval", ["--policies", "stay", "--data", "{tmp}/none"], "make dataset"),  # schemas
+    ("activeface-replay", ["--steps", "0", "--data", "{tmp}"], "--steps"),  # training: arguments
+    ("activeface-replay", ["--data", "{tmp}/none"], "make dataset"),  # schemas
+    ("activeface-policy", ["--config", "{tmp}/none.toml", "--out", "{tmp}", "--runs", "{tmp}"], "not found"),  # pipelines: config
+    ("activeface-experiments", ["--data", "{tmp}/none", "--episodes", "0", "--out", "{tmp}/x"], "make dataset"),  # a stage's user error
+]
+
+
+@pytest.mark.parametrize("script,argv,needle", FAST_ERRORS, ids=[f"{s}-{n}" for s, _, n in FAST_ERRORS])
+def test_user_errors_are_one_line_and_exit_2(script, argv, needle, tmp_path, capsys):
+    one_error(capsys, entry(script)([a.format(tmp=tmp_path) for a in argv]), needle)
+
+
+def test_missing_face_models_are_a_missing_install_not_a_disk_problem(tmp_path, capsys, monkeypatch):
+    from pipelines.face import backends
+
+    def missing():
+        raise backends.FaceModelError("package face-recognition-models is not installed; run `make setup`")
+
+    monkeypatch.setattr(backends, "model_dir", missing)
+    one_error(capsys, entry("activeface-dataset")(["--config", str(SMOKE), "--out", str(tmp_path), "--no-progress"]), "make setup")
+
+
+@pytest.mark.slow
+def test_errors_of_the_layers_behind_a_version(smoke_copy, tmp_path, capsys, monkeypatch):
+    """Errors that need a real version: labels, face/assets (a missing human pack in the evaluator), datacards."""
+    data = str(smoke_copy)
+    one_error(capsys, entry("activeface-labels")(["--data", data, "--method", "xx"]), "unknown method 'xx'")  # labelers
+    one_error(capsys, entry("activeface-card")(["publish", "--data", data, "--dist", str(tmp_path), "--push", "not a repo"]),
+              "hub repo id")  # datacards: publishing refuses before writing anything
+    one_error(capsys, entry("activeface-train")(["--labels", "zz", "--data", data, "--out", str(tmp_path)]), "labels")  # training data
+    one_error(capsys, entry("activeface-eval")(["--data", data, "--policies", "stay", "--scenario", "mars",
+                                                "--out", str(tmp_path)]), "unknown scenario")  # assets: scenario
+    monkeypatch.setenv("ACTIVEFACE_HUMANS", str(tmp_path / "nobody"))
+    one_error(capsys, entry("activeface-eval")(["--data", data, "--policies", "stay", "--episodes", "1", "--workers", "1",
+                                                "--out", str(tmp_path)]), "human pack")  # assets: the human pack

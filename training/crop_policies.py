@@ -1,0 +1,74 @@
+"""The policies that read the crop: the trained HydraNet and the depth parallax rule.
+
+    from training.crop_policies import ModelPolicy, Parallax
+    policy = ModelPolicy("runs/policy/best.pt", soft=True, none_threshold=0.1)
+    move = policy.decide(context)          # (dh, dv); context as in training.policies
+
+Registered by name in training.policies (POLICIES["model"], POLICIES["parallax"]).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from training.data import SIZE, decode_crops, load_crops
+from training.model import HydraNet, ModelArgs
+from training.moves import Context, axis_moves
+from training.parallax import ParallaxRule
+
+
+class ModelPolicy:
+    """HydraNet on the live crop, at the input size it was trained on. Per axis the largest class
+    wins (`axis_moves`, with the label spec's none threshold for soft labels). Face lost: undo the
+    last move (the face was visible before it), else stay."""
+
+    name = "model"
+
+    def __init__(self, checkpoint: str, soft: bool = False, none_threshold: float = 0.0, device: str = "cpu"):
+        state = torch.load(checkpoint, map_location=device, weights_only=False)
+        model = HydraNet(ModelArgs(**{**state["model_args"], "pretrained": False})).to(device).eval()
+        model.load_state_dict(state["model"])
+        self._bind(model, tuple(state["config"].get("input_size") or SIZE), none_threshold if soft else 0.0, device)
+        self.label_column = state["label_column"]
+
+    @classmethod
+    def wrap(cls, model: torch.nn.Module, input_size: tuple[int, int], none_threshold: float, device) -> "ModelPolicy":
+        """The policy of a model in memory (the trainer's, for replay-based model selection)."""
+        policy = cls.__new__(cls)
+        policy._bind(model, tuple(input_size), none_threshold, device)
+        return policy
+
+    def _bind(self, model, input_size, none_threshold, device) -> None:
+        self.model, self.input_size, self.none_threshold, self.device = model, input_size, none_threshold, device
+
+    @torch.no_grad()
+    def moves(self, images: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        """Moves for a batch of normalised images (B, 3, H, W)."""
+        self.model.eval()
+        out = self.model(images.to(self.device))
+        return tuple(axis_moves(torch.softmax(out[a].float(), -1).cpu().numpy(), self.none_threshold) for a in ("h", "v"))
+
+    def decide(self, ctx: Context) -> tuple[int, int]:
+        if ctx.crops is None:
+            return -ctx.last_move[0], -ctx.last_move[1]
+        image, _ = decode_crops(*ctx.crops, size=self.input_size)
+        dh, dv = self.moves(image[None])
+        return int(dh[0]), int(dv[0])
+
+
+class Parallax:
+    """Depth only: move away from the side the near occluder pixels sit on (`ParallaxRule`).
+    Face lost: undo the last move, like the model."""
+
+    name = "parallax"
+
+    def __init__(self, rule: ParallaxRule | None = None):
+        self.rule = rule or ParallaxRule()
+
+    def decide(self, ctx: Context) -> tuple[int, int]:
+        if ctx.crops is None:
+            return -ctx.last_move[0], -ctx.last_move[1]
+        _, depth_mm = load_crops(*ctx.crops)
+        dh, dv = self.rule.moves(depth_mm[None])
+        return int(dh[0]), int(dv[0])

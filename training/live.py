@@ -1,0 +1,95 @@
+"""The live closed loop behind evaluate.py: episodes set up from a checkpoint and its dataset,
+flown on a local or Ray engine, written as tables.
+
+    from training.live import evaluate
+    evaluate(args)     # args as evaluate.py parses them; writes <out>/episodes.parquet, summary.json, results.md
+"""
+
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from tqdm import tqdm
+
+from core.engines import ENGINES
+from core.errors import ArgumentError
+from pipelines.assets.humans import HumanPack
+from pipelines.assets.scenarios import scenario_objects
+from pipelines.assets.splits import AssetPools, split_assets
+from pipelines.config import config_from_dict
+from pipelines.face.gallery import render_gallery
+from schemas.info import open_version
+from schemas.tables import EPISODES, write_table
+from training.checkpoint import load_checkpoint
+from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode
+from training.eval_report import summarise, write_results
+from training.moves import none_threshold_of
+from training.policies import POLICIES
+
+
+def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
+    policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown or not policies:
+        raise ArgumentError(f"unknown policies {unknown}; choose from {sorted(POLICIES)}")
+    if args.episodes < 1 or args.steps < 1 or args.workers < 1:
+        raise ArgumentError("--episodes, --steps and --workers must be >= 1")
+    if not 0 <= args.redraws <= 1000:
+        raise ArgumentError(f"--redraws {args.redraws} is out of range; must be between 0 and 1000")
+    state = load_checkpoint(Path(args.checkpoint)) if args.checkpoint else None
+    if "model" in policies and state is None:
+        raise ArgumentError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
+    data = args.data or (state["config"]["data"] if state else None)
+    if data is None:
+        raise ArgumentError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
+    version = open_version(data)
+    if state and state["dataset_version"] != version.info.version:
+        raise ArgumentError(f"the checkpoint was trained on {state['dataset_version']}, not {version.info.version}; pass its --data")
+    info = version.info
+    overrides = [f'scene.scenario="{args.scenario}"'] if args.scenario else []
+    config = config_from_dict(info.config, overrides)
+    gallery = render_gallery(HumanPack(config.humans_dir()), config)
+    humans = info.splits["humans"]
+    if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
+        objects = info.splits["objects"]
+    else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
+        objects = split_assets(gallery.identity, sorted(scenario_objects(config)), config.splits, config.dataset.seed).objects
+    pools = AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
+    threshold = none_threshold_of(info.labels.get(state["label_column"], {}).get("spec", {})) if state else 0.0
+    setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
+                         step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,
+                         soft=threshold > 0, none_threshold=threshold, max_redraws=args.redraws)
+    return setup, {"dataset": info.version, "data": str(version.path), "label_column": state["label_column"] if state else None}
+
+
+def evaluate(args: argparse.Namespace) -> int:
+    setup, meta = build_setup(args)
+    scenario = setup.config.scenario_pack().name
+    run = Path(args.checkpoint).parent.name if args.checkpoint else "baselines"
+    out = Path(args.out or f"runs/eval/{scenario}-{run}")
+    out.mkdir(parents=True, exist_ok=True)
+    plans = [EpisodePlan(i, episode_seed(args.seed, i)) for i in range(args.episodes)]
+    rows: list[dict] = []
+    with tqdm(total=len(plans), unit="episode", desc=f"eval {scenario}", disable=args.no_progress) as bar:
+        if args.engine == "local" and args.workers == 1:  # in this process
+            init_worker(setup)
+            results = map(run_episode, plans)
+        else:  # ordered: the same table whatever the engine and worker count
+            results = ENGINES[args.engine](init_worker, (setup,), run_episode, plans, args.workers, ordered=True)
+        for result in results:
+            rows += result
+            bar.update(1)
+    table = EPISODES.from_rows(rows)
+    write_table(table, out / "episodes.parquet", EPISODES)
+    summary = {**meta, "scenario": scenario, "start": args.start, "max_redraws": setup.max_redraws if args.start != "any" else 0,
+               "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table)}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_results(summary, out, f"closed loop, scenario {scenario}, start {args.start}, {meta['dataset']}")
+    print((out / "results.md").read_text())
+    print(f"wrote {out}")
+    return 0
+
+

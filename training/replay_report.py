@@ -1,0 +1,92 @@
+"""Replay results as numbers, a table and Markdown: per policy and start set, detected starts apart.
+
+    from training.replay_report import summarise, results_markdown, replay_table
+"""
+
+
+from __future__ import annotations
+
+import numpy as np
+import pyarrow as pa
+
+from schemas.tables import REPLAY
+from training.walks import Grids
+
+
+def _stats(walks: dict[str, np.ndarray], mask: np.ndarray) -> dict:
+    if not mask.any():
+        return {"walks": 0}
+    score = walks["score"][mask]
+    return {"walks": int(mask.sum()), "start_score": float(score[:, 0].mean()), "final_score": float(score[:, -1].mean()),
+            "final_score_std": float(score[:, -1].std()), "score_per_step": [round(float(v), 6) for v in score.mean(0)],
+            "final_face_lost": float(1 - walks["detected"][mask][:, -1].mean()),
+            "final_rank1": float(walks["correct"][mask][:, -1].mean())}
+
+
+def summarise(results: dict[str, dict[str, dict]], start_detected: dict[str, np.ndarray]) -> dict:
+    """Per start set and start group (all / detected / undetected): each policy's stats, its gain over
+    stay and the fraction of the grid-oracle's gain it reaches."""
+    summary = {}
+    for which, by_policy in results.items():
+        groups = {"all": np.ones_like(start_detected[which]), "detected": start_detected[which], "undetected": ~start_detected[which]}
+        summary[which] = {}
+        for group, mask in groups.items():
+            stats = {name: _stats(walks, mask) for name, walks in by_policy.items()}
+            stay = stats.get("stay", {}).get("final_score")
+            oracle = stats.get("grid-oracle", {}).get("final_score")
+            for s in stats.values():
+                if s["walks"] and stay is not None:
+                    s["gain_over_stay"] = s["final_score"] - stay
+                    if oracle is not None and oracle - stay > 0:
+                        s["fraction_of_oracle_gain"] = s["gain_over_stay"] / (oracle - stay)
+            summary[which][group] = stats
+    return summary
+
+
+def results_markdown(summary: dict, meta: dict) -> str:
+    lines = [f"# Replay on recorded grids: {meta['dataset']} ({meta['split']} scenes)", "",
+             f"{meta['scenes']} scenes, {meta['steps']} steps per walk; score = recorded true-identity score exp(-d), "
+             "0 where no face was detected. Gain is over `stay`; the fraction is of the grid oracle's gain.", ""]
+    for which in summary:
+        for group in ("all", "detected", "undetected"):
+            stats = summary[which][group]
+            if not next(iter(stats.values()))["walks"]:
+                continue
+            lines += [f"## {which} starts, {group} ({next(iter(stats.values()))['walks']} walks)", "",
+                      "| policy | start score (%) | final score (%) | gain over stay (pts) | fraction of oracle gain | face lost (final) | rank-1 (final) |",
+                      "|---|---|---|---|---|---|---|"]
+            for name, s in stats.items():
+                frac = s.get("fraction_of_oracle_gain")
+                lines.append(f"| {name} | {100 * s['start_score']:.2f} | {100 * s['final_score']:.2f} ± {100 * s['final_score_std']:.2f} | "
+                             f"{100 * s.get('gain_over_stay', 0):+.2f} | {'-' if frac is None else f'{frac:.2f}'} | "
+                             f"{100 * s['final_face_lost']:.1f} % | {100 * s['final_rank1']:.1f} % |")
+            lines.append("")
+    if meta.get("agreement"):
+        lines += ["## Agreement with the label columns (labelled val cells whose label moves on that axis)", "",
+                  "| policy | " + " | ".join(f"{c} h / v" for c in next(iter(meta["agreement"].values()))) + " |",
+                  "|---|" + "---|" * len(next(iter(meta["agreement"].values())))]
+        for name, by_column in meta["agreement"].items():
+            cells = [" / ".join("-" if a[axis] is None else f"{a[axis]:.3f}" for axis in ("h", "v")) for a in by_column.values()]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def replay_table(results: dict[str, dict[str, dict]], grids: Grids, start_cells: dict[str, np.ndarray]) -> pa.Table:
+    columns: dict[str, list] = {c.name: [] for c in REPLAY.columns}
+    for which, by_policy in results.items():
+        start = start_cells[which]
+        for name, walks in by_policy.items():
+            w, steps = walks["score"].shape
+            columns["policy"].append(np.full(w * steps, name, object))
+            columns["start_set"].append(np.full(w * steps, which, object))
+            columns["walk"].append(np.repeat(np.arange(w), steps))
+            columns["scene_id"].append(np.repeat(grids.scene_ids[start[:, 0]], steps))
+            columns["start_gx"].append(np.repeat(start[:, 2], steps))
+            columns["start_gy"].append(np.repeat(start[:, 1], steps))
+            columns["step"].append(np.tile(np.arange(steps), w))
+            for k in ("gx", "gy", "detected", "correct"):
+                columns[k].append(walks[k].ravel())
+            columns["true_score"].append(walks["score"].ravel())
+    arrays = [pa.array(np.concatenate(columns[c.name]), type=c.type) for c in REPLAY.columns]
+    return pa.Table.from_arrays(arrays, schema=REPLAY.schema)

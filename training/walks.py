@@ -1,0 +1,211 @@
+"""Walks over recorded score grids: the grids of a split, start cells, table policies, the vectorised walk.
+
+    from training.walks import load_grids, starts, walk, GridOracle, label_policy
+    grids = load_grids(version, "val")                    # (scenes, rows, cols) score / detected / correct / keys
+    start = starts(grids, "interior")                     # (W, 3) scene, gy, gx
+    out = walk(grids, start, GridOracle(), steps=10)      # (W, 11) arrays of gx, gy, score, detected, correct
+
+A move off the grid is blocked on that axis (and the blocked move is what "undo"
+remembers); a table policy with no decision for a cell stays; where the face is lost
+it undoes its last move, as the live model policy does.
+"""
+
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyarrow as pa
+
+from core.errors import UserError
+from labelers.store import read_labels
+from schemas.info import DatasetVersion
+from schemas.samples import parse_key
+from schemas.tables import SCENES, SCORES, label_vectors, read_table
+
+NO_DECISION = -128  # a cell where a table policy has nothing to say (int8)
+MOVES = np.array([(dh, dv) for dv in (0, -1, 1) for dh in (0, -1, 1)])  # stay first: ties keep the walker still
+START_SETS = ("interior", "center")
+
+
+class ReplayError(UserError, ValueError):
+    """The replay request cannot be served (the message says why and the fix)."""
+
+
+@dataclass(frozen=True)
+class Grids:
+    """Recorded cells of a split's scenes as dense (scenes, rows, cols) arrays."""
+
+    scene_ids: np.ndarray  # (S,)
+    score: np.ndarray  # true-identity score, 0 where no face was detected
+    detected: np.ndarray  # bool
+    correct: np.ndarray  # bool, rank-1 right (False where not detected)
+    keys: np.ndarray  # object: WebDataset sample key, "" where not detected
+    border: int  # label border: interior cells are at least this far from every edge
+    split: str
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.score.shape
+
+    def cell_index(self, keys: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(scene row, gy, gx) arrays of sample keys."""
+        row_of = {int(s): i for i, s in enumerate(self.scene_ids)}
+        parsed = np.array([parse_key(k) for k in keys], dtype=np.int64).reshape(-1, 3)
+        return np.array([row_of[s] for s in parsed[:, 0]], dtype=np.int64), parsed[:, 1], parsed[:, 2]
+
+    def table(self, cells: dict[str, tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """Per-cell decision arrays (S, rows, cols) int8 from {key: (dh, dv)}; NO_DECISION elsewhere."""
+        dh = np.full(self.shape, NO_DECISION, np.int8)
+        dv = np.full(self.shape, NO_DECISION, np.int8)
+        if cells:
+            s, y, x = self.cell_index(list(cells))
+            moves = np.array(list(cells.values()), dtype=np.int8).reshape(-1, 2)
+            dh[s, y, x], dv[s, y, x] = moves[:, 0], moves[:, 1]
+        return dh, dv
+
+
+def load_grids(version: DatasetVersion, split: str = "val", border: int | None = None) -> Grids:
+    scenes = read_table(version.file("scenes.parquet"), SCENES)
+    wanted = {s for s, sp in zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()) if sp == split}
+    if not wanted:
+        raise ReplayError(f"{version.path}: no {split!r} scenes to replay")
+    files = version.scores_files(split)
+    if not files:
+        raise ReplayError(f"{version.path}: no scores/{split}-*.parquet; rebuild the version (make dataset)")
+    table = pa.concat_tables([read_table(p, SCORES) for p in files])
+    scene = table.column("scene_id").to_numpy()
+    gx, gy = table.column("gx").to_numpy().astype(np.int64), table.column("gy").to_numpy().astype(np.int64)
+    scene_ids, row = np.unique(scene, return_inverse=True)
+    rows, cols = int(gy.max()) + 1, int(gx.max()) + 1
+    if len(table) != len(scene_ids) * rows * cols:
+        raise ReplayError(f"{version.path}: the {split} score tables do not hold full {rows}x{cols} grids; rebuild the version")
+    detected = table.column("detected").to_numpy(zero_copy_only=False).astype(bool)
+    out = {name: np.zeros((len(scene_ids), rows, cols), dtype) for name, dtype in
+           (("score", np.float64), ("detected", bool), ("correct", bool), ("keys", object))}
+    out["score"][row, gy, gx] = np.where(detected, np.nan_to_num(table.column("true_score").to_numpy(zero_copy_only=False)), 0.0)
+    out["detected"][row, gy, gx] = detected
+    out["correct"][row, gy, gx] = detected & table.column("correct").fill_null(False).to_numpy(zero_copy_only=False)
+    out["keys"][row, gy, gx] = [k or "" for k in table.column("key").to_pylist()]
+    if border is None:
+        specs = [entry.get("spec", {}) for entry in version.info.labels.values()]
+        border = max((int(s.get("border", 0)) for s in specs), default=0)
+    return Grids(scene_ids, out["score"], out["detected"], out["correct"], out["keys"], border, split)
+
+
+def starts(grids: Grids, which: str) -> np.ndarray:
+    """(W, 3) start cells (scene row, gy, gx): every interior cell, or the 4 centre cells, of every scene."""
+    n, rows, cols = grids.shape
+    if which == "interior":
+        b = grids.border
+        ys, xs = np.meshgrid(np.arange(b, rows - b), np.arange(b, cols - b), indexing="ij")
+    elif which == "center":
+        ys, xs = np.meshgrid([(rows - 1) // 2, rows // 2], [(cols - 1) // 2, cols // 2], indexing="ij")
+    else:
+        raise ReplayError(f"unknown start set {which!r}; choose from {START_SETS}")
+    cells = np.unique(np.stack([ys.ravel(), xs.ravel()], 1), axis=0)
+    scene = np.repeat(np.arange(n), len(cells))
+    return np.column_stack([scene, np.tile(cells, (n, 1))]).astype(np.int64)
+
+
+# ---- policies: decide(grids, scene, gy, gx, last (W, 2), rng) -> (W, 2) moves
+
+class StayReplay:
+    def decide(self, grids, s, y, x, last, rng):
+        return np.zeros((len(s), 2), np.int64)
+
+
+class RandomReplay:
+    def decide(self, grids, s, y, x, last, rng):
+        return rng.integers(-1, 2, (len(s), 2))
+
+
+class GridOracle:
+    """Privileged: the recorded neighbour (or the cell itself) with the best score."""
+
+    def decide(self, grids, s, y, x, last, rng):
+        n, rows, cols = grids.shape
+        ny = np.clip(y[:, None] + MOVES[None, :, 1], 0, rows - 1)
+        nx = np.clip(x[:, None] + MOVES[None, :, 0], 0, cols - 1)
+        best = np.argmax(grids.score[s[:, None], ny, nx], axis=1)  # first maximum: stay wins ties
+        return MOVES[best]
+
+
+class TablePolicy:
+    """Moves looked up per cell; no decision on a detected cell: stay; face lost: undo the last move."""
+
+    def __init__(self, dh: np.ndarray, dv: np.ndarray):
+        self.dh, self.dv = dh, dv
+
+    def decide(self, grids, s, y, x, last, rng):
+        move = np.stack([self.dh[s, y, x], self.dv[s, y, x]], 1).astype(np.int64)
+        move[move == NO_DECISION] = 0
+        lost = ~grids.detected[s, y, x]
+        move[lost] = -last[lost]
+        return move
+
+
+def label_moves(version: DatasetVersion, grids: Grids, column: str) -> dict[str, tuple[int, int]]:
+    """{key: (dh, dv)}: the move each labelled cell of the grids asks for (`policies.axis_moves`)."""
+    from training.moves import axis_moves, none_threshold_of
+
+    table, _ = read_labels(version)
+    if table is None or column not in table.column_names:
+        raise ReplayError(f"{version.path}: no label column {column!r}; make it with `make labels METHOD={column} DATA={version.path}`")
+    threshold = none_threshold_of(version.info.labels.get(column, {}).get("spec", {}))
+    h, valid = label_vectors(table.column(column), "h")
+    v, _ = label_vectors(table.column(column), "v")
+    keys = np.array(table.column("key").to_pylist(), dtype=object)
+    mine = valid & np.isin(keys, grids.keys[grids.detected])
+    dh, dv = axis_moves(h[mine], threshold), axis_moves(v[mine], threshold)
+    return dict(zip(keys[mine].tolist(), zip(dh.tolist(), dv.tolist())))
+
+
+def label_policy(version: DatasetVersion, grids: Grids, column: str) -> TablePolicy:
+    """The label column itself as the policy: an upper bound for a network trained on it."""
+    return TablePolicy(*grids.table(label_moves(version, grids, column)))
+
+
+def agreement(policy: TablePolicy, grids: Grids, labels: dict[str, tuple[int, int]]) -> dict:
+    """How often a table policy's move equals the label's, per axis, on labelled cells whose label moves."""
+    keys = list(labels)
+    s, y, x = grids.cell_index(keys)
+    wanted = np.array(list(labels.values()), dtype=np.int64).reshape(-1, 2)
+    out = {}
+    for axis, table in ((0, policy.dh), (1, policy.dv)):
+        acting = wanted[:, axis] != 0
+        got = table[s, y, x].astype(np.int64)
+        out["hv"[axis]] = float((got[acting] == wanted[acting, axis]).mean()) if acting.any() else None
+        out[f"cells_{'hv'[axis]}"] = int(acting.sum())
+    return out
+
+
+def detected_gain(grids: Grids, policy, steps: int = 10) -> float:
+    """Mean final score over stay's, from every detected interior start: the number model selection uses."""
+    start = starts(grids, "interior")
+    start = start[grids.detected[start[:, 0], start[:, 1], start[:, 2]]]
+    final = walk(grids, start, policy, steps)["score"][:, -1]
+    return float(final.mean() - grids.score[start[:, 0], start[:, 1], start[:, 2]].mean())
+
+
+# ---- walking
+
+def walk(grids: Grids, start: np.ndarray, policy, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Walk every start for `steps` moves; (W, steps + 1) arrays of gx, gy, score, detected, correct."""
+    rng = np.random.default_rng(seed)
+    n, rows, cols = grids.shape
+    s, y, x = start[:, 0].copy(), start[:, 1].copy(), start[:, 2].copy()
+    last = np.zeros((len(s), 2), np.int64)
+    out = {k: np.zeros((len(s), steps + 1), dtype) for k, dtype in
+           (("gx", np.int16), ("gy", np.int16), ("score", np.float64), ("detected", bool), ("correct", bool))}
+    for step in range(steps + 1):
+        out["gx"][:, step], out["gy"][:, step] = x, y
+        out["score"][:, step], out["detected"][:, step], out["correct"][:, step] = grids.score[s, y, x], grids.detected[s, y, x], grids.correct[s, y, x]
+        if step == steps:
+            break
+        move = np.asarray(policy.decide(grids, s, y, x, last, rng), dtype=np.int64)
+        nx, ny = np.clip(x + move[:, 0], 0, cols - 1), np.clip(y + move[:, 1], 0, rows - 1)
+        last = np.stack([nx - x, ny - y], 1)  # the move made: a blocked axis counts as no move
+        x, y = nx, ny
+    return out
