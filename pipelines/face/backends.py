@@ -7,7 +7,7 @@
     vectors = backend.embed_chips(np.stack([backend.chip(rgb, d) for d in detections]))  # batched
 
 The embedding network is dlib's ResNet either way; `runtime="torch"` (default) runs its
-weights in PyTorch (pipelines/dlib_resnet.py, ~15x faster here), `runtime="dlib"` in dlib.
+weights in PyTorch (pipelines/face/dlib_resnet.py, ~15x faster here), `runtime="dlib"` in dlib.
 
 The model files ship inside the `face-recognition-models` wheel; they are found with
 importlib (that package's own import needs pkg_resources) and hashed for provenance.

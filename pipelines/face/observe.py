@@ -5,7 +5,7 @@
     view = observer.look(scene, human)     # View with frame, detection, embedding, occlusion, timings
 
 With `camera.window = "face"` (default) only a window around the projected face is
-rendered (`camera.window_scale` face heights; pipelines/render.py) and the detector runs
+rendered (`camera.window_scale` face heights; pipelines/sim/render.py) and the detector runs
 in the `face.roi_scale` window inside it; "full" renders the whole frame and detects in
 the same window, for equivalence checks and debugging. Detections are in full-frame
 pixels either way; `view.frame.local(box)` maps them into the rendered pixels.
