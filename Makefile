@@ -116,6 +116,8 @@ bench: setup assets
 	$(PY) -m benchmarks.sweep
 	$(PY) -m benchmarks.memory
 	$(PY) -m benchmarks.cli
+	$(PY) -m benchmarks.analytics --data $(DATA)
+	$(PY) -m benchmarks.images --data $(DATA)
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -41,8 +41,10 @@ ENGINES: Registry[Callable[..., Iterator]] = Registry("engine")
 def process_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, workers: int, ordered: bool = False) -> Iterator:
     """fn(item) on `workers` spawned processes that each ran init(*init_args); results in input order if `ordered`."""
     with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=init, initargs=init_args) as pool:
-        futures = [pool.submit(fn, item) for item in items]
+        futures: list = []
         try:
+            for item in items:  # a worker may die while items are still being handed out
+                futures.append(pool.submit(fn, item))
             for future in (futures if ordered else as_completed(futures)):
                 yield future.result()
         except BrokenProcessPool as exc:

@@ -6,17 +6,15 @@
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
-from PIL import Image
 
 from core.figures import pyplot, save_figure
 from schemas.info import FIGURES_DIR, DatasetVersion
-from schemas.samples import read_samples
+from schemas.samples import decode_face, read_samples
 from schemas.tables import SCORES, read_table
 
 plt = pyplot()
@@ -46,7 +44,7 @@ def sample_mosaic(version: DatasetVersion) -> Path | None:
             ax.axis("off")
             if j < len(picked[i]):
                 row, jpg = picked[i][j]
-                ax.imshow(Image.open(io.BytesIO(jpg)))
+                ax.imshow(decode_face(jpg))
                 ax.set_title(f"occ {row['occlusion']:.2f}\nscore {row['score']:.2f}", fontsize=6)
         axes[i][0].text(-0.15, 0.5, f"{lo:.2f}-{min(hi, 1):.2f}", transform=axes[i][0].transAxes, rotation=90,
                         va="center", ha="right", fontsize=7)

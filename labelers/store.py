@@ -14,6 +14,7 @@ import hashlib
 import json
 
 import numpy as np
+import polars as pl
 import pyarrow as pa
 
 from core.files import sha256_file, write_text_atomic
@@ -55,16 +56,22 @@ def class_balance(table: pa.Table, name: str, split_of: dict[int, str]) -> dict:
     """Fraction of [negative, none, positive] decisions per split and axis (soft ties count as none)."""
     column = table.column(name)
     valid = np.asarray(column.is_valid())
-    splits = np.array([split_of[s] for s in table.column("scene_id").to_pylist()])[valid]
-    out: dict = {}
-    for axis in ("h", "v"):
+    decisions = {}
+    for axis in ("h", "v"):  # the decision per cell is array maths; counting per split is a group_by
         probs = label_vectors(column, axis)[0][valid]
         decision = np.where(probs[:, 0] > probs[:, 2], 0, np.where(probs[:, 2] > probs[:, 0], 2, 1))
         decision[probs[:, 1] == 1] = 1
-        for split in sorted(set(splits.tolist())):
-            chosen = decision[splits == split]
-            counts = np.bincount(chosen, minlength=3) / max(len(chosen), 1)
-            out.setdefault(split, {})[axis] = {c: round(float(f), 4) for c, f in zip(("negative", "none", "positive"), counts)}
+        decisions[axis] = decision.astype(np.int8)
+    splits = pl.DataFrame({"scene_id": list(split_of), "split": list(split_of.values())},
+                          schema={"scene_id": pl.Int64, "split": pl.String})
+    cells = pl.DataFrame({"scene_id": pl.Series(np.asarray(table.column("scene_id"))[valid]).cast(pl.Int64), **decisions})
+    counts = (cells.join(splits, on="scene_id", how="left").unpivot(index="split", on=["h", "v"], variable_name="axis", value_name="class")
+              .group_by("split", "axis", "class").len().with_columns(fraction=pl.col("len") / pl.col("len").sum().over("split", "axis")))
+    out: dict = {}
+    for split in sorted(counts["split"].unique().to_list()):
+        for axis in ("h", "v"):
+            mine = dict(counts.filter((pl.col("split") == split) & (pl.col("axis") == axis)).select("class", "fraction").iter_rows())
+            out.setdefault(split, {})[axis] = {c: round(float(mine.get(i, 0.0)), 4) for i, c in enumerate(("negative", "none", "positive"))}
     return out
 
 

@@ -10,44 +10,54 @@ Per split and overall: detection rate; Spearman correlation of `score` with
 
 from __future__ import annotations
 
-import numpy as np
+import polars as pl
 import pyarrow as pa
-from scipy.stats import spearmanr
 
 UNOCCLUDED = 0.05
 GOALS = {"spearman_score_occlusion": ("<=", -0.5), "rank1_unoccluded": (">=", 0.95)}
 
 
-def _stats(scores: pa.Table) -> dict:
-    detected = np.asarray(scores.column("detected").to_numpy(zero_copy_only=False), dtype=bool)
-    occlusion = scores.column("occlusion").to_numpy()
-    cells = len(detected)
-    out = {"cells": cells, "detected": int(detected.sum()), "detection_rate": float(detected.mean()) if cells else None}
-    score = np.asarray(scores.column("score").to_numpy(zero_copy_only=False), dtype=float)[detected]
-    occ = occlusion[detected]
-    correct = np.asarray(scores.column("correct").to_numpy(zero_copy_only=False), dtype=object)[detected].astype(bool)
-    clear = occ < UNOCCLUDED
-    enough_variation = len(score) > 2 and np.ptp(occ) > 0 and np.ptp(score) > 0
-    out["spearman_score_occlusion"] = float(spearmanr(score, occ).statistic) if enough_variation else None
-    out["rank1_unoccluded"] = float(correct[clear].mean()) if clear.any() else None
-    out["rank1_all"] = float(correct.mean()) if len(correct) else None
-    out["unoccluded_detected_cells"] = int(clear.sum())
-    out["mean_score_unoccluded"] = float(score[clear].mean()) if clear.any() else None
-    out["mean_score_occluded"] = float(score[~clear].mean()) if (~clear).any() else None
-    bins = [0.0, 0.05, 0.15, 0.3, 0.5, 1.01]
-    out["detection_by_occlusion"] = {
-        f"{lo:.2f}-{min(hi, 1.0):.2f}": (float(detected[(occlusion >= lo) & (occlusion < hi)].mean()) if ((occlusion >= lo) & (occlusion < hi)).any() else None)
-        for lo, hi in zip(bins[:-1], bins[1:])
+BINS = (0.0, 0.05, 0.15, 0.3, 0.5, 1.01)  # occlusion bins of the detection rate
+
+
+def _stat_exprs() -> dict[str, pl.Expr]:
+    """One report's numbers as expressions: the same in a select (overall) and a group_by (per split)."""
+    detected, occlusion = pl.col("detected"), pl.col("occlusion")
+    clear = occlusion < UNOCCLUDED
+    score, occ = pl.col("score").filter(detected), occlusion.filter(detected)
+    varies = (score.len() > 2) & (occ.max() > occ.min()) & (score.max() > score.min())
+    # Spearman as scipy computes it: Pearson of average ranks (polars' built-in spearman ranks otherwise, 1e-8 apart)
+    spearman = pl.corr(score.rank("average"), occ.rank("average"))
+    exprs = {
+        "cells": pl.len(), "detected": detected.sum(), "detection_rate": detected.mean(),
+        "spearman_score_occlusion": pl.when(varies).then(spearman),
+        "rank1_unoccluded": pl.col("correct").filter(detected & clear).mean(),
+        "rank1_all": pl.col("correct").filter(detected).mean(),
+        "unoccluded_detected_cells": (detected & clear).sum(),
+        "mean_score_unoccluded": pl.col("score").filter(detected & clear).mean(),
+        "mean_score_occluded": pl.col("score").filter(detected & ~clear).mean(),
     }
+    for lo, hi in zip(BINS[:-1], BINS[1:]):
+        exprs[f"bin {lo:.2f}-{min(hi, 1.0):.2f}"] = detected.filter((occlusion >= lo) & (occlusion < hi)).mean()
+    return exprs
+
+
+def _report(row: dict) -> dict:
+    out = {k: v for k, v in row.items() if not k.startswith("bin ") and k != "split"}
+    out["cells"], out["detected"], out["unoccluded_detected_cells"] = (int(out[k]) for k in ("cells", "detected", "unoccluded_detected_cells"))
+    out["detection_by_occlusion"] = {k[4:]: v for k, v in row.items() if k.startswith("bin ")}
     return out
 
 
 def realism_report(scores: pa.Table, scenes: pa.Table) -> dict:
-    split_of = dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
-    splits = np.array([split_of[i] for i in scores.column("scene_id").to_pylist()])
-    report = {"overall": _stats(scores)}
-    for split in sorted(set(splits.tolist())):
-        report[split] = _stats(scores.filter(pa.array(splits == split)))
+    split_of = pl.from_arrow(scenes.select(["scene_id", "split"]))
+    cells = (pl.from_arrow(scores.select(["scene_id", "detected", "occlusion", "score", "correct"]))
+             .with_columns(pl.col("score", "occlusion").cast(pl.Float64))  # float32 on disk: average in float64
+             .join(split_of, on="scene_id", how="left"))
+    exprs = _stat_exprs()
+    report = {"overall": _report(cells.select(**exprs).row(0, named=True))}
+    for row in cells.group_by("split").agg(**exprs).sort("split").iter_rows(named=True):
+        report[row["split"]] = _report(row)
     checks = {}
     for name, (op, goal) in GOALS.items():
         value = report["overall"][name]

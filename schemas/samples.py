@@ -13,7 +13,6 @@ a dot, and the member name; keys hold no dot, since WebDataset splits on the fir
 
 from __future__ import annotations
 
-import io
 import os
 import re
 import tarfile
@@ -27,6 +26,7 @@ FACE, DEPTH, META = "face.jpg", "depth.png", "json"
 MEMBERS = (FACE, DEPTH, META)
 CROPS = (FACE, DEPTH)
 KEY_PATTERN = re.compile(r"s(\d{6})_y(\d{2})_x(\d{2})")
+PNG_COMPRESSION = 6  # zlib level: the size PIL wrote (level 1: +30 % bytes; benchmarks/results/images.json)
 SIGNATURES = {FACE: (b"\xff\xd8", b"\xff\xd9"), DEPTH: (b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82")}  # (head, tail)
 
 
@@ -53,21 +53,25 @@ def parse_key(key: str) -> tuple[int, int, int]:
 # ---- encoding and decoding of the crops
 
 def encode_face(rgb: np.ndarray, quality: int) -> bytes:
-    """face.jpg of an (H, W, 3) uint8 RGB crop."""
-    from PIL import Image
+    """face.jpg of an (H, W, 3) uint8 RGB crop (baseline JPEG, 4:2:0; the bytes PIL writes for the same pixels)."""
+    import cv2
 
-    buffer = io.BytesIO()
-    Image.fromarray(rgb).save(buffer, format="JPEG", quality=quality)
-    return buffer.getvalue()
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise ValueError(f"cannot encode a {rgb.shape} {rgb.dtype} crop as JPEG")
+    return data.tobytes()
 
 
 def encode_depth(depth_mm: np.ndarray) -> bytes:
-    """depth.png of an (H, W) uint16 millimetre crop (lossless)."""
-    from PIL import Image
+    """depth.png of an (H, W) uint16 millimetre crop (16-bit greyscale PNG, lossless)."""
+    import cv2
 
-    buffer = io.BytesIO()
-    Image.fromarray(depth_mm).save(buffer, format="PNG")
-    return buffer.getvalue()
+    if depth_mm.dtype != np.uint16 or depth_mm.ndim != 2:
+        raise ValueError(f"a depth crop is (H, W) uint16 millimetres, not {depth_mm.shape} {depth_mm.dtype}")
+    ok, data = cv2.imencode(".png", depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    if not ok:
+        raise ValueError(f"cannot encode a {depth_mm.shape} depth crop as PNG")
+    return data.tobytes()
 
 
 def depth_millimetres(depth_m: np.ndarray) -> np.ndarray:

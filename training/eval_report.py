@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import polars as pl
 import pyarrow as pa
 
 from core.figures import pyplot, save_figure
@@ -16,39 +17,38 @@ from core.figures import pyplot, save_figure
 plt = pyplot()
 
 
-def _per_step(rows: dict[str, np.ndarray], mask: np.ndarray, steps: int) -> list[dict]:
-    out = []
-    for step in range(steps + 1):
-        at = mask & (rows["step"] == step)
-        score, true = rows["score"][at], rows["true_score"][at]
-        out.append({"step": step, "episodes": int(at.sum()),
-                    "score_mean": float(score.mean()) if at.any() else None, "score_std": float(score.std()) if at.any() else None,
-                    "true_score_mean": float(true.mean()) if at.any() else None,
-                    "rank1": float(rows["correct"][at].mean()) if at.any() else None,
-                    "face_lost_rate": float(rows["face_lost"][at].mean()) if at.any() else None})
-    return out
+def _step_stats(keep: pl.Expr) -> dict[str, pl.Expr]:
+    """Per (policy, step) over the rows where `keep` holds: the numbers results.md and curves.png show."""
+    def on(name: str) -> pl.Expr:
+        return pl.col(name).filter(keep)
+
+    return {"episodes": on("score").len(), "score_mean": on("score").mean(), "score_std": on("score").std(ddof=0),
+            "true_score_mean": on("true_score").mean(), "rank1": on("correct").mean(), "face_lost_rate": on("face_lost").mean()}
+
+
+STEP_STATS = tuple(_step_stats(pl.lit(True)))  # the names, in order
 
 
 def summarise(table: pa.Table) -> dict:
-    rows = {c: np.asarray(table.column(c).to_numpy(zero_copy_only=False)) for c in
-            ("episode", "policy", "step", "score", "true_score", "correct", "face_lost", "start_redraws")}
-    steps = int(rows["step"].max())
-    policies = list(dict.fromkeys(rows["policy"].tolist()))
-    first = (rows["step"] == 0) & (rows["policy"] == policies[0])  # one row per episode
-    summary = {"steps": steps, "episodes": int(len(np.unique(rows["episode"]))), "policies": {},
-               "start_redraws": {"total": int(rows["start_redraws"][first].sum()),
-                                 "episodes_redrawn": int((rows["start_redraws"][first] > 0).sum()),
-                                 "max": int(rows["start_redraws"][first].max()),
-                                 "starts_without_face": int(rows["face_lost"][first].sum())}}
+    rows = pl.from_arrow(table.select(["episode", "policy", "step", "score", "true_score", "correct", "face_lost", "start_redraws"]))
+    policies = rows["policy"].unique(maintain_order=True).to_list()
+    first = rows.filter((pl.col("step") == 0) & (pl.col("policy") == policies[0]))  # one row per episode
+    redraws = first.select(total=pl.col("start_redraws").sum(), episodes_redrawn=(pl.col("start_redraws") > 0).sum(),
+                           max=pl.col("start_redraws").max(), starts_without_face=pl.col("face_lost").sum()).row(0, named=True)
+    # an episode "lost the face" for a policy if any of its steps did; the filtered view drops those episodes
+    rows = rows.with_columns(lost_episode=pl.col("face_lost").any().over("policy", "episode"))
+    views = {"unfiltered": pl.lit(True), "face_lost_removed": ~pl.col("lost_episode")}
+    by_policy = rows.group_by("policy", "step").agg(
+        **{f"{view}/{name}": expr for view, keep in views.items() for name, expr in _step_stats(keep).items()},
+        lost_start=(pl.col("lost_episode") & (pl.col("step") == 0)).sum()).sort("step").partition_by("policy", as_dict=True)
+    summary = {"steps": int(rows["step"].max()), "episodes": rows["episode"].n_unique(), "policies": {},
+               "start_redraws": {k: int(v) for k, v in redraws.items()}}
     for name in policies:
-        mine = rows["policy"] == name
-        lost_episodes = set(rows["episode"][mine & rows["face_lost"]].tolist())
-        kept = mine & ~np.isin(rows["episode"], list(lost_episodes))
-        summary["policies"][name] = {
-            "unfiltered": _per_step(rows, mine, steps),
-            "face_lost_removed": _per_step(rows, kept, steps),
-            "episodes_with_face_lost": len(lost_episodes),
-        }
+        mine = by_policy[(name,)].to_dict(as_series=False)
+        entry = {view: [{"step": step, **{k: mine[f"{view}/{k}"][i] for k in STEP_STATS}}
+                        for i, step in enumerate(mine["step"])] for view in views}
+        entry["episodes_with_face_lost"] = int(mine["lost_start"][0])
+        summary["policies"][name] = entry
     final = {n: p["unfiltered"][-1]["score_mean"] for n, p in summary["policies"].items()}
     if "stay" in final:
         summary["final_gain_over_stay"] = {n: v - final["stay"] for n, v in final.items()}

@@ -23,6 +23,18 @@ def _stats(walks: dict[str, np.ndarray], mask: np.ndarray) -> dict:
             "final_rank1": float(walks["correct"][mask][:, -1].mean())}
 
 
+def add_gains(stats: dict[str, dict]) -> dict[str, dict]:
+    """Each policy's gain over stay and the fraction of the grid oracle's gain it reaches, added in place."""
+    stay = stats.get("stay", {}).get("final_score")
+    oracle = stats.get("grid-oracle", {}).get("final_score")
+    for s in stats.values():
+        if s["walks"] and stay is not None:
+            s["gain_over_stay"] = s["final_score"] - stay
+            if oracle is not None and oracle - stay > 0:
+                s["fraction_of_oracle_gain"] = s["gain_over_stay"] / (oracle - stay)
+    return stats
+
+
 def summarise(results: dict[str, dict[str, dict]], start_detected: dict[str, np.ndarray]) -> dict:
     """Per start set and start group (all / detected / undetected): each policy's stats, its gain over
     stay and the fraction of the grid-oracle's gain it reaches."""
@@ -31,15 +43,7 @@ def summarise(results: dict[str, dict[str, dict]], start_detected: dict[str, np.
         groups = {"all": np.ones_like(start_detected[which]), "detected": start_detected[which], "undetected": ~start_detected[which]}
         summary[which] = {}
         for group, mask in groups.items():
-            stats = {name: _stats(walks, mask) for name, walks in by_policy.items()}
-            stay = stats.get("stay", {}).get("final_score")
-            oracle = stats.get("grid-oracle", {}).get("final_score")
-            for s in stats.values():
-                if s["walks"] and stay is not None:
-                    s["gain_over_stay"] = s["final_score"] - stay
-                    if oracle is not None and oracle - stay > 0:
-                        s["fraction_of_oracle_gain"] = s["gain_over_stay"] / (oracle - stay)
-            summary[which][group] = stats
+            summary[which][group] = add_gains({name: _stats(walks, mask) for name, walks in by_policy.items()})
     return summary
 
 

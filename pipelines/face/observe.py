@@ -20,8 +20,8 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
+import cv2
 import numpy as np
-from PIL import Image
 
 from pipelines.assets.humans import Human
 from pipelines.face.backends import Detection, FaceBackend
@@ -137,10 +137,31 @@ def crop_box(box: tuple[int, int, int, int], margin: float, height: int, width: 
     return cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2
 
 
-def encode_crops(view: View, face: "FaceSection") -> tuple[bytes, bytes]:
-    """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
+def crop_resize(image: np.ndarray, region: tuple[int, int, int, int], size: tuple[int, int], interpolation: int) -> np.ndarray:
+    """image[y0:y1, x0:x1] (zeros where the region leaves the image) resized to size (width, height)."""
+    x0, y0, x1, y1 = region
+    height, width = image.shape[:2]
+    pad = max(0, -x0, -y0, x1 - width, y1 - height)
+    if pad:
+        image = cv2.copyMakeBorder(image, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
+        x0, y0, x1, y1 = x0 + pad, y0 + pad, x1 + pad, y1 + pad
+    return cv2.resize(image[y0:y1, x0:x1], size, interpolation=interpolation)
+
+
+def crop_arrays(view: View, face: "FaceSection") -> tuple[np.ndarray, np.ndarray]:
+    """(RGB (H, W, 3) uint8, depth (H, W) uint16 mm) crops of a detected view, at face.crop_height x crop_width.
+
+    RGB: area averaging when the crop shrinks, bilinear when it grows (within 3 grey levels, mean
+    under 0.5, of the PIL bilinear resize used before; benchmarks/results/images.json). Depth:
+    nearest neighbour with pixel-centre sampling, the same pixels as PIL's NEAREST."""
     region = view.frame.local(tuple(int(round(v)) for v in crop_box(view.detection.box, face.crop_margin, face.crop_height, face.crop_width)))
     size = (face.crop_width, face.crop_height)
-    rgb = Image.fromarray(view.frame.rgb).crop(region).resize(size, Image.BILINEAR)
-    depth_m = Image.fromarray(view.frame.depth, mode="F").crop(region).resize(size, Image.NEAREST)
-    return encode_face(np.asarray(rgb), face.jpeg_quality), encode_depth(depth_millimetres(np.asarray(depth_m)))
+    shrinks = region[2] - region[0] > face.crop_width
+    rgb = crop_resize(view.frame.rgb, region, size, cv2.INTER_AREA if shrinks else cv2.INTER_LINEAR)
+    return rgb, depth_millimetres(crop_resize(view.frame.depth, region, size, cv2.INTER_NEAREST_EXACT))
+
+
+def encode_crops(view: View, face: "FaceSection") -> tuple[bytes, bytes]:
+    """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
+    rgb, depth_mm = crop_arrays(view, face)
+    return encode_face(rgb, face.jpeg_quality), encode_depth(depth_mm)

@@ -16,9 +16,9 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import cv2
 import mujoco
 import numpy as np
-from PIL import Image
 
 from pipelines.assets.humans import Human
 from pipelines.sim.grid import FORWARD
@@ -44,8 +44,15 @@ class Placement:
 
 @lru_cache(maxsize=64)
 def _texture_pixels(path: Path, alpha: bool) -> tuple[bytes, int, int, int]:
-    image = Image.open(path).convert("RGBA" if alpha else "RGB")
-    return image.tobytes(), image.width, image.height, 4 if alpha else 3
+    """RGB(A) bytes of a texture file, row-major from the top (what MuJoCo's texture data holds)."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ValueError(f"{path}: not a readable image")
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    code = {(3, False): cv2.COLOR_BGR2RGB, (3, True): cv2.COLOR_BGR2RGBA, (4, False): cv2.COLOR_BGRA2RGB, (4, True): cv2.COLOR_BGRA2RGBA}
+    image = cv2.cvtColor(image, code[(image.shape[2], alpha)])
+    return image.tobytes(), image.shape[1], image.shape[0], 4 if alpha else 3
 
 
 def _add_mesh_part(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, part, group: int, scale: float = 1.0) -> None:

@@ -39,3 +39,23 @@ def test_report_without_variation_gives_no_correlation():
     report = realism_report(val_only, scenes)
     assert report["overall"]["spearman_score_occlusion"] is None
     assert report["goals"]["spearman_score_occlusion"]["met"] is False
+
+
+def test_detection_by_occlusion_bins_by_hand():
+    report = realism_report(*tables())
+    assert report["train"]["detection_by_occlusion"] == {"0.00-0.05": 1.0, "0.05-0.15": 1.0, "0.15-0.30": None,
+                                                          "0.30-0.50": 1.0, "0.50-1.00": 0.5}
+    assert report["overall"]["cells"] == 8 and report["overall"]["detected"] == 6
+    assert report["overall"]["unoccluded_detected_cells"] == 3
+
+
+def test_spearman_ranks_ties_by_their_average_as_scipy_does():
+    rows = [score_row(scene_id=0, gx=gx, occlusion=occ, score=score, correct=True)
+            for gx, (occ, score) in enumerate([(0.1, 0.9), (0.1, 0.8), (0.2, 0.8), (0.3, 0.5)])]
+    report = realism_report(SCORES.from_rows(rows), SCENES.from_rows([scene_row(scene_id=0, split="train")]))
+    # average ranks: occlusion (1.5, 1.5, 3, 4), score (4, 2.5, 2.5, 1) -> Pearson of the ranks, by hand
+    occ, score = [1.5, 1.5, 3, 4], [4, 2.5, 2.5, 1]
+    mo, ms = sum(occ) / 4, sum(score) / 4
+    cov = sum((a - mo) * (b - ms) for a, b in zip(occ, score))
+    norm = (sum((a - mo) ** 2 for a in occ) * sum((b - ms) ** 2 for b in score)) ** 0.5
+    assert report["train"]["spearman_score_occlusion"] == pytest.approx(cov / norm, abs=1e-12)

@@ -3,6 +3,7 @@
 import io
 import tarfile
 
+import cv2
 import numpy as np
 import pytest
 
@@ -52,8 +53,22 @@ def test_truncated_crops_do_not_decode():
     for decode, data in ((decode_face, face), (decode_depth, depth)):
         with pytest.raises(ValueError):
             decode(data[: len(data) // 2])
+    eight_bit = cv2.imencode(".png", np.ones((16, 16), np.uint8))[1].tobytes()
     with pytest.raises(ValueError, match="16-bit"):
-        decode_depth(encode_depth(np.ones((16, 16), np.uint8)))  # an 8-bit PNG is not a depth crop
+        decode_depth(eight_bit)  # an 8-bit PNG is not a depth crop
+    with pytest.raises(ValueError, match="uint16"):
+        encode_depth(np.ones((16, 16), np.float32))
+
+
+def test_crops_decode_with_pil_as_datasets_and_webdataset_readers_do():
+    from PIL import Image
+
+    depth = np.arange(160 * 128, dtype=np.uint16).reshape(160, 128) * 3
+    png = Image.open(io.BytesIO(encode_depth(depth)))
+    assert png.mode in ("I;16", "I") and np.array_equal(np.asarray(png).astype(np.uint16), depth)
+    face = np.full((160, 128, 3), (10, 120, 240), np.uint8)
+    jpg = Image.open(io.BytesIO(encode_face(face, 90)))
+    assert jpg.format == "JPEG" and jpg.mode == "RGB" and np.abs(np.asarray(jpg).astype(int) - face).max() <= 3
 
 
 def _tar(path, members):
