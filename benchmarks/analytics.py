@@ -8,7 +8,9 @@ The code before issue 14 is loaded from git (commit 186d95f) and run on the same
 2. the realism report (`pipelines.quality.realism_report`) of the version's score tables;
 3. the label class balance (`labelers.store.class_balance`) of each label column;
 4. the replay summary (`training.replay_report.summarise`), numpy today, against a polars
-   candidate written here: it stays numpy if polars loses.
+   candidate written here: it stays numpy if polars loses;
+5. the label engine's smoothing (`labelers.rules.smooth`, 300,000 cells) against a polars
+   rolling mean: the engine moves to polars only if that is faster *and* bit-exact.
 Each number pair must agree (max |difference| reported); times are the median of 31 interleaved runs.
 """
 
@@ -123,6 +125,14 @@ def replay_polars(results: dict, start_detected: dict) -> dict:
     return summary
 
 
+def smooth_polars(series: np.ndarray, width: int) -> np.ndarray:
+    """labelers.rules.smooth with polars (the candidate): a centred rolling mean per row over the available values."""
+    rows, n = series.shape
+    frame = pl.DataFrame({"row": np.repeat(np.arange(rows), n), "value": series.ravel()}).with_columns(pl.col("value").fill_nan(None))
+    out = frame.select(pl.col("value").rolling_mean(window_size=width, center=True, min_samples=1).over("row"))["value"]
+    return out.fill_null(np.nan).to_numpy().reshape(rows, n)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=Path("/tmp/policy-data/policy/latest"), help="a labelled version")
@@ -160,6 +170,20 @@ def main(argv: list[str] | None = None) -> int:
     result["replay_summary"]["kept"] = kept
     result["replay_summary"]["note"] = ("the walks are already (walks x steps) numpy arrays: numpy's column means need no frame; "
                                         f"the {kept} code is what training.replay_report runs")
+    from benchmarks.labels import synthetic_grids
+    from labelers.rules import smooth
+
+    series = synthetic_grids(750, 20).reshape(-1, 20)
+    numpy_out, polars_out = smooth(series, 3), smooth_polars(series, 3)
+    t_numpy, t_polars = seconds(smooth, smooth_polars, series, 3)
+    known = ~np.isnan(numpy_out)
+    exact = bool(np.array_equal(np.isnan(numpy_out), np.isnan(polars_out)) and np.array_equal(numpy_out[known], polars_out[known]))
+    result["label_smoothing"] = {"cells": int(series.size), "numpy_s": round(t_numpy, 5), "polars_s": round(t_polars, 5),
+                                 "speedup": round(t_numpy / t_polars, 2), "bit_exact": exact,
+                                 "max_abs_difference": float(np.nanmax(np.abs(numpy_out - polars_out))),
+                                 "kept": "polars" if exact and t_polars < t_numpy else "numpy"}
+    print(f"{'label smoothing':28s} numpy {t_numpy * 1000:8.2f} ms  polars {t_polars * 1000:8.2f} ms  "
+          f"x{result['label_smoothing']['speedup']:<5}  bit-exact {exact}")
     write_result(result, args.out)
     return 0
 
