@@ -24,6 +24,7 @@ from core.errors import UserError
 from core.tomlfile import build_dataclass, parse_override, read_toml
 from pipelines.assets.scenarios import ScenarioError, load_scenario
 from pipelines.face.backends import BACKENDS, RUNTIMES
+from pipelines.face.observe import FACE_BOX_SIZE
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 CACHE_ENV = "ACTIVEFACE_CACHE"
@@ -187,7 +188,7 @@ def _resolve(value: str) -> Path:
 # most FACE_BOX_SIZE projected face heights wide (1.20) and its centre typically within FACE_BOX_OFFSET
 # (median 0.04, max 0.16); with them crop_reach() gives 1.23 for the default crop, the measured maximum.
 # FACE_HEIGHT_MAX bounds the pack's faces (0.15-0.16 m chin to brow).
-FACE_BOX_SIZE, FACE_BOX_OFFSET, FACE_HEIGHT_MAX = 1.2, 0.1, 0.2
+FACE_BOX_OFFSET, FACE_HEIGHT_MAX = 0.1, 0.2
 
 
 def crop_reach(face: "FaceSection") -> float:

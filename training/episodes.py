@@ -19,12 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipelines.assets.humans import HumanPack
 from pipelines.assets.scenarios import scenario_objects
-from pipelines.assets.splits import AssetPools
-from pipelines.config import SweepConfig
+from pipelines.assets.splits import AssetPools, split_assets
+from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.backends import backend_for
-from pipelines.face.gallery import Gallery
-from pipelines.face.observe import Observer, encode_crops
+from pipelines.face.gallery import Gallery, render_gallery
+from pipelines.face.observe import Observer, encode_crops, projected_crops
 from pipelines.sim.grid import FORWARD, camera_position
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager
@@ -45,14 +46,26 @@ class EpisodeSetup:
     soft: bool
     none_threshold: float
     max_redraws: int = 20
-
-
+    projected_crops: bool = False  # undetected views also get crops where the face projects (row['projected'])
 
 
 @dataclass(frozen=True)
 class EpisodePlan:
     episode: int
     seed: int
+
+
+def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, AssetPools]:
+    """(config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a pack
+    name or file, instead of its own), its gallery, and its held-out humans and objects."""
+    config = config_from_dict(info.config, [f'scene.scenario="{scenario}"'] if scenario else [])
+    gallery = render_gallery(HumanPack(config.humans_dir()), config)
+    humans = info.splits["humans"]
+    if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
+        objects = info.splits["objects"]
+    else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
+        objects = split_assets(gallery.identity, sorted(scenario_objects(config)), config.splits, config.dataset.seed).objects
+    return config, gallery, AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -92,14 +105,16 @@ class EpisodeWorker:
                 position = camera_position(staged.human.face_center, config.grid.distance, off_h, off_v)
                 forward = FORWARD if config.grid.aim == "straight" else staged.human.face_center - position
                 staged.scene.set_camera(position, forward)
-                seen = self.observer.look(staged.scene, staged.human)
+                seen = self.observer.look(staged.scene, staged.human, depth_always=setup.projected_crops)
                 row = {"offset_h": off_h, "offset_v": off_v, "cam_x": float(position[0]), "cam_y": float(position[1]),
                        "cam_z": float(position[2]), "occlusion": float(seen.occlusion), "detected": seen.embedding is not None,
-                       "score": 0.0, "true_score": 0.0, "correct": False, "crops": None}
+                       "score": 0.0, "true_score": 0.0, "correct": False, "crops": None, "projected": None}
                 if seen.embedding is not None:
                     match = setup.gallery.match(seen.embedding, staged.human.human_id)
                     row.update(score=match.score, true_score=match.true_score, correct=match.correct,
                                crops=encode_crops(seen, config.face))
+                elif setup.projected_crops:
+                    row["projected"] = projected_crops(self.observer, staged.scene, staged.human, seen, config.face)
                 cache[(ih, iv)] = row
             return cache[(ih, iv)]
 
@@ -124,7 +139,7 @@ class EpisodeWorker:
                 rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": seed, "start_redraws": attempt,
                              "human_id": staged.human.human_id, "scenario": self.stager.scenario.name,
                              "face_lost": not current["detected"],
-                             **{k: v for k, v in current.items() if k != "crops"}})
+                             **{k: v for k, v in current.items() if k not in ("crops", "projected")}})
                 if step == setup.steps:
                     break
                 ctx = Context(current["crops"], last, policy_rng,

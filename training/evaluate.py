@@ -33,7 +33,8 @@ def get_args_parser() -> argparse.ArgumentParser:
                         "start view shows a face (--redraws). any: the centre as drawn, face or not (default: %(default)s)")
     p.add_argument("--redraws", type=int, default=20, help="most placements redrawn per episode for a detected start (default: %(default)s)")
     p.add_argument("--step-size", type=float, default=None, help="metres per move (default: the grid spacing)")
-    p.add_argument("--policies", default="model,stay,random,oracle,parallax", help=f"comma list from {sorted(POLICIES)} (default: %(default)s)")
+    p.add_argument("--policies", default="model,stay,random,oracle,parallax", help=f"comma list from {sorted(POLICIES)}, or package.module:Name of your own policy (an object with decide(); "
+                        "default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="(default: %(default)s)")
     p.add_argument("--workers", type=int, default=2, help="episode worker processes (default: %(default)s)")
     p.add_argument("--engine", choices=list(ENGINES), default="local",

@@ -16,25 +16,23 @@ from tqdm import tqdm
 
 from core.engines import ENGINES
 from core.errors import ArgumentError
-from pipelines.assets.humans import HumanPack
-from pipelines.assets.scenarios import scenario_objects
-from pipelines.assets.splits import AssetPools, split_assets
-from pipelines.config import config_from_dict
-from pipelines.face.gallery import render_gallery
 from schemas.info import open_version
 from schemas.tables import EPISODES, write_table
 from training.checkpoint import load_checkpoint
-from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode
+from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
 from training.eval_report import summarise, write_results
 from training.moves import none_threshold_of
-from training.policies import POLICIES
+from training.policies import POLICIES, is_policy_name, make_policy
 
 
 def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
-    unknown = [p for p in policies if p not in POLICIES]
+    unknown = [p for p in policies if not is_policy_name(p)]
     if unknown or not policies:
-        raise ArgumentError(f"unknown policies {unknown}; choose from {sorted(POLICIES)}")
+        raise ArgumentError(f"unknown policies {unknown}; choose from {sorted(POLICIES)} or name your own as package.module:Name")
+    for name in policies:  # fail here, not in a worker: your own policies must import and have decide()
+        if ":" in name:
+            make_policy(name)
     if args.episodes < 1 or args.steps < 1 or args.workers < 1:
         raise ArgumentError("--episodes, --steps and --workers must be >= 1")
     if not 0 <= args.redraws <= 1000:
@@ -49,15 +47,7 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     if state and state["dataset_version"] != version.info.version:
         raise ArgumentError(f"the checkpoint was trained on {state['dataset_version']}, not {version.info.version}; pass its --data")
     info = version.info
-    overrides = [f'scene.scenario="{args.scenario}"'] if args.scenario else []
-    config = config_from_dict(info.config, overrides)
-    gallery = render_gallery(HumanPack(config.humans_dir()), config)
-    humans = info.splits["humans"]
-    if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
-        objects = info.splits["objects"]
-    else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
-        objects = split_assets(gallery.identity, sorted(scenario_objects(config)), config.splits, config.dataset.seed).objects
-    pools = AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
+    config, gallery, pools = val_world(info, args.scenario)
     threshold = none_threshold_of(info.labels.get(state["label_column"], {}).get("spec", {})) if state else 0.0
     setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
                          step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,

@@ -11,11 +11,12 @@ a neighbouring position, used by the oracle only).
 
 from __future__ import annotations
 
+import importlib
 from typing import Callable
 
 import numpy as np
 
-from core.registry import Registry
+from core.registry import Registry, UnknownName
 from training.moves import MOVES, Context
 
 
@@ -61,5 +62,24 @@ POLICIES: Registry[Callable] = Registry("policy", {"model": _model, "stay": Stay
 
 
 def make_policy(name: str, **kwargs):
-    """A policy by name; only `model` takes arguments (checkpoint, soft, none_threshold)."""
-    return POLICIES[name](**kwargs)
+    """A policy by name; only `model` takes arguments (checkpoint, soft, none_threshold).
+
+    `package.module:Name` names your own policy: an object with `decide(context) -> (dh, dv)`, or a
+    class or function that returns one when called without arguments (e.g. an adapter around a
+    Stable-Baselines3 agent). Workers import it by that name, so it must live in an importable module."""
+    if ":" not in name:
+        return POLICIES[name](**kwargs)
+    module, _, attribute = name.partition(":")
+    try:
+        target = getattr(importlib.import_module(module), attribute)
+    except (ImportError, AttributeError) as exc:
+        raise UnknownName(f"policy {name!r}: cannot import it ({exc}); use package.module:Name of an importable module") from exc
+    policy = target() if isinstance(target, type) or (callable(target) and not hasattr(target, "decide")) else target
+    if not callable(getattr(policy, "decide", None)):
+        raise UnknownName(f"policy {name!r} has no decide(context) method")
+    return policy
+
+
+def is_policy_name(name: str) -> bool:
+    """A registered policy, or a `package.module:Name` of one's own."""
+    return name in POLICIES or ":" in name

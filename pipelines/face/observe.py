@@ -17,7 +17,7 @@ sees faces the same way.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import cv2
@@ -46,6 +46,9 @@ class View:
 # 0.53 face heights from the projected centre (benchmarks/results/window.json); where it touches the
 # square's border anyway, Renderer.face_occlusion measures again in the full frame.
 MASK_SCALE = 1.3
+# The detector's box is at most this many projected face heights wide (benchmarks/results/window.json):
+# the box an undetected view is cropped at, around the projected face centre.
+FACE_BOX_SIZE = 1.2
 
 
 class Observer:
@@ -82,8 +85,10 @@ class Observer:
         self.renderer.set_window(None if render is None else render[0])
         return window
 
-    def look(self, scene: Scene, human: Human, embed: bool = True, occlusion: bool = True, depth: bool = True) -> View:
-        """Render, detect, then (detected views only) read depth and embed; occlusion for every view."""
+    def look(self, scene: Scene, human: Human, embed: bool = True, occlusion: bool = True, depth: bool = True,
+             depth_always: bool = False) -> View:
+        """Render, detect, then (detected views only, or every view with `depth_always`) read depth, and embed;
+        occlusion for every view."""
         timings = {}
         start = time.perf_counter()
         window = self.aim(scene, human)
@@ -97,7 +102,7 @@ class Observer:
             local = self.backend.detect(frame.rgb, roi=frame.local(box), expected=(cx - ox, cy - oy))
             detection = None if local is None else local.shifted(ox, oy)
         timings["detect"] = time.perf_counter() - start
-        if detection is not None and depth:  # depth is only used for the crops of detected faces
+        if depth and (detection is not None or depth_always):  # the crops need it; read before the occlusion passes
             start = time.perf_counter()
             frame = self.renderer.read_depth(frame)
             timings["render"] += time.perf_counter() - start
@@ -165,3 +170,13 @@ def encode_crops(view: View, face: "FaceSection") -> tuple[bytes, bytes]:
     """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
     rgb, depth_mm = crop_arrays(view, face)
     return encode_face(rgb, face.jpeg_quality), encode_depth(depth_mm)
+
+
+def projected_crops(observer: Observer, scene: Scene, human: Human, view: View, face: "FaceSection") -> tuple[bytes, bytes] | None:
+    """face.jpg and depth.png cropped where the face projects (a detector-sized box around the projected
+    centre) for a view without a detection; None when the face is behind the camera or off the frame.
+    The view must hold depth (`look(..., depth_always=True)`)."""
+    box = observer.box(scene, human, FACE_BOX_SIZE)
+    if box is None or view.frame.depth is None:
+        return None
+    return encode_crops(replace(view, detection=Detection(box[0], 0.0, np.zeros((5, 2), np.float32))), face)

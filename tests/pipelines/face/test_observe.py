@@ -62,3 +62,39 @@ def test_crop_resize_fills_outside_the_image_with_zeros_as_pil_does():
     expected = np.asarray(Image.fromarray(image).crop((-5, -5, 5, 5)))
     np.testing.assert_array_equal(out, expected)
     assert out[:5, :5].max() == 0 and (out[5:, 5:] == 7).all()
+
+
+def test_a_fully_covered_face_is_not_detected_and_is_cropped_where_it_projects(smoke_config):
+    import trimesh
+
+    from pipelines.assets.humans import HumanPack
+    from pipelines.assets.occluder import make_occluder
+    from pipelines.face.backends import backend_for
+    from pipelines.face.observe import Observer, projected_crops
+    from pipelines.sim.grid import camera_position
+    from pipelines.sim.render import Renderer
+    from pipelines.sim.scene import Placement, build_scene
+
+    config = smoke_config
+    pack = HumanPack(config.humans_dir())
+    human = pack.load(pack.ids[0])
+    box = trimesh.creation.box((0.4, 0.4, 0.4))
+    wall = make_occluder("test-wall", "box", "test", "MIT", "test", 0.4, [(box.vertices, box.faces, (0.2, 0.4, 0.8, 1.0))])
+    near = human.face_center + np.array([0.6, 0.0, 0.0])  # between the face and the drone (which looks along -x)
+    scene = build_scene(human, [Placement(wall, near, np.array([1.0, 0, 0, 0]), 1.0)], config.camera)
+    renderer = Renderer(config.camera.width, config.camera.height)
+    try:
+        renderer.bind(scene)
+        scene.set_camera(camera_position(human.face_center, config.grid.distance, 0.0, 0.0))
+        observer = Observer(renderer, backend_for(config.face), config.camera, config.face)
+        view = observer.look(scene, human, depth_always=True)
+        crops = projected_crops(observer, scene, human, view, config.face)
+    finally:
+        renderer.close()
+    assert view.detection is None and view.occlusion > 0.99
+    face, depth = decode_face(crops[0]), decode_depth(crops[1])
+    assert face.shape == (config.face.crop_height, config.face.crop_width, 3)
+    # the crop shows the wall: about 0.6 m nearer than the face (1.4 m from the drone instead of 2.0)
+    assert np.median(depth) == pytest.approx(1000 * (config.grid.distance - 0.6 - 0.2), abs=60)
+    blue = face[..., 2].astype(int) - face[..., 0]
+    assert (blue > 50).mean() > 0.95  # the wall's blue fills the crop: no skin in view

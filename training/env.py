@@ -1,0 +1,147 @@
+"""ActiveFaceEnv: a Gymnasium environment over the live simulator, the scenes the evaluator flies.
+
+    import gymnasium as gym
+    env = gym.make("training.env:ActiveFace-v0", data="data/smoke/latest", steps=10)
+    obs, info = env.reset(seed=0)           # obs: {"face": (H, W, 3) uint8, "depth": (H, W) uint16 mm, "detected": 0/1}
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    frame = env.render()                    # the drone camera's RGB frame (render_mode="rgb_array")
+
+**Scenes:**
+- Each episode stages a scene of the version's held-out (val) humans and objects from a seed drawn with `np_random`.
+- With `start="center"` or `"random"`, the placement is redrawn until the start view shows a face, as in `activeface-eval`.
+- `scenario` swaps in another scenario pack.
+
+**Actions:** `Discrete(9)`, or `MultiDiscrete([3, 3])` with `actions="multi"`.
+- Discrete index i means the evaluator's move `training.moves.MOVES[i]`: 0 is stay, then (-1, 0), (1, 0), (0, -1), ...
+- In multi mode, (a_h, a_v) means the move (a_h - 1, a_v - 1).
+- One move shifts the camera by the grid spacing per axis.
+
+**Observation:**
+- With a detected face: the face crop and depth crop the sweep would store for that view.
+- Without one: the crops at the projected face box, with `detected` 0 (zeros when the face is out of view).
+
+**Reward:** `reward="delta"` (the default) is the change in true-identity score (exp(-d) to the person's own gallery, 0 without a detection). `reward="score"` is the new score itself.
+
+**Ending:** an episode never terminates early; it is truncated after `steps` moves. `info` carries the score, the true score, the rank-1 `correct` flag, `detected`, the camera offsets and the start redraws.
+
+**Speed:** a vector env runs one GL context per process; use `gymnasium.vector.AsyncVectorEnv` with `context="spawn"`.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from core.errors import ArgumentError
+from pipelines.sim.grid import FORWARD, camera_position
+from schemas.info import open_version
+from schemas.samples import decode_depth, decode_face
+from training.episodes import EpisodeSetup, EpisodeWorker, redraw_seed, val_world
+from training.moves import MOVES
+
+ENV_ID = "ActiveFace-v0"
+REWARDS = ("delta", "score")
+ACTIONS = ("discrete", "multi")
+STARTS = ("center", "random", "any")
+
+
+class ActiveFaceEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(self, data: str, steps: int = 10, scenario: str | None = None, actions: str = "discrete", reward: str = "delta",
+                 start: str = "center", max_redraws: int = 20, step_size: float | None = None, render_mode: str | None = None):
+        for name, value, allowed in (("actions", actions, ACTIONS), ("reward", reward, REWARDS), ("start", start, STARTS),
+                                     ("render_mode", render_mode, (None, *self.metadata["render_modes"]))):
+            if value not in allowed:
+                raise ArgumentError(f"ActiveFaceEnv {name}={value!r}; choose one of {list(allowed)}")
+        if steps < 1 or not 0 <= max_redraws <= 1000:
+            raise ArgumentError(f"ActiveFaceEnv steps={steps}, max_redraws={max_redraws}: need steps >= 1 and 0 <= max_redraws <= 1000")
+        version = open_version(data)
+        config, gallery, pools = val_world(version.info, scenario)
+        self.setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=(), steps=steps,
+                                  step_size=step_size or config.grid.spacing, start=start, checkpoint=None, soft=False,
+                                  none_threshold=0.0, max_redraws=max_redraws, projected_crops=True)
+        self.worker = EpisodeWorker(self.setup)
+        self.steps, self.reward_kind, self.actions, self.render_mode = steps, reward, actions, render_mode
+        height, width = config.face.crop_height, config.face.crop_width
+        self.observation_space = spaces.Dict({
+            "face": spaces.Box(0, 255, (height, width, 3), np.uint8),
+            "depth": spaces.Box(0, np.iinfo(np.uint16).max, (height, width), np.uint16),
+            "detected": spaces.Discrete(2),
+        })
+        self.action_space = spaces.Discrete(len(MOVES)) if actions == "discrete" else spaces.MultiDiscrete([3, 3])
+        self._view = self._staged = None
+        self._position = (0, 0)
+        self._step = self._redraws = 0
+
+    # ---- the Gymnasium API
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        first = int(self.np_random.integers(0, 2**63 - 1))
+        redraws = self.setup.max_redraws if self.setup.start != "any" else 0
+        for attempt in range(redraws + 1):
+            self._staged, self._view = self.worker.views(redraw_seed(first, attempt))
+            if self._view(0, 0)["detected"]:
+                break
+        self._position, self._step, self._redraws = (0, 0), 0, attempt
+        row = self._view(0, 0)
+        return self._observation(row), self._info(row)
+
+    def step(self, action):
+        if self._view is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.action_space.contains(np.asarray(action) if self.actions == "multi" else action):
+            raise ArgumentError(f"action {action!r} is not in {self.action_space}")
+        dh, dv = self.move(action)
+        before = self._view(*self._position)["true_score"]
+        self._position = (self._position[0] + dh, self._position[1] + dv)
+        self._step += 1
+        row = self._view(*self._position)
+        reward = row["true_score"] - before if self.reward_kind == "delta" else row["true_score"]
+        return self._observation(row), float(reward), False, self._step >= self.steps, self._info(row)
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self._staged is None:
+            return None
+        renderer = self.worker.stager.renderer
+        self._view(*self._position)  # places the camera at the current position (cached rows leave it elsewhere)
+        self._place_camera()
+        renderer.set_window(None)
+        return renderer.render(depth=False).rgb.copy()
+
+    def close(self):
+        self.worker.stager.renderer.close()
+
+    # ---- helpers
+
+    def move(self, action) -> tuple[int, int]:
+        """(dh, dv) of an action: MOVES[i] for Discrete(9), (a_h - 1, a_v - 1) for MultiDiscrete([3, 3])."""
+        if self.actions == "discrete":
+            return MOVES[int(action)]
+        a_h, a_v = (int(a) for a in np.asarray(action).ravel())
+        return a_h - 1, a_v - 1
+
+    def _place_camera(self) -> None:
+        config, staged = self.setup.config, self._staged
+        row = self._view(*self._position)
+        position = camera_position(staged.human.face_center, config.grid.distance, row["offset_h"], row["offset_v"])
+        staged.scene.set_camera(position, FORWARD if config.grid.aim == "straight" else staged.human.face_center - position)
+
+    def _observation(self, row: dict) -> dict:
+        crops = row["crops"] or row["projected"]
+        face_space = self.observation_space["face"]
+        if crops is None:  # the face is behind the camera or off the frame
+            face, depth = np.zeros(face_space.shape, np.uint8), np.zeros(self.observation_space["depth"].shape, np.uint16)
+        else:
+            face, depth = decode_face(crops[0]), decode_depth(crops[1])
+        return {"face": face, "depth": depth, "detected": int(row["detected"])}
+
+    def _info(self, row: dict) -> dict:
+        return {"true_score": row["true_score"], "score": row["score"], "correct": row["correct"], "detected": row["detected"],
+                "offset_h": row["offset_h"], "offset_v": row["offset_v"], "step": self._step, "start_redraws": self._redraws,
+                "human_id": self._staged.human.human_id}
+
+
+gym.register(id=ENV_ID, entry_point="training.env:ActiveFaceEnv")

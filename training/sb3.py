@@ -1,0 +1,118 @@
+"""A Stable-Baselines3 PPO agent on ActiveFaceEnv, and the adapter that lets `activeface-eval` fly it.
+
+    pip install '.[rl]'                                       # stable-baselines3 (optional)
+    activeface-ppo --data /tmp/policy-data/policy/latest --timesteps 2048 --out runs/ppo/agent.zip
+    ACTIVEFACE_SB3_AGENT=runs/ppo/agent.zip activeface-eval --checkpoint runs/policy/best.pt \\
+        --policies stay,oracle,model,training.sb3:Agent --episodes 50
+
+The agent sees what the HydraNet sees, made small for an MLP-free CNN: the face crop at
+80x64 (uint8, an "image" to SB3) and the depth crop at 20x16 (metres / 4, clipped to
+[0, 1]), plus the detected flag. `Agent` applies the same transform to the evaluator's
+crops (a lost face: zeros and detected 0) and acts deterministically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from core.cli import run
+from core.errors import ArgumentError, UserError
+from schemas.samples import decode_depth, decode_face
+from training.moves import MOVES
+
+FACE_SIZE, DEPTH_SIZE, DEPTH_MAX_MM = (80, 64), (20, 16), 4000.0  # (H, W)
+AGENT_ENV = "ACTIVEFACE_SB3_AGENT"
+
+
+def small(face: np.ndarray, depth: np.ndarray, detected: int) -> dict:
+    """The agent's observation from full-size crops."""
+    import cv2
+
+    return {"face": cv2.resize(face, FACE_SIZE[::-1], interpolation=cv2.INTER_AREA),
+            "depth": np.clip(cv2.resize(depth.astype(np.float32), DEPTH_SIZE[::-1], interpolation=cv2.INTER_AREA) / DEPTH_MAX_MM,
+                             0, 1).astype(np.float32),
+            "detected": np.array([detected], np.float32)}
+
+
+def small_env(data: str, steps: int, seed: int = 0):
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    from training.env import ActiveFaceEnv
+
+    class Small(gym.ObservationWrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.observation_space = spaces.Dict({"face": spaces.Box(0, 255, (*FACE_SIZE, 3), np.uint8),
+                                                  "depth": spaces.Box(0.0, 1.0, DEPTH_SIZE, np.float32),
+                                                  "detected": spaces.Box(0.0, 1.0, (1,), np.float32)})
+
+        def observation(self, obs):
+            return small(obs["face"], obs["depth"], obs["detected"])
+
+    return Small(ActiveFaceEnv(data, steps=steps))
+
+
+class Agent:
+    """A saved PPO agent (path in $ACTIVEFACE_SB3_AGENT) as an evaluator policy: `decide(context)`."""
+
+    name = "ppo"
+
+    def __init__(self, path: str | None = None):
+        from stable_baselines3 import PPO
+
+        path = path or os.environ.get(AGENT_ENV)
+        if not path or not Path(path).is_file():
+            raise UserError(f"Agent needs a saved PPO agent: set {AGENT_ENV}=<agent.zip> (train one with python -m training.sb3)")
+        self.model = PPO.load(path, device="cpu")
+
+    def decide(self, ctx) -> tuple[int, int]:
+        if ctx.crops is None:
+            obs = small(np.zeros((*FACE_SIZE, 3), np.uint8), np.zeros(DEPTH_SIZE, np.uint16), 0)
+        else:
+            obs = small(decode_face(ctx.crops[0]), decode_depth(ctx.crops[1]), 1)
+        action, _ = self.model.predict(obs, deterministic=True)
+        return MOVES[int(action)]
+
+
+def get_args_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="activeface-ppo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, help="dataset version whose val humans and objects the agent flies among")
+    p.add_argument("--timesteps", type=int, default=2048, help="environment steps of PPO training (default: %(default)s)")
+    p.add_argument("--steps", type=int, default=10, help="moves per episode (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/ppo/agent.zip")
+    return p
+
+
+def execute(args: argparse.Namespace) -> int:
+    if args.timesteps < 64:
+        raise ArgumentError(f"--timesteps {args.timesteps}: PPO needs at least one rollout of 64 steps")
+    try:
+        import torch
+        from stable_baselines3 import PPO
+    except ImportError as exc:
+        raise UserError("stable-baselines3 is an optional extra: pip install '.[rl]'") from exc
+    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    env = small_env(args.data, args.steps)
+    agent = PPO("MultiInputPolicy", env, n_steps=min(256, args.timesteps), batch_size=64, n_epochs=4, learning_rate=3e-4,
+                gamma=0.9, seed=args.seed, device="cpu", verbose=1)
+    agent.learn(total_timesteps=args.timesteps)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    agent.save(args.out)
+    env.close()
+    print(f"saved {args.out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
