@@ -26,6 +26,8 @@ def _rows(version: DatasetVersion, split: str):
     for shard in version.shard_files(split):
         for sample in read_samples(shard):
             row = json.loads(sample["json"])
+            if not row["detected"]:  # crops of undetected cells (face.undetected_crops) stay in the shards only
+                continue
             scene_id, gy, gx = parse_key(sample["__key__"])
             yield {"scene_id": scene_id, "gx": gx, "gy": gy, "key": sample["__key__"], "score": row["score"],
                    "occlusion": row["occlusion"], "face": {"bytes": sample["face.jpg"], "path": None},
@@ -35,8 +37,7 @@ def _rows(version: DatasetVersion, split: str):
 def mirror_is_current(version: DatasetVersion) -> bool:
     """The mirror listed in info.json exists with the recorded sizes (shards are immutable)."""
     entries = [f for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
-    samples = sum(f.get("samples", 0) for f in version.info.files if f["path"].endswith(".tar"))
-    return (sum(f["rows"] for f in entries) == samples
+    return (sum(f["rows"] for f in entries) == version.info.counts.get("detected")
             and all(version.file(f["path"]).is_file() and version.file(f["path"]).stat().st_size == f["bytes"] for f in entries))
 
 

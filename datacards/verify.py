@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from core.files import sha256_file, write_text_atomic
@@ -78,11 +79,12 @@ def verify_version(path: str | os.PathLike) -> VerifyReport:
     if any(table is None for _, _, table in scores):
         report.checked["skipped"] = ["cross checks with scores (a score table is unreadable)"]
         return report
-    detected, cells = _index_scores(scores, report)
-    _check_shards(version, entries, detected, report)
+    sampled, cells = _index_scores(scores, report)
+    detected = {k: v for k, v in sampled.items() if v[0]["detected"]}
+    _check_shards(version, entries, sampled, report)
     _check_image_mirror(version, entries, detected, report)
     if labels is not None:
-        _check_labels(version, labels, detected, cells, report)
+        _check_labels(version, labels, sampled, cells, report)
     if scenes is not None:
         _check_scenes(scenes, scores, report)
     actual = {"cells": sum(t.num_rows for _, _, t in scores), "detected": len(detected)}
@@ -156,24 +158,27 @@ def _check_image_mirror(version: DatasetVersion, entries: dict, detected: dict, 
 
 
 def _index_scores(scores: list, report: VerifyReport) -> tuple[dict, set]:
-    """({key: (row, scores file, split)} of detected rows, {(scene_id, gy, gx)} of all rows)."""
-    detected, cells = {}, set()
+    """({key: (row, scores file, split)} of rows with a sample: every detected row, and undetected rows
+    with a key (face.undetected_crops), {(scene_id, gy, gx)} of all rows)."""
+    sampled, cells = {}, set()
     for rel, split, table in scores:
         report.count("score_rows", table.num_rows)
         cells.update(zip(*(table.column(c).to_pylist() for c in ("scene_id", "gy", "gx"))))
         bad_keys, repeated = [], []
-        for row in table.filter(table.column("detected")).to_pylist():
+        keyed = pc.or_(table.column("detected"), pc.is_valid(table.column("key")))
+        for row in table.filter(keyed).to_pylist():
             key, cell = row["key"], (row["scene_id"], row["gy"], row["gx"])
             if key is None or _parse(key) != cell:
                 bad_keys.append(f"{cell}={key}")
-            elif key in detected:
+            elif key in sampled:
                 repeated.append(key)
             else:
-                detected[key] = (row, rel, split)
-        report.many(rel, "detected rows whose key is missing or does not match scene_id/gy/gx", bad_keys)
-        report.many(rel, "keys on more than one detected row", repeated)
-    report.count("detected", len(detected))
-    return detected, cells
+                sampled[key] = (row, rel, split)
+        report.many(rel, "rows whose key is missing (detected) or does not match scene_id/gy/gx", bad_keys)
+        report.many(rel, "keys on more than one row", repeated)
+    report.count("detected", sum(1 for row, _, _ in sampled.values() if row["detected"]))
+    report.count("undetected_samples", sum(1 for row, _, _ in sampled.values() if not row["detected"]))
+    return sampled, cells
 
 
 def _parse(key: str) -> tuple[int, int, int] | None:
@@ -207,7 +212,7 @@ def _decodes(member: str, data: bytes) -> bool:
         return False
 
 
-def _check_shards(version: DatasetVersion, entries: dict, detected: dict, report: VerifyReport) -> None:
+def _check_shards(version: DatasetVersion, entries: dict, sampled: dict, report: VerifyReport) -> None:
     seen: dict[str, str] = {}  # key -> shard holding its first sample
     for path in version.shard_files():
         rel, split = f"{SHARDS_DIR}/{path.name}", path.name.split("-")[0]
@@ -231,10 +236,10 @@ def _check_shards(version: DatasetVersion, entries: dict, detected: dict, report
                      "empty": [m for m in MEMBERS if parts.get(m) in (0, b"")]}
             if any(wrong.values()):
                 members.append(f"{key} {({k: v for k, v in wrong.items() if v})}")
-            if key not in detected:
+            if key not in sampled:
                 extra.append(key)
                 continue
-            row, _, row_split = detected[key]
+            row, _, row_split = sampled[key]
             if row_split != split:
                 other_split.append(f"{key} (its score row is in split {row_split})")
             if "json" in parts:
@@ -242,16 +247,16 @@ def _check_shards(version: DatasetVersion, entries: dict, detected: dict, report
                 if fields:
                     differ.append(f"{key} {fields}")
         report.many(rel, "duplicate samples", duplicates)
-        report.many(rel, "extra samples with no detected score row", extra)
+        report.many(rel, "extra samples with no score row keyed to them", extra)
         report.many(rel, "samples in the wrong split", other_split)
         report.many(rel, "samples with wrong members", members)
         report.many(rel, "samples whose json differs from the score row (fields)", differ)
     lacking: dict[tuple[str, str], list[str]] = {}  # (scores file, split) -> keys
-    for key, (_, rel, split) in detected.items():
+    for key, (_, rel, split) in sampled.items():
         if key not in seen:
             lacking.setdefault((rel, split), []).append(key)
     for (rel, split), keys in lacking.items():
-        report.many(rel, f"detected cells with no sample in {SHARDS_DIR}/{split}-*.tar", keys)
+        report.many(rel, f"cells with a sample key but no sample in {SHARDS_DIR}/{split}-*.tar", keys)
 
 
 def _json_differences(raw: bytes, row: dict) -> list[str]:
@@ -264,7 +269,7 @@ def _json_differences(raw: bytes, row: dict) -> list[str]:
     return sorted(k for k in set(stored) | set(row) if stored.get(k, "<absent>") != row.get(k, "<absent>"))
 
 
-def _check_labels(version: DatasetVersion, labels: pa.Table, detected: dict, cells: set, report: VerifyReport) -> None:
+def _check_labels(version: DatasetVersion, labels: pa.Table, sampled: dict, cells: set, report: VerifyReport) -> None:
     report.count("label_rows", labels.num_rows)
     columns = [n for n in labels.column_names if n not in LABEL_KEYS]
     report.many(LABELS_FILE, f"columns with no entry under labels in {INFO_FILE}", [n for n in columns if n not in version.info.labels])
@@ -276,8 +281,8 @@ def _check_labels(version: DatasetVersion, labels: pa.Table, detected: dict, cel
                 [k for k, c in zip(keys, label_cells) if k is None or _parse(k) != c])
     report.many(LABELS_FILE, "label rows of cells with no score row",
                 [k for k, c in zip(keys, label_cells) if c not in cells])
-    report.many(LABELS_FILE, "label rows of undetected cells",
-                [k for k, c in zip(keys, label_cells) if c in cells and k not in detected])
+    report.many(LABELS_FILE, "label rows of cells without a sample",
+                [k for k, c in zip(keys, label_cells) if c in cells and k not in sampled])
 
 
 def _check_scenes(scenes: pa.Table, scores: list, report: VerifyReport) -> None:

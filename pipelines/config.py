@@ -27,6 +27,7 @@ from pipelines.face.backends import BACKENDS, RUNTIMES
 from pipelines.face.observe import FACE_BOX_SIZE
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
+OPT_IN = (("face", "undetected_crops"),)  # (section, key) of options that are off by default and left out of the recipe
 CACHE_ENV = "ACTIVEFACE_CACHE"
 
 
@@ -103,6 +104,9 @@ class FaceSection:
     crop_width: int = 128
     crop_margin: float = 0.25  # crop = box grown by this fraction on each side
     jpeg_quality: int = 90
+    # Opt-in: also store the crops of cells without a detection, cut at the projected face box (their
+    # score row gets a key, their sample json says detected: false). Left off, versions keep their ids.
+    undetected_crops: bool = False
 
 
 @dataclass(frozen=True)
@@ -153,6 +157,9 @@ class SweepConfig:
         recipe = self.to_dict()
         for section in ("assets", "output", "engine"):
             recipe.pop(section)
+        for section, key in OPT_IN:  # options added later count only when switched on: older ids stay valid
+            if recipe[section][key] is False:
+                recipe[section].pop(key)
         recipe["scene"]["pack"] = self.scenario_pack().to_dict()
         return recipe
 

@@ -24,7 +24,7 @@ from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
 from pipelines.face.backends import backend_for
 from pipelines.face.gallery import Gallery
-from pipelines.face.observe import Observer, View, encode_crops
+from pipelines.face.observe import Observer, View, encode_crops, projected_crops
 from pipelines.sim.grid import FORWARD, camera_position, cell_offsets
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager, StagedScene
@@ -110,7 +110,7 @@ class SceneWorker:
                 position = camera_position(human.face_center, config.grid.distance, off_h, off_v)
                 forward = FORWARD if config.grid.aim == "straight" else human.face_center - position
                 scene.set_camera(position, forward)
-                view = self.observer.look(scene, human, embed=False)
+                view = self.observer.look(scene, human, embed=False, depth_always=config.face.undetected_crops)
                 for name, seconds in view.timings.items():
                     timings[name] = timings.get(name, 0.0) + seconds
                 if view.detection is not None:
@@ -120,6 +120,10 @@ class SceneWorker:
                     start = time.perf_counter()
                     crops.append(encode_crops(view, config.face))
                     timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
+                elif config.face.undetected_crops:  # where the face projects; None when it is off the frame
+                    start = time.perf_counter()
+                    crops.append(projected_crops(self.observer, scene, human, view, config.face))
+                    timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
                 cells.append((gx, gy, position, off_h, off_v, replace(view, frame=None)))
         start = time.perf_counter()
         vectors = iter(backend.embed_chips(np.stack(chips)) if chips else [])
@@ -128,15 +132,18 @@ class SceneWorker:
         for gx, gy, position, off_h, off_v, view in cells:
             if view.detection is not None:
                 view.embedding = next(vectors)
-            row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, view, human.human_id)
+            cell_crops = next(crops) if view.detection is not None or config.face.undetected_crops else None
+            row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, view, human.human_id, cell_crops is not None)
             scores.append(row)
-            if row["detected"]:
-                jpg, png = next(crops)
+            if cell_crops is not None:  # every detected cell; undetected ones too with face.undetected_crops
+                jpg, png = cell_crops
                 samples.append({"__key__": row["key"], "face.jpg": jpg, "depth.png": png,
                                 "json": json.dumps(row, sort_keys=True).encode()})
         return scores, samples
 
-    def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int) -> dict:
+    def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int,
+                  sampled: bool) -> dict:
+        """The cell's score row; `key` names its sample (every detected cell; undetected ones with a stored crop)."""
         row = {
             "scene_id": scene_id, "gx": gx, "gy": gy,
             "cam_x": float(position[0]), "cam_y": float(position[1]), "cam_z": float(position[2]),
@@ -144,7 +151,8 @@ class SceneWorker:
             "detected": view.embedding is not None,
             "det_confidence": None, "box_x0": None, "box_y0": None, "box_x1": None, "box_y1": None,
             "score": None, "distance": None, "nearest_id": None, "true_distance": None, "true_score": None,
-            "correct": None, "occlusion": float(view.occlusion), "face_pixels": int(view.face_pixels), "key": None,
+            "correct": None, "occlusion": float(view.occlusion), "face_pixels": int(view.face_pixels),
+            "key": sample_key(scene_id, gy, gx) if sampled else None,
         }
         if view.embedding is not None:
             match = self.gallery.match(view.embedding, human_id)
@@ -153,7 +161,7 @@ class SceneWorker:
                 "det_confidence": float(view.detection.confidence), "box_x0": x0, "box_y0": y0, "box_x1": x1, "box_y1": y1,
                 "score": match.score, "distance": match.distance, "nearest_id": match.nearest_id,
                 "true_distance": match.true_distance, "true_score": match.true_score,
-                "correct": match.correct, "key": sample_key(scene_id, gy, gx),
+                "correct": match.correct,
             })
         return {k: _f32(v) if isinstance(v, float) else v for k, v in row.items()}
 

@@ -217,7 +217,7 @@ SCORES = TableSpec(
         Column("correct", pa.bool_(), "Rank-1 identification is the true identity", nullable=True),
         OCCLUSION,
         Column("face_pixels", i32, "Face pixels in view without occluders", bounds=(0, 2**31 - 1)),
-        Column("key", pa.string(), "WebDataset sample key (null when not detected)", nullable=True),
+        Column("key", pa.string(), "WebDataset sample key (null when the cell has no sample: not detected, no crop stored)", nullable=True),
     ),
 )
 

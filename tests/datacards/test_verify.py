@@ -44,7 +44,7 @@ def test_a_deleted_shard_is_missing_and_its_cells_lack_samples(version):
     (version / "shards" / "train-000000.tar").unlink()
     report = verify_version(version)
     assert "shards/train-000000.tar: missing (listed in info.json)" in report.problems
-    assert any("detected cells with no sample in shards/train-*.tar" in p for p in problems_about(report, "scores/train-00000.parquet"))
+    assert any("cells with a sample key but no sample in shards/train-*.tar" in p for p in problems_about(report, "scores/train-00000.parquet"))
 
 
 def test_an_extra_sample_in_a_shard_is_named(version):
@@ -57,7 +57,7 @@ def test_an_extra_sample_in_a_shard_is_named(version):
     report = verify_version(version)
     about = problems_about(report, "shards/val-000000.tar")
     assert any("sha256 mismatch" in p for p in about)
-    assert "shards/val-000000.tar: 1 extra samples with no detected score row: s000099_y00_x00" in about
+    assert "shards/val-000000.tar: 1 extra samples with no score row keyed to them: s000099_y00_x00" in about
     assert f"shards/val-000000.tar: {len(samples) + 1} samples where info.json records {len(samples)}" in about
 
 
@@ -84,7 +84,7 @@ def test_label_rows_must_be_detected_cells(version):
     pq.write_table(label_spec_table(["m"]).from_rows(rows), version / LABELS_FILE)
     report = verify_version(version)
     assert f"{LABELS_FILE}: not listed in info.json files (added or left over after the sweep)" in report.problems
-    assert f"{LABELS_FILE}: 1 label rows of undetected cells: {rows[0]['key']}" in report.problems
+    assert f"{LABELS_FILE}: 1 label rows of cells without a sample: {rows[0]['key']}" in report.problems
     assert f"{LABELS_FILE}: 1 label rows of cells with no score row: s000500_y01_x01" in report.problems
 
 
