@@ -75,7 +75,8 @@ def label_grids(scores: np.ndarray, spec: LabelSpec, cache: dict | None = None) 
     b = spec.border
     inside = np.zeros((rows, cols), dtype=bool)
     inside[b:rows - b, b:cols - b] = True
-    return horizontal.astype(np.float32), vertical.astype(np.float32), detected & inside[None]
+    labelled = np.ones_like(detected) if spec.label_undetected else detected
+    return horizontal.astype(np.float32), vertical.astype(np.float32), labelled & inside[None]
 
 
 def label_table(grids: ScoreGrids, specs: dict[str, LabelSpec]) -> pa.Table:

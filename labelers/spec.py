@@ -48,6 +48,9 @@ class LabelSpec:
     window: int | None = None  # ir: steps each side; ss/ec: maximum steps each side
     sigma: float | None = None  # ss/ec: Gaussian width in steps
     none_threshold: float | None = None  # ss/ec: |before - after| < t -> none
+    # True: label undetected cells too (needs missing = "zero" and a version swept with face.undetected_crops);
+    # None (off) is left out of the hash, so specs without it keep theirs
+    label_undetected: bool | None = None
 
     @property
     def soft(self) -> bool:
@@ -100,6 +103,12 @@ def make_spec(data: dict, source: str) -> LabelSpec:
     for key in ("threshold", "sigma", "none_threshold"):
         if key in values:
             values[key] = float(values[key])
+    if "label_undetected" in values:
+        if not isinstance(values["label_undetected"], bool):
+            raise SpecError(f"{source}: label_undetected = {values['label_undetected']!r} is invalid; must be true or false")
+        if values["label_undetected"] and values.get("missing", "skip") != "zero":
+            raise SpecError(f"{source}: label_undetected = true needs missing = \"zero\" (an undetected cell scores 0)")
+        values["label_undetected"] = values["label_undetected"] or None
     return LabelSpec(**values)
 
 

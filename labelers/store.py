@@ -77,6 +77,10 @@ def class_balance(table: pa.Table, name: str, split_of: dict[int, str]) -> dict:
 
 def apply_specs(version: DatasetVersion, specs: dict[str, LabelSpec]) -> pa.Table:
     """Compute the columns of `specs` and merge them into labels.parquet; returns the whole table."""
+    lost = [name for name, spec in specs.items() if spec.label_undetected]
+    if lost and not version.info.config.get("face", {}).get("undetected_crops"):
+        raise LabelError(f"{version.path}: {lost[0]!r} labels undetected cells, but this version stores no crops for them; "
+                         "sweep one with --set face.undetected_crops=true")
     grids = score_grids(read_scores(version))
     new = label_table(grids, specs)
     existing, lineage = read_labels(version)

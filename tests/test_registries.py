@@ -181,3 +181,17 @@ def test_every_scenario_pack_validates_in_a_config_and_hashes_stably(name):
     assert pack.name == name and pack.hash == load_scenario(name).hash
     config = load_config(SMOKE, [f'scene.scenario="{name}"'])
     assert config.recipe()["scene"]["pack"] == pack.to_dict()
+
+
+def test_a_model_trained_on_lost_faces_decides_on_the_projected_crop_and_undoes_without_one(policy_kwargs):
+    from training.crop_policies import ModelPolicy
+
+    checkpoint = policy_kwargs["model"]["checkpoint"]
+    acting, undoing = ModelPolicy(checkpoint, acts_when_lost=True), ModelPolicy(checkpoint)
+    look = lambda dh, dv: 0.0  # noqa: E731
+    crops = _crops(1)
+    seen = Context(crops, (1, 0), np.random.default_rng(0), look)
+    lost = Context(None, (1, 0), np.random.default_rng(0), look, projected=crops)
+    assert acting.decide(lost) == acting.decide(seen)
+    assert undoing.decide(lost) == (-1, 0)
+    assert acting.decide(Context(None, (1, 0), np.random.default_rng(0), look)) == (-1, 0)  # face off the frame: undo

@@ -20,17 +20,21 @@ from training.parallax import ParallaxRule
 
 class ModelPolicy:
     """HydraNet on the live crop, at the input size it was trained on. Per axis the largest class
-    wins (`axis_moves`, with the label spec's none threshold for soft labels). Face lost: undo the
-    last move (the face was visible before it), else stay."""
+    wins (`axis_moves`, with the label spec's none threshold for soft labels). Face lost: with
+    `acts_when_lost` (a model trained on undetected cells too) it decides on the crop at the
+    projected face box; otherwise, or without that crop, it undoes the last move."""
 
     name = "model"
+    acts_when_lost = False
 
-    def __init__(self, checkpoint: str, soft: bool = False, none_threshold: float = 0.0, device: str = "cpu"):
+    def __init__(self, checkpoint: str, soft: bool = False, none_threshold: float = 0.0, device: str = "cpu",
+                 acts_when_lost: bool = False):
         state = torch.load(checkpoint, map_location=device, weights_only=False)
         model = HydraNet(ModelArgs(**{**state["model_args"], "pretrained": False})).to(device).eval()
         model.load_state_dict(state["model"])
         self._bind(model, tuple(state["config"].get("input_size") or SIZE), none_threshold if soft else 0.0, device)
         self.label_column = state["label_column"]
+        self.acts_when_lost = acts_when_lost
 
     @classmethod
     def wrap(cls, model: torch.nn.Module, input_size: tuple[int, int], none_threshold: float, device) -> "ModelPolicy":
@@ -50,9 +54,10 @@ class ModelPolicy:
         return tuple(axis_moves(torch.softmax(out[a].float(), -1).cpu().numpy(), self.none_threshold) for a in ("h", "v"))
 
     def decide(self, ctx: Context) -> tuple[int, int]:
-        if ctx.crops is None:
+        crops = ctx.crops or (ctx.projected if self.acts_when_lost else None)
+        if crops is None:
             return -ctx.last_move[0], -ctx.last_move[1]
-        image, _ = decode_crops(*ctx.crops, size=self.input_size)
+        image, _ = decode_crops(*crops, size=self.input_size)
         dh, dv = self.moves(image[None])
         return int(dh[0]), int(dv[0])
 

@@ -50,7 +50,7 @@ class LabelIndex:
     score_of: dict[str, float]  # key -> score, for the --max-score filter
 
     def keys(self, split: str, max_score: float | None = None) -> list[str]:
-        return [k for k, s in self.split_of.items() if s == split and (max_score is None or self.score_of[k] <= max_score)]
+        return [k for k, s in self.split_of.items() if s == split and (max_score is None or (self.score_of.get(k) or 0.0) <= max_score)]
 
 
 def label_index(version: DatasetVersion, column: str) -> LabelIndex:

@@ -85,8 +85,8 @@ class EpisodeWorker:
         config = setup.config
         self.stager = SceneStager(config, setup.pools, scenario_objects(config), Renderer(config.camera.width, config.camera.height))
         self.observer = Observer(self.stager.renderer, backend_for(config.face), config.camera, config.face)
-        self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft,
-                                           none_threshold=setup.none_threshold) if name == "model" else make_policy(name)
+        self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft, none_threshold=setup.none_threshold,
+                                           acts_when_lost=setup.projected_crops) if name == "model" else make_policy(name)
                          for name in setup.policies}
 
     def views(self, seed: int):
@@ -143,7 +143,7 @@ class EpisodeWorker:
                 if step == setup.steps:
                     break
                 ctx = Context(current["crops"], last, policy_rng,
-                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv)["true_score"])
+                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv)["true_score"], projected=current["projected"])
                 last = policy.decide(ctx)
                 ih, iv = ih + last[0], iv + last[1]
         return rows

@@ -48,10 +48,12 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
         raise ArgumentError(f"the checkpoint was trained on {state['dataset_version']}, not {version.info.version}; pass its --data")
     info = version.info
     config, gallery, pools = val_world(info, args.scenario)
-    threshold = none_threshold_of(info.labels.get(state["label_column"], {}).get("spec", {})) if state else 0.0
+    spec = info.labels.get(state["label_column"], {}).get("spec", {}) if state else {}
+    threshold = none_threshold_of(spec)
     setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
                          step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,
-                         soft=threshold > 0, none_threshold=threshold, max_redraws=args.redraws)
+                         soft=threshold > 0, none_threshold=threshold, max_redraws=args.redraws,
+                         projected_crops=bool(spec.get("label_undetected")))  # a model trained on lost faces acts on them
     return setup, {"dataset": info.version, "data": str(version.path), "label_column": state["label_column"] if state else None}
 
 

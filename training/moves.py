@@ -41,3 +41,4 @@ class Context:
     last_move: tuple[int, int]
     rng: np.random.Generator
     look: Callable[[int, int], float]  # true-identity score after a move (0 when the face is lost)
+    projected: tuple[bytes, bytes] | None = None  # face lost: the crops at the projected face box, when asked for

@@ -54,14 +54,15 @@ from training.walks import (
 
 
 def crop_moves(version: DatasetVersion, grids: Grids, decide_batch, size: tuple[int, int] | None = None,
-               workers: int = 0, progress: bool = True) -> dict:
-    """{key: (dh, dv)} for every detected cell, from `decide_batch(images (B, 3, H, W), depth mm (B, H, W))`."""
+               workers: int = 0, progress: bool = True, undetected: bool = False) -> dict:
+    """{key: (dh, dv)} for every detected cell (and, with `undetected`, every cell with a stored crop), from
+    `decide_batch(images (B, 3, H, W), depth mm (B, H, W))`."""
     from tqdm import tqdm
 
     from training.data import SIZE, crop_batches, shard_index
 
     shards = shard_index([str(p) for p in version.shard_files(grids.split)])
-    keys = grids.keys[grids.detected].tolist()
+    keys = grids.keys[(grids.keys != "") if undetected else grids.detected].tolist()
     missing = [k for k in keys if k not in shards]
     if missing:
         raise ReplayError(f"{len(missing)} detected cells (first {missing[0]}) have no sample in {version.path / 'shards'}; "
@@ -84,8 +85,10 @@ def parallax_policy(version: DatasetVersion, grids: Grids, workers: int = 0, pro
 
 
 def model_moves(version: DatasetVersion, grids: Grids, policy, workers: int = 0, progress: bool = True) -> dict:
-    """{key: (dh, dv)} of a ModelPolicy (or anything with .moves(images) and .input_size) on every detected cell."""
-    return crop_moves(version, grids, lambda images, depths: policy.moves(images), policy.input_size, workers, progress)
+    """{key: (dh, dv)} of a ModelPolicy (or anything with .moves(images) and .input_size) on every detected cell,
+    and on the stored crops of undetected cells when it acts on lost faces."""
+    return crop_moves(version, grids, lambda images, depths: policy.moves(images), policy.input_size, workers, progress,
+                      undetected=getattr(policy, "acts_when_lost", False))
 
 
 def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers: int = 0, progress: bool = True) -> TablePolicy:
@@ -95,8 +98,9 @@ def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers
     from training.moves import none_threshold_of
 
     column = torch.load(checkpoint, map_location="cpu", weights_only=False)["label_column"]
-    threshold = none_threshold_of(version.info.labels.get(column, {}).get("spec", {}))
-    policy = ModelPolicy(checkpoint, soft=threshold > 0, none_threshold=threshold)
+    spec = version.info.labels.get(column, {}).get("spec", {})
+    threshold = none_threshold_of(spec)
+    policy = ModelPolicy(checkpoint, soft=threshold > 0, none_threshold=threshold, acts_when_lost=bool(spec.get("label_undetected")))
     return TablePolicy(*grids.table(model_moves(version, grids, policy, workers, progress)))
 
 
@@ -108,11 +112,13 @@ class ReplaySelection:
         self.version, self.steps, self.workers = version, steps, workers
         self.grids = load_grids(version, "val")
         self.label_gain = detected_gain(self.grids, label_policy(version, self.grids, column), steps)
+        self.acts_when_lost = bool(version.info.labels.get(column, {}).get("spec", {}).get("label_undetected"))
 
     def __call__(self, model, device, input_size, none_threshold: float) -> dict:
         from training.crop_policies import ModelPolicy
 
         policy = ModelPolicy.wrap(model, input_size, none_threshold, device)
+        policy.acts_when_lost = self.acts_when_lost
         moves = model_moves(self.version, self.grids, policy, self.workers, progress=False)
         gain = detected_gain(self.grids, TablePolicy(*self.grids.table(moves)), self.steps)
         return {"replay_gain": gain, "replay_label_gain": self.label_gain,

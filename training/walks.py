@@ -133,16 +133,18 @@ class GridOracle:
 
 
 class TablePolicy:
-    """Moves looked up per cell; no decision on a detected cell: stay; face lost: undo the last move."""
+    """Moves looked up per cell. No decision on a detected cell: stay. Face lost: the cell's decision when
+    the table has one (a policy that acts on undetected views), else undo the last move."""
 
     def __init__(self, dh: np.ndarray, dv: np.ndarray):
         self.dh, self.dv = dh, dv
 
     def decide(self, grids, s, y, x, last, rng):
         move = np.stack([self.dh[s, y, x], self.dv[s, y, x]], 1).astype(np.int64)
-        move[move == NO_DECISION] = 0
-        lost = ~grids.detected[s, y, x]
-        move[lost] = -last[lost]
+        undecided = move[:, 0] == NO_DECISION
+        move[undecided] = 0
+        undo = undecided & ~grids.detected[s, y, x]
+        move[undo] = -last[undo]
         return move
 
 
@@ -157,7 +159,7 @@ def label_moves(version: DatasetVersion, grids: Grids, column: str) -> dict[str,
     h, valid = label_vectors(table.column(column), "h")
     v, _ = label_vectors(table.column(column), "v")
     keys = np.array(table.column("key").to_pylist(), dtype=object)
-    mine = valid & np.isin(keys, grids.keys[grids.detected])
+    mine = valid & np.isin(keys, grids.keys[grids.keys != ""])  # undetected cells too, where the column labels them
     dh, dv = axis_moves(h[mine], threshold), axis_moves(v[mine], threshold)
     return dict(zip(keys[mine].tolist(), zip(dh.tolist(), dv.tolist())))
 

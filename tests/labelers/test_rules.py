@@ -100,3 +100,17 @@ def test_missing_policy_zero_versus_skip():
     # at gx = 3 the smoothed value averages (0.8, 0.8) under skip, (0.8, 0.8, 0) under zero
     assert h_skip[0, 3, 3].tolist() == NONE
     assert h_zero[0, 3, 3].tolist() == NEG
+
+
+def test_label_undetected_labels_undetected_cells_toward_the_detected_ones():
+    from labelers.engine import label_grids
+
+    grid = np.full((1, 9, 9), 0.8)
+    grid[0, :, 5:] = NAN  # the right side of the grid sees no face
+    spec = make_spec({"name": "lost", "rule": "derivative", "threshold": 0.02, "missing": "zero", "label_undetected": True}, "t")
+    plain = make_spec({"name": "plain", "rule": "derivative", "threshold": 0.02, "missing": "zero"}, "t")
+    h, _, mask = label_grids(grid, spec)
+    _, _, plain_mask = label_grids(grid, plain)
+    assert mask[0, 4, 5] and not plain_mask[0, 4, 5]  # an undetected interior cell gets a label only when asked
+    assert h[0, 4, 5].tolist() == NEG  # it points left, back toward the detected cells
+    assert (mask & ~np.isnan(grid)).sum() == plain_mask.sum()  # detected cells are labelled either way

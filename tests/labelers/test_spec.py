@@ -56,3 +56,15 @@ def test_missing_and_malformed_spec_files(tmp_path):
     bad.write_text("name = ")
     with pytest.raises(SpecError, match="not valid TOML"):
         load_spec(bad)
+
+
+def test_label_undetected_needs_missing_zero_and_leaves_existing_hashes_alone():
+    with pytest.raises(SpecError, match='needs missing = "zero"'):
+        make_spec({"name": "a", "rule": "derivative", "threshold": 0.02, "label_undetected": True}, "t")
+    with pytest.raises(SpecError, match="true or false"):
+        make_spec({"name": "a", "rule": "derivative", "threshold": 0.02, "missing": "zero", "label_undetected": 1}, "t")
+    off = make_spec({"name": "a", "rule": "derivative", "threshold": 0.02, "missing": "zero", "label_undetected": False}, "t")
+    assert off == make_spec({"name": "a", "rule": "derivative", "threshold": 0.02, "missing": "zero"}, "t")  # same hash too
+    assert all("label_undetected" not in spec.to_dict() for spec in builtin_specs().values())
+    lost = load_spec("configs/labels/ec_lost.toml")
+    assert lost.label_undetected is True and lost.missing == "zero" and lost.hash != builtin_specs()["ec"].hash

@@ -45,7 +45,10 @@ def test_moves_off_the_grid_are_blocked_and_undo_uses_the_move_made():
     score[:, 0] = 0.0  # the left edge column: face lost
     grids = make_grids(score)
     left = np.full((1, 7, 9), -1, np.int8)
-    out = walk(grids, np.array([[0, 0, 1]]), TablePolicy(left, np.full_like(left, -1)), steps=4)
+    left[:, :, 0] = NO_DECISION  # no decision where the face is lost (as for a column that labels detected cells)
+    up = np.full_like(left, -1)
+    up[:, :, 0] = NO_DECISION
+    out = walk(grids, np.array([[0, 0, 1]]), TablePolicy(left, up), steps=4)
     # step 1: moves to (gx 0, gy 0), the corner: gy was already 0, so only the left move happened
     assert out["gx"][0].tolist() == [1, 0, 1, 0, 1] and out["gy"][0].tolist() == [0, 0, 0, 0, 0]
     assert (out["gx"] >= 0).all() and (out["gy"] >= 0).all()
@@ -146,3 +149,15 @@ def test_agreement_counts_only_axes_where_the_label_moves():
     labels = {"s000000_y00_x00": (1, 0), "s000000_y00_x01": (-1, 1), "s000000_y00_x02": (0, -1)}
     got = walks.agreement(TablePolicy(dh, dv), grids, labels)
     assert got == {"h": 0.5, "cells_h": 2, "v": 0.0, "cells_v": 2}
+
+
+def test_a_table_policy_acts_on_a_lost_face_where_it_has_a_decision_and_undoes_elsewhere():
+    grids = Grids(np.array([0]), np.zeros((1, 3, 3)), np.zeros((1, 3, 3), bool), np.zeros((1, 3, 3), bool),
+                  np.full((1, 3, 3), "", dtype=object), 0, "val")  # no face detected anywhere
+    dh = np.full((1, 3, 3), NO_DECISION, np.int8)
+    dv = np.full((1, 3, 3), NO_DECISION, np.int8)
+    dh[0, 1, 1], dv[0, 1, 1] = 1, 0  # the centre cell has a decision (a policy trained on lost faces)
+    policy = TablePolicy(dh, dv)
+    s, y, x = np.array([0, 0]), np.array([1, 0]), np.array([1, 0])
+    last = np.array([[0, 1], [1, 1]])
+    np.testing.assert_array_equal(policy.decide(grids, s, y, x, last, None), [[1, 0], [-1, -1]])
