@@ -143,7 +143,7 @@ class EpisodeWorker:
                 if step == setup.steps:
                     break
                 ctx = Context(current["crops"], last, policy_rng,
-                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv)["true_score"], projected=current["projected"])
+                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv)["true_score"], projected=current.get("projected"))
                 last = policy.decide(ctx)
                 ih, iv = ih + last[0], iv + last[1]
         return rows
