@@ -25,7 +25,7 @@ from pipelines.config import SweepConfig
 from pipelines.face.backends import backend_for
 from pipelines.face.gallery import Gallery
 from pipelines.face.observe import Observer, View, encode_crops, projected_crops
-from pipelines.sim.grid import FORWARD, camera_position, cell_offsets
+from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager, StagedScene
 from schemas.info import SPLITS
@@ -107,8 +107,7 @@ class SceneWorker:
         cells, chips, crops = [], [], []
         for gy, off_v in enumerate(offsets_v):
             for gx, off_h in enumerate(offsets_h):
-                position = camera_position(human.face_center, config.grid.distance, off_h, off_v)
-                forward = FORWARD if config.grid.aim == "straight" else human.face_center - position
+                position, forward = camera_pose(human.face_center, config.grid.distance, config.grid.aim, off_h, off_v)
                 scene.set_camera(position, forward)
                 view = self.observer.look(scene, human, embed=False, depth_always=config.face.undetected_crops)
                 for name, seconds in view.timings.items():

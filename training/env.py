@@ -34,7 +34,7 @@ import numpy as np
 from gymnasium import spaces
 
 from core.errors import ArgumentError
-from pipelines.sim.grid import FORWARD, camera_position
+from pipelines.sim.grid import camera_pose
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
 from training.episodes import EpisodeSetup, EpisodeWorker, redraw_seed, val_world
@@ -106,8 +106,7 @@ class ActiveFaceEnv(gym.Env):
         if self.render_mode != "rgb_array" or self._staged is None:
             return None
         renderer = self.worker.stager.renderer
-        self._view(*self._position)  # places the camera at the current position (cached rows leave it elsewhere)
-        self._place_camera()
+        self._place_camera()  # cached rows leave the camera where it last rendered
         renderer.set_window(None)
         return renderer.render(depth=False).rgb.copy()
 
@@ -126,8 +125,8 @@ class ActiveFaceEnv(gym.Env):
     def _place_camera(self) -> None:
         config, staged = self.setup.config, self._staged
         row = self._view(*self._position)
-        position = camera_position(staged.human.face_center, config.grid.distance, row["offset_h"], row["offset_v"])
-        staged.scene.set_camera(position, FORWARD if config.grid.aim == "straight" else staged.human.face_center - position)
+        staged.scene.set_camera(*camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim,
+                                             row["offset_h"], row["offset_v"]))
 
     def _observation(self, row: dict) -> dict:
         crops = row["crops"] or row["projected"]

@@ -26,7 +26,7 @@ from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.backends import backend_for
 from pipelines.face.gallery import Gallery, render_gallery
 from pipelines.face.observe import Observer, encode_crops, projected_crops
-from pipelines.sim.grid import FORWARD, camera_position
+from pipelines.sim.grid import camera_pose
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager
 from training.moves import Context
@@ -102,8 +102,7 @@ class EpisodeWorker:
         def view(ih: int, iv: int) -> dict:
             if (ih, iv) not in cache:
                 off_h, off_v = start[0] + ih * setup.step_size, start[1] + iv * setup.step_size
-                position = camera_position(staged.human.face_center, config.grid.distance, off_h, off_v)
-                forward = FORWARD if config.grid.aim == "straight" else staged.human.face_center - position
+                position, forward = camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim, off_h, off_v)
                 staged.scene.set_camera(position, forward)
                 seen = self.observer.look(staged.scene, staged.human, depth_always=setup.projected_crops)
                 row = {"offset_h": off_h, "offset_v": off_v, "cam_x": float(position[0]), "cam_y": float(position[1]),

@@ -28,3 +28,9 @@ def cell_offsets(cols: int, rows: int, spacing: float) -> tuple[np.ndarray, np.n
 def camera_position(face_center: np.ndarray, distance: float, offset_h: float, offset_v: float) -> np.ndarray:
     """World position of the drone camera for one cell."""
     return np.asarray(face_center, dtype=np.float64) - distance * FORWARD + offset_h * RIGHT + offset_v * UP
+
+
+def camera_pose(face_center: np.ndarray, distance: float, aim: str, offset_h: float, offset_v: float) -> tuple[np.ndarray, np.ndarray]:
+    """(position, forward) of the drone camera for one cell: straight ahead, or re-aimed at the face (grid.aim)."""
+    position = camera_position(face_center, distance, offset_h, offset_v)
+    return position, FORWARD if aim == "straight" else np.asarray(face_center, dtype=np.float64) - position
