@@ -49,8 +49,8 @@ $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	bash scripts/setup_system.sh $(GL_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ray]'
-	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, ray; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__)"
+	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
+	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, ray, stable_baselines3; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__)"
 	touch $@
 
 assets: setup $(ASSETS_STAMP)

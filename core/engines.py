@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import sys
+from collections import deque
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable, Iterator
@@ -55,11 +57,69 @@ def process_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable,
 
 
 @ENGINES.register("ray")
-def ray_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, workers: int, ordered: bool = True) -> Iterator:
-    """fn(item) on `workers` Ray actors that each ran init(*init_args); always in input order."""
+def ray_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, workers: int, ordered: bool = True,
+            start_timeout: float = 300.0) -> Iterator:
+    """fn(item) on `workers` Ray actors that each ran init(*init_args); always in input order.
+
+    An actor lost with its node (a killed raylet, a node taken away) hands its item to the
+    actors still alive; when none is left, new ones are started wherever the cluster has a
+    free CPU (WorkerDied if none starts within `start_timeout` s). `fn` must be repeatable:
+    a resubmitted item runs again from the start (sweep scenes are: each writes its files atomically).
+    """
+    ray = _ray(workers)
+
+    @ray.remote(num_cpus=1)
+    class Worker:
+        def __init__(self):
+            init(*init_args)
+
+        def run(self, item):
+            return fn(item)
+
+    items = list(items)
+    queue, idle = deque(range(len(items))), [Worker.remote() for _ in range(workers)]
+    pending: dict = {}  # object ref -> (item index, actor)
+    done: dict[int, object] = {}
+    lost, next_out, fresh = 0, 0, set()  # fresh: ids of actors started after every earlier one was lost
+    try:
+        while next_out < len(items):
+            while idle and queue:
+                actor, index = idle.pop(), queue.popleft()
+                pending[actor.run.remote(items[index])] = (index, actor)
+            waiting_on_fresh = all(id(a) in fresh for _, a in pending.values())
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=start_timeout if waiting_on_fresh else None)
+            if not ready:
+                raise WorkerDied(f"no Ray worker started again within {start_timeout:.0f} s after {lost} were lost; "
+                                 f"add nodes or CPUs to the cluster, then {RESUME_HINT}")
+            index, actor = pending.pop(ready[0])
+            try:
+                done[index] = ray.get(ready[0])
+                idle.append(actor)
+            except ray.exceptions.RayTaskError as exc:  # fn raised: the user's error, not Ray's wrapper
+                cause = getattr(exc, "cause", None)
+                raise (cause if isinstance(cause, Exception) else exc) from None
+            except ray.exceptions.RayActorError:  # the actor died with its process or node: run the item elsewhere
+                lost += 1
+                print(f"ray: a worker was lost (its process or node died); item {index} runs again on another worker",
+                      file=sys.stderr, flush=True)
+                if lost > 4 * max(workers, len(items)):
+                    raise WorkerDied(f"Ray workers keep dying ({lost} lost); {RESUME_HINT}") from None
+                queue.appendleft(index)
+                if not idle and not any(a is not actor for _, a in pending.values()):
+                    idle.append(Worker.remote())  # none alive: a fresh actor, placed wherever a CPU is free
+                    fresh.add(id(idle[-1]))
+            while next_out in done:
+                yield done.pop(next_out)
+                next_out += 1
+    finally:
+        for actor in {id(a): a for a in idle + [a for _, a in pending.values()]}.values():
+            ray.kill(actor)
+
+
+def _ray(workers: int):
+    """The ray module, connected: to the cluster at RAY_ADDRESS when set, else a local instance."""
     try:
         import ray
-        from ray.util import ActorPool
     except ImportError as exc:
         raise RayUnavailable("--engine ray needs the ray extra: pip install '.[ray]' (make setup installs it)") from exc
     address = os.environ.get("RAY_ADDRESS")
@@ -70,20 +130,4 @@ def ray_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, wor
             ray.init(address=address, **options) if address else ray.init(num_cpus=max(workers, os.cpu_count() or 1), **options)
         except Exception as exc:  # connection refused, no /dev/shm, ...
             raise RayUnavailable(f"Ray could not start ({'RAY_ADDRESS=' + address if address else 'local instance'}): {exc}") from exc
-
-    @ray.remote(num_cpus=1)
-    class Worker:
-        def __init__(self):
-            init(*init_args)
-
-        def run(self, item):
-            return fn(item)
-
-    actors = [Worker.remote() for _ in range(workers)]
-    try:
-        yield from ActorPool(actors).map(lambda actor, item: actor.run.remote(item), list(items))
-    except ray.exceptions.RayActorError as exc:
-        raise WorkerDied(f"a Ray worker died ({type(exc).__name__}); {RESUME_HINT}") from None
-    finally:
-        for actor in actors:
-            ray.kill(actor)
+    return ray

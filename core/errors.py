@@ -16,3 +16,18 @@ class UserError(Exception):
 
 class ArgumentError(UserError, ValueError):
     """A command-line value is out of range or does not fit this machine."""
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of `exc` on one line.
+
+    An error re-raised from a torch DataLoader worker carries the worker's traceback
+    ("Caught X in DataLoader worker process 0. Original Traceback ..."): its last line,
+    the original message, is kept. Other multi-line messages are joined with "; ".
+    """
+    text = str(exc)
+    if "Original Traceback" in text:
+        last = [line for line in text.splitlines() if line.strip()][-1]
+        head, _, message = last.partition(": ")
+        text = message if message and " " not in head else last
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())

@@ -4,6 +4,8 @@
     with atomic_path(Path("runs/a/best.pt")) as tmp:   # a hidden sibling, renamed over the target
         torch.save(state, tmp)
     write_text_atomic(Path("info.json"), text)
+    text = json_text(value)                            # JSON with finite numbers only (allow_nan=False)
+    text = read_text(Path("x.toml"), FileError_or_subclass)  # UTF-8 text, or one clear error
 
 A temporary file is a hidden sibling `.<name>.tmp-<pid><suffix>` of its target: a
 crash leaves no file under a final name, and `.*tmp-*` finds what a killed run left.
@@ -45,6 +47,45 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
+
+
+def json_text(value: Any, indent: int | None = 2, sort_keys: bool = False) -> str:
+    """JSON as every file of ours is written: standard numbers only (NaN / Infinity raise ValueError), a final newline."""
+    return json.dumps(value, indent=indent, sort_keys=sort_keys, allow_nan=False) + "\n"
+
+
+def read_text(path: str | os.PathLike, error: type[Exception], what: str) -> str:
+    """A UTF-8 text file; `error` says so when it is binary or another encoding."""
+    data = Path(path).read_bytes()
+    if b"\x00" in data:
+        raise error(f"{what} {str(path)!r} is a binary file, not text; pass the right file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: {exc.reason}); save it as UTF-8") from exc
+
+
+def check_name(name: str | None, flag: str) -> None:
+    """A run or folder name is one path component: it cannot lead outside the folder it names a child of."""
+    from core.errors import ArgumentError
+
+    if name is not None and (not name or name in (".", "..") or any(c in name for c in "/\\\0")):
+        raise ArgumentError(f"{flag} {name!r} must be a single folder name (no '/', not '.' or '..')")
+
+
+def check_writable(folder: str | os.PathLike, flag: str) -> None:
+    """ArgumentError, before any work, when `folder` cannot be made or written: its nearest existing
+    ancestor is a file, read-only, or not writable by this user."""
+    from core.errors import ArgumentError
+
+    path = Path(folder).expanduser().absolute()
+    existing = next(p for p in (path, *path.parents) if p.exists() or p == p.parent)
+    if not existing.is_dir():
+        raise ArgumentError(f"{flag} {str(folder)!r}: {existing} is a file, not a folder; pass a folder path")
+    if os.statvfs(existing).f_flag & os.ST_RDONLY:
+        raise ArgumentError(f"{flag} {str(folder)!r}: {existing} is on a Read-only file system; pass a folder on a writable one")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ArgumentError(f"{flag} {str(folder)!r}: {existing} is read-only or not writable by this user; pass a writable folder")
 
 
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:

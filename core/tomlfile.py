@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import math
 import os
 import tomllib
 from pathlib import Path
 from typing import Any, get_type_hints
+
+from core.files import read_text
 
 
 def read_toml(path: str | os.PathLike, error: type[Exception], what: str, example: str) -> dict[str, Any]:
@@ -24,10 +27,13 @@ def read_toml(path: str | os.PathLike, error: type[Exception], what: str, exampl
     path = Path(path)
     if not path.is_file():
         raise error(f"{what} {str(path)!r} not found; pass an existing file such as {example}")
+    text = read_text(path, error, what)
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{what} {str(path)!r} is not valid TOML: {exc}") from exc
+    except RecursionError as exc:
+        raise error(f"{what} {str(path)!r} nests arrays or tables too deeply to read; flatten it") from exc
 
 
 def build_dataclass(cls: type, data: Any, where: str, error: type[Exception]) -> Any:
@@ -61,6 +67,8 @@ def coerce(value: Any, hint: Any, key: str, error: type[Exception]) -> Any:
             return value
     elif hint is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise _error(error, f"config key {key!r}: value {value!r} is not a finite number", key)
             return float(value)
     elif hint is str:
         if isinstance(value, str):
@@ -82,14 +90,23 @@ def type_name(hint: Any) -> str:
     return hint.__name__
 
 
-def parse_override(text: str, error: type[Exception]) -> tuple[list[str], Any]:
-    """`section.key=value` as (["section", "key"], value); the value is TOML, or a bare string."""
+Override = str | tuple[str, Any]  # "section.key=value" text (the command line), or ("section.key", value) built by code
+
+
+def parse_override(text: Override, error: type[Exception]) -> tuple[list[str], Any]:
+    """`section.key=value` as (["section", "key"], value); the value is TOML, or a bare string.
+
+    A (key, value) pair is taken as it is: code passes paths and names as values, never as TOML text.
+    """
+    if isinstance(text, tuple):
+        key, value = text
+        return key.split("."), value
     if "=" not in text:
         raise error(f"override {text!r} must look like section.key=value (e.g. grid.cols=6)")
     key, raw = text.split("=", 1)
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         value = raw  # bare strings need no quotes on the command line
     return key.strip().split("."), value
 

@@ -21,11 +21,10 @@ from core.files import write_text_atomic
 from datacards.figures import card_figures
 from datacards.images import write_image_mirror
 from datacards.sections import assets_section, made_table, schema_section, splits_section, statistics_section
-from schemas.info import FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, DatasetVersion
+from schemas.info import CARD_FILE, FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, DatasetVersion
 from schemas.tables import IMAGES, SCORES
 
 TEMPLATE = Path(__file__).resolve().parent / "template.md"
-CARD_FILE = "README.md"
 HF_SPLITS = {"train": "train", "val": "validation", "test": "test"}
 TASKS = ["image-classification", "depth-estimation"]
 TAGS = ["active-perception", "face-recognition", "occlusion", "synthetic", "simulation", "mujoco", "drone", "webdataset"]
@@ -101,7 +100,8 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
         "front_matter": yaml.safe_dump(front_matter(version), sort_keys=False, allow_unicode=True, width=120).strip(),
         "pretty_name": f"activeface {info.name} {info.version}",
         "summary": (f"{info.counts['scenes']} simulated scenes, {info.counts['cells']:,} grid cells "
-                    f"({info.counts['detected']:,} with a detected face, one WebDataset sample each)."),
+                    f"({info.counts['detected']:,} with a detected face, one WebDataset sample each)."
+                    + no_train_warning(info)),
         "license_note": info.assets["humans"]["license"].removeprefix("research-only: ").capitalize(),
         "grid_desc": f"{grid['cols']}x{grid['rows']} ({grid['spacing'] * 100:g} cm spacing, {grid['distance']:g} m from the face, aim: {grid['aim']})",
         "made_table": made_table(info),
@@ -117,6 +117,14 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
         "codebase_version": info.codebase_version,
     }
     return Template(TEMPLATE.read_text()).substitute(values)
+
+
+def no_train_warning(info) -> str:
+    """A loud line for a version that cannot train a policy (splits.train_scenes = 0)."""
+    if info.counts.get("scenes_train", 0):
+        return ""
+    return ("\n\n> **WARNING: this version has no train scenes** (`splits.train_scenes = 0`): it serves replay, evaluation "
+            "and labels, but `activeface-train` refuses it. Sweep with train scenes to train a policy.")
 
 
 def write_card(version: DatasetVersion, figures: bool = True, images: bool = True) -> Path:

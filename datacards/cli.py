@@ -13,13 +13,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from core.cli import run
-from schemas.info import IMAGES_DIR, open_version
+from core.cli import ArgumentParser, run
+from core.files import check_writable
+from schemas.info import IMAGES_DIR, check_output, open_version
 from schemas.tables import check_version_tables
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="activeface-card", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="activeface-card", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     card = commands.add_parser("card", help="write the version's README.md (dataset card), figures and images/ mirror")
     card.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
@@ -48,6 +49,7 @@ def execute(args: argparse.Namespace) -> int:
         version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",))
         check_version_tables(version)  # nothing is written into a version with a bad table
         if not args.check:
+            check_writable(version.path, "--data")
             path = write_card(version, figures=not args.no_figures)
             print(f"wrote {path}")
             version = open_version(version.path)
@@ -77,6 +79,7 @@ def execute(args: argparse.Namespace) -> int:
     from datacards.publish import export_version, push_folder, push_preflight
 
     version = open_version(args.data)
+    check_output(args.dist, "--dist")
     token = push_preflight(args.push) if args.push else None  # refuse before writing anything
     folder = export_version(version, Path(args.dist))
     print(f"exported {folder}")

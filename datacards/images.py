@@ -10,22 +10,40 @@ key, score and occlusion of each sample. Training streams the shards, not the mi
 
 from __future__ import annotations
 
-import json
-
 import pyarrow.parquet as pq
 
-from core.files import sha256_file, write_text_atomic
+from core.files import sha256_file, strict_json, write_text_atomic
 from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion
-from schemas.samples import parse_key, read_samples
+from schemas.samples import DEPTH, FACE, ShardError, is_whole, parse_key, read_samples
 from schemas.tables import IMAGES, write_table
 
 ROWS_PER_FILE = 1000
 
 
+def checked_sample(sample: dict, shard) -> dict:
+    """The score row of a sample; ShardError when a member is missing, unreadable or not the format readers decode."""
+    key = sample["__key__"]
+    fix = "rebuild the version (make dataset); `make verify` lists every problem"
+    missing = [m for m in ("json", FACE, DEPTH) if m not in sample]
+    if missing:
+        raise ShardError(f"{shard}: sample {key} lacks {missing[0]}; {fix}")
+    try:
+        row = strict_json(sample["json"].decode("utf-8"))
+    except ValueError as exc:  # UnicodeDecodeError and JSONDecodeError included
+        raise ShardError(f"{shard}: sample {key}.json is unreadable ({exc}); {fix}") from exc
+    if not isinstance(row, dict) or not {"detected", "score", "occlusion"} <= set(row):
+        raise ShardError(f"{shard}: sample {key}.json lacks detected, score or occlusion; {fix}")
+    if not is_whole(FACE, sample[FACE]):
+        raise ShardError(f"{shard}: sample {key}.{FACE} is not a whole JPEG image (the card would mirror bytes no reader decodes); {fix}")
+    if not is_whole(DEPTH, sample[DEPTH]):
+        raise ShardError(f"{shard}: sample {key}.{DEPTH} is not a whole PNG image; {fix}")
+    return row
+
+
 def _rows(version: DatasetVersion, split: str):
     for shard in version.shard_files(split):
         for sample in read_samples(shard):
-            row = json.loads(sample["json"])
+            row = checked_sample(sample, shard)
             if not row["detected"]:  # crops of undetected cells (face.undetected_crops) stay in the shards only
                 continue
             scene_id, gy, gx = parse_key(sample["__key__"])
@@ -46,6 +64,9 @@ def write_image_mirror(version: DatasetVersion, force: bool = False) -> list:
     folder = version.file(IMAGES_DIR)
     if not force and mirror_is_current(version):
         return [version.file(f["path"]) for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
+    for shard in version.shard_files():  # every sample checked before the first file is replaced
+        for sample in read_samples(shard):
+            checked_sample(sample, shard)
     written = []
     for split in SPLITS:
         batch, part = [], 0

@@ -25,8 +25,20 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from core.files import sha256_file, write_text_atomic
-from schemas.info import IMAGES_DIR, INFO_FILE, LABELS_FILE, SCENES_FILE, SCORES_DIR, SHARDS_DIR, DatasetError, DatasetVersion, open_version
+from core.files import json_text, sha256_file, write_text_atomic
+from schemas.info import (
+    CARD_FILE,
+    FIGURES_DIR,
+    IMAGES_DIR,
+    INFO_FILE,
+    LABELS_FILE,
+    SCENES_FILE,
+    SCORES_DIR,
+    SHARDS_DIR,
+    DatasetError,
+    DatasetVersion,
+    open_version,
+)
 from schemas.samples import DEPTH, FACE, MEMBERS, META, decode_depth, decode_face, members, parse_key
 from schemas.tables import IMAGES, LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, TableSpec, label_spec_table
 
@@ -115,11 +127,12 @@ def _check_files(version: DatasetVersion, entries: dict, report: VerifyReport) -
                 rows = "unreadable"
             if rows != entry["rows"]:
                 report.problems.append(f"{rel}: {rows} rows where {INFO_FILE} records {entry['rows']}")
-    present = [SCENES_FILE, LABELS_FILE] + [f"{d}/{p.name}" for d in (SCORES_DIR, SHARDS_DIR, IMAGES_DIR)
-                                             for p in sorted((version.path / d).glob("*")) if p.is_file()]
-    for rel in present:
-        if rel not in entries and (version.path / rel).is_file():
-            report.problems.append(f"{rel}: not listed in {INFO_FILE} files (added or left over after the sweep)")
+    owned = {INFO_FILE, CARD_FILE, STAMP_FILE}  # written by the sweep, `make card` and verify itself, beside the listed files
+    for path in sorted(p for p in version.path.rglob("*") if p.is_file() or p.is_symlink()):
+        rel = str(path.relative_to(version.path))
+        if rel in entries or rel in owned or (rel.startswith(f"{FIGURES_DIR}/") and path.suffix == ".png"):
+            continue
+        report.problems.append(f"{rel}: not listed in {INFO_FILE} files (added or left over after the sweep)")
 
 
 def _read(version: DatasetVersion, rel: str, spec: TableSpec | None, entries: dict, report: VerifyReport) -> pa.Table | None:
@@ -309,7 +322,7 @@ def write_stamp(version: str | os.PathLike, report: VerifyReport) -> Path | None
     info_sha = report.info_sha256 or sha256_file(path / INFO_FILE)
     stamp = {"ok": report.ok, "problems": len(report.problems), "info_sha256": info_sha,
              "verified_at": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")}
-    write_text_atomic(path / STAMP_FILE, json.dumps(stamp, indent=2, sort_keys=True) + "\n")
+    write_text_atomic(path / STAMP_FILE, json_text(stamp, sort_keys=True))
     return path / STAMP_FILE
 
 

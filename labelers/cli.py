@@ -14,14 +14,15 @@ import argparse
 import sys
 import time
 
-from core.cli import run
-from labelers.spec import SpecError, builtin_specs, load_spec
+from core.cli import ArgumentParser, run
+from core.files import check_writable
+from labelers.spec import SpecError, builtin_specs, check_fits_grid, load_spec
 from schemas.info import LABELS_FILE, open_version
 from schemas.tables import check_version_tables
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="activeface-labels", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="activeface-labels", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     parser.add_argument("--method", default=None, help="'all' or a comma list of built-in methods: ds, ir, ss, ec (default: all unless --spec is given)")
     parser.add_argument("--spec", action="append", default=[], metavar="TOML", help="a user-defined label spec file; adds a column named by its `name` (repeatable)")
@@ -35,8 +36,10 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
     chosen = {}
     if method is None and not spec_files:
         method = "all"
-    if method:
+    if method is not None:
         names = list(builtin) if method == "all" else [m.strip() for m in method.split(",") if m.strip()]
+        if not names:
+            raise SpecError(f"--method {method!r} names no method; choose 'all' or from {list(builtin)}")
         for name in names:
             if name not in builtin:
                 raise SpecError(f"unknown method {name!r}; choose 'all' or from {list(builtin)}, or pass --spec FILE for a variant")
@@ -64,6 +67,9 @@ def execute(argv: list[str] | None = None) -> int:
             print(f"labels up to date: {version.path}")
         return 1 if problems else 0
     specs = select_specs(args.method, args.spec)
+    check_writable(version.path, "--data")  # a read-only version is refused before labelling
+    for name, spec in specs.items():
+        check_fits_grid(spec, version.info.grid["cols"], version.info.grid["rows"], f"label spec {name!r}")
     from labelers.store import apply_specs, read_scores
 
     start = time.perf_counter()

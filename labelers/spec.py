@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,11 +94,11 @@ def make_spec(data: dict, source: str) -> LabelSpec:
     if values.get("missing", "skip") not in MISSING:
         raise SpecError(f"{source}: missing {values.get('missing')!r} is invalid; choose one of {list(MISSING)}")
     if "threshold" in values:
-        _check(source, "threshold", values["threshold"], float, lambda v: v >= 0, "a number >= 0")
+        _check(source, "threshold", values["threshold"], float, lambda v: 0 <= v <= 1000, "a finite number in [0, 1000]")
     if "window" in values:
         _check(source, "window", values["window"], int, lambda v: 1 <= v <= 20, "an integer in [1, 20]")
     if "sigma" in values:
-        _check(source, "sigma", values["sigma"], float, lambda v: v > 0, "a number > 0")
+        _check(source, "sigma", values["sigma"], float, lambda v: 0 < v <= 100, "a finite number in (0, 100]")
     if "none_threshold" in values:
         _check(source, "none_threshold", values["none_threshold"], float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
     for key in ("threshold", "sigma", "none_threshold"):
@@ -113,9 +114,16 @@ def make_spec(data: dict, source: str) -> LabelSpec:
 
 
 def _check(source: str, key: str, value, kind: type, ok, allowed: str) -> None:
-    is_kind = isinstance(value, (int, float)) if kind is float else isinstance(value, int)
+    is_kind = isinstance(value, (int, float)) and math.isfinite(value) if kind is float else isinstance(value, int)
     if isinstance(value, bool) or not is_kind or not ok(value):
         raise SpecError(f"{source}: {key} = {value!r} is invalid; must be {allowed}")
+
+
+def check_fits_grid(spec: LabelSpec, cols: int, rows: int, source: str) -> None:
+    """A border must leave interior cells to label on a cols x rows grid."""
+    if 2 * spec.border >= min(cols, rows):
+        raise SpecError(f"{source}: border = {spec.border} leaves no interior cell on this version's {cols}x{rows} grid; "
+                        f"use a border below {(min(cols, rows) + 1) // 2}")
 
 
 def load_spec(path: str | Path) -> LabelSpec:

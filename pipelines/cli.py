@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core.cli import run
+from core.cli import ArgumentParser, run
 from core.engines import ENGINES
 from core.errors import UserError
 
@@ -22,7 +22,7 @@ class OutputError(UserError, OSError):
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="activeface-dataset", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(prog="activeface-dataset", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="configs/default.toml", help="sweep config TOML (default: %(default)s)")
     parser.add_argument("--out", help="output root; the version goes to <out>/<dataset.name>/<version> (default: output.root of the config, 'data')")
     parser.add_argument("--workers", type=int, help="worker processes, one scene each (default: engine.workers of the config)")
@@ -36,19 +36,17 @@ def get_args_parser() -> argparse.ArgumentParser:
 
 def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
-    overrides = list(args.overrides)
-    if args.out is not None:
-        overrides.append(f"output.root={args.out!r}".replace("'", '"'))
-    if args.workers is not None:
-        overrides.append(f"engine.workers={args.workers}")
-    if args.engine is not None:
-        overrides.append(f'engine.kind="{args.engine}"')
-    if args.humans is not None:
-        overrides.append(f"assets.humans={args.humans!r}".replace("'", '"'))
+    overrides: list = list(args.overrides)  # flags become (key, value) pairs: paths stay data, never TOML text
+    for key, value in (("output.root", args.out), ("engine.workers", args.workers), ("engine.kind", args.engine),
+                       ("assets.humans", args.humans)):
+        if value is not None:
+            overrides.append((key, value))
     from pipelines.config import load_config
     from pipelines.dataset import build_dataset
+    from schemas.info import check_output
 
     config = load_config(args.config, overrides)
+    check_output(config.output_root(), "--out (output.root)")
     try:
         path = build_dataset(config, progress=not args.no_progress)
     except OSError as exc:  # disk full, read-only or unwritable output

@@ -21,7 +21,7 @@ from typing import Any
 from core.engines import ENGINES
 from core.env import REPO_ROOT
 from core.errors import UserError
-from core.tomlfile import build_dataclass, parse_override, read_toml
+from core.tomlfile import Override, build_dataclass, parse_override, read_toml
 from pipelines.assets.scenarios import ScenarioError, load_scenario
 from pipelines.face.backends import BACKENDS, RUNTIMES
 from pipelines.face.observe import FACE_BOX_SIZE
@@ -218,51 +218,57 @@ def validate(config: SweepConfig) -> SweepConfig:
     """Check value ranges and choices; raise ConfigError with the key and the fix."""
     c = config
     checks = [
-        ("grid.cols", c.grid.cols >= 1, "a positive integer"),
-        ("grid.rows", c.grid.rows >= 1, "a positive integer"),
-        ("grid.cols", c.grid.cols <= 99, "at most 99 (sample keys hold two digits)"),
-        ("grid.rows", c.grid.rows <= 99, "at most 99 (sample keys hold two digits)"),
-        ("grid.spacing", c.grid.spacing > 0, "> 0 metres"),
-        ("grid.distance", c.grid.distance > 0, "> 0 metres"),
-        ("grid.aim", c.grid.aim in AIMS, f"one of {list(AIMS)}"),
-        ("camera.width", 32 <= c.camera.width <= 4096, "between 32 and 4096 pixels"),
-        ("camera.height", 32 <= c.camera.height <= 4096, "between 32 and 4096 pixels"),
-        ("camera.fovy", 1 <= c.camera.fovy <= 120, "between 1 and 120 degrees"),
-        ("camera.near", 0 < c.camera.near < c.camera.far, "> 0 and below camera.far"),
-        ("camera.window", c.camera.window in WINDOWS, f"one of {list(WINDOWS)}"),
-        ("scene.scale_jitter", 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
-        ("scene.placement_steps", 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
-        ("face.backend", c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
-        ("face.runtime", c.face.runtime in RUNTIMES, f"one of {list(RUNTIMES)}"),
-        ("face.upsample", 0 <= c.face.upsample <= 2, "0, 1 or 2"),
-        ("camera.window_scale", c.camera.window_scale >= 2 * crop_reach(c.face),
-         f">= {2 * crop_reach(c.face):.2f}, so that the window holds the {c.face.crop_height}x{c.face.crop_width} crop "
+        ("grid.cols", lambda: c.grid.cols >= 1, "a positive integer"),
+        ("grid.rows", lambda: c.grid.rows >= 1, "a positive integer"),
+        ("grid.cols", lambda: c.grid.cols <= 99, "at most 99 (sample keys hold two digits)"),
+        ("grid.rows", lambda: c.grid.rows <= 99, "at most 99 (sample keys hold two digits)"),
+        ("dataset.seed", lambda: 0 <= c.dataset.seed < 2**32, "an integer in [0, 2**32)"),
+        ("grid.spacing", lambda: 0 < c.grid.spacing <= 1, "in (0, 1] metres"),
+        ("grid.distance", lambda: 0 < c.grid.distance <= 50, "in (0, 50] metres"),
+        ("grid.aim", lambda: c.grid.aim in AIMS, f"one of {list(AIMS)}"),
+        ("camera.width", lambda: 32 <= c.camera.width <= 4096, "between 32 and 4096 pixels"),
+        ("camera.height", lambda: 32 <= c.camera.height <= 4096, "between 32 and 4096 pixels"),
+        ("camera.fovy", lambda: 1 <= c.camera.fovy <= 120, "between 1 and 120 degrees"),
+        ("camera.far", lambda: 0 < c.camera.far <= 10_000, "in (0, 10000] metres"),
+        ("camera.near", lambda: 0 < c.camera.near < c.camera.far, "> 0 and below camera.far"),
+        ("camera.window", lambda: c.camera.window in WINDOWS, f"one of {list(WINDOWS)}"),
+        ("scene.scale_jitter", lambda: 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
+        ("scene.placement_steps", lambda: 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
+        ("face.backend", lambda: c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
+        ("face.runtime", lambda: c.face.runtime in RUNTIMES, f"one of {list(RUNTIMES)}"),
+        ("face.upsample", lambda: 0 <= c.face.upsample <= 2, "0, 1 or 2"),
+        ("camera.window_scale", lambda: c.camera.window_scale >= 2 * crop_reach(c.face),
+         lambda: f">= {2 * crop_reach(c.face):.2f}, so that the window holds the {c.face.crop_height}x{c.face.crop_width} crop "
          f"with face.crop_margin {c.face.crop_margin} (or lower the margin)"),
-        ("camera.window_scale", window_pixels(c) <= min(c.camera.width, c.camera.height),
-         f"small enough that the window ({window_pixels(c):.0f} px for a {FACE_HEIGHT_MAX} m face at "
+        ("camera.window_scale", lambda: window_pixels(c) <= min(c.camera.width, c.camera.height),
+         lambda: f"small enough that the window ({window_pixels(c):.0f} px for a {FACE_HEIGHT_MAX} m face at "
          f"{min(c.grid.distance, c.gallery.distance)} m) fits the {c.camera.width}x{c.camera.height} frame"),
-        ("face.roi_scale", 1.6 <= c.face.roi_scale <= c.camera.window_scale,
+        ("face.roi_scale", lambda: 1.6 <= c.face.roi_scale <= c.camera.window_scale,
          f"between 1.6 (the detector box reaches 0.71 face heights) and camera.window_scale {c.camera.window_scale}"),
-        ("face.crop_height", 16 <= c.face.crop_height <= 1024, "between 16 and 1024"),
-        ("face.crop_width", 16 <= c.face.crop_width <= 1024, "between 16 and 1024"),
-        ("face.crop_margin", 0 <= c.face.crop_margin <= 1, "in [0, 1]"),
-        ("face.jpeg_quality", 1 <= c.face.jpeg_quality <= 100, "between 1 and 100"),
-        ("splits.train_scenes", c.splits.train_scenes >= 0, ">= 0"),
-        ("splits.val_scenes", c.splits.val_scenes >= 0, ">= 0"),
-        ("splits.test_scenes", c.splits.test_scenes >= 0, ">= 0"),
-        ("splits", c.splits.train_scenes + c.splits.val_scenes + c.splits.test_scenes > 0, "at least one scene in some split"),
-        ("splits.val_humans", c.splits.val_humans >= 1, ">= 1"),
-        ("splits.val_objects", c.splits.val_objects >= 1, ">= 1"),
-        ("splits.duplicate_distance", c.splits.duplicate_distance >= 0, ">= 0"),
-        ("output.shard_max_count", c.output.shard_max_count >= 1, ">= 1"),
-        ("output.shard_max_bytes", c.output.shard_max_bytes >= 1_000_000, ">= 1000000"),
-        ("engine.kind", c.engine.kind in ENGINES, f"one of {list(ENGINES)}"),
-        ("engine.workers", 1 <= c.engine.workers <= 256, "between 1 and 256"),
-        ("dataset.name", c.dataset.name.replace("-", "").replace("_", "").isalnum(), "letters, digits, '-' and '_'"),
-        ("dataset.version", _is_semver(c.dataset.version), "a semantic version like 1.0.0"),
+        ("face.crop_height", lambda: 16 <= c.face.crop_height <= 1024, "between 16 and 1024"),
+        ("face.crop_width", lambda: 16 <= c.face.crop_width <= 1024, "between 16 and 1024"),
+        ("face.crop_margin", lambda: 0 <= c.face.crop_margin <= 1, "in [0, 1]"),
+        ("face.jpeg_quality", lambda: 1 <= c.face.jpeg_quality <= 100, "between 1 and 100"),
+        ("splits.train_scenes", lambda: c.splits.train_scenes >= 0, ">= 0"),
+        ("splits.val_scenes", lambda: c.splits.val_scenes >= 0, ">= 0"),
+        ("splits.test_scenes", lambda: c.splits.test_scenes >= 0, ">= 0"),
+        ("splits", lambda: c.splits.train_scenes + c.splits.val_scenes + c.splits.test_scenes > 0, "at least one scene in some split"),
+        ("splits.val_humans", lambda: c.splits.val_humans >= 1, ">= 1"),
+        ("splits.val_objects", lambda: c.splits.val_objects >= 1, ">= 1"),
+        ("splits.duplicate_distance", lambda: 0 <= c.splits.duplicate_distance <= 2, "in [0, 2]"),
+        ("gallery.distance", lambda: 0 < c.gallery.distance <= 50, "in (0, 50] metres"),
+        ("gallery.elevation", lambda: 0 <= c.gallery.elevation <= 80, "in [0, 80] degrees"),
+        ("gallery.azimuth", lambda: 0 <= c.gallery.azimuth <= 80, "in [0, 80] degrees"),
+        ("output.shard_max_count", lambda: c.output.shard_max_count >= 1, ">= 1"),
+        ("output.shard_max_bytes", lambda: c.output.shard_max_bytes >= 1_000_000, ">= 1000000"),
+        ("engine.kind", lambda: c.engine.kind in ENGINES, f"one of {list(ENGINES)}"),
+        ("engine.workers", lambda: 1 <= c.engine.workers <= 256, "between 1 and 256"),
+        ("dataset.name", lambda: c.dataset.name.replace("-", "").replace("_", "").isalnum(), "letters, digits, '-' and '_'"),
+        ("dataset.version", lambda: _is_semver(c.dataset.version), "a semantic version like 1.0.0"),
     ]
-    for key, ok, allowed in checks:
-        if not ok:
+    for key, ok, allowed in checks:  # in order, each check only once those before it hold
+        if not ok():
+            allowed = allowed() if callable(allowed) else allowed
             raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}", key)
     try:
         pack = config.scenario_pack()
@@ -285,7 +291,7 @@ def _lookup(config: SweepConfig, key: str) -> Any:
     return dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
 
 
-def config_from_dict(data: dict[str, Any], overrides: list[str] | None = None) -> SweepConfig:
+def config_from_dict(data: dict[str, Any], overrides: list[Override] | None = None) -> SweepConfig:
     """A config stored as a dict (e.g. info.json's `config`), with overrides, validated."""
     data = copy.deepcopy(data)
     for text in overrides or []:
@@ -299,7 +305,7 @@ def config_from_dict(data: dict[str, Any], overrides: list[str] | None = None) -
     return validate(build_dataclass(SweepConfig, data, "", ConfigError))
 
 
-def load_config(path: str | os.PathLike | None = None, overrides: list[str] | None = None) -> SweepConfig:
+def load_config(path: str | os.PathLike | None = None, overrides: list[Override] | None = None) -> SweepConfig:
     """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
     data: dict[str, Any] = {}
     if path is None:
@@ -308,6 +314,6 @@ def load_config(path: str | os.PathLike | None = None, overrides: list[str] | No
     try:
         return config_from_dict(data, overrides)
     except ConfigError as exc:  # name the file, unless the bad value came from an override
-        if exc.key is not None and exc.key in {o.split("=", 1)[0].strip() for o in overrides or []}:
+        if exc.key is not None and exc.key in {".".join(parse_override(o, ConfigError)[0]).strip() for o in overrides or []}:
             raise
         raise ConfigError(f"{path}: {exc}", exc.key) from exc

@@ -12,20 +12,23 @@ folder holds `.in_progress.json` and readers refuse it; rerunning resumes it.
 from __future__ import annotations
 
 import datetime as dt
+import fcntl
 import hashlib
 import json
 import os
 import shutil
 import subprocess
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from core.files import sha256_file, write_text_atomic
+from core.files import json_text, sha256_file, write_text_atomic
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.pool import load_pool, pool_hash
 from pipelines.assets.scenarios import scenario_objects
@@ -39,7 +42,17 @@ from pipelines.sim.grid import cell_offsets
 from pipelines.sweep import plan_scenes
 from pipelines.writers import finalize_tables, finished_scenes
 from schemas.failpoints import hit
-from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, SCENES_FILE, SCORES_DIR, WORK_DIR, DatasetInfo, open_version
+from schemas.info import (
+    CODEBASE_VERSION,
+    IN_PROGRESS_FILE,
+    INFO_FILE,
+    SCENES_FILE,
+    SCORES_DIR,
+    WORK_DIR,
+    DatasetError,
+    DatasetInfo,
+    open_version,
+)
 from schemas.samples import sample_count
 from schemas.tables import SCENES, SCORES, read_table
 
@@ -113,10 +126,36 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         gallery = render_gallery(inputs.pack, config, bar, backend)
 
     # every input has been read (a bad human pack fails above), so the version folder starts here
+    fresh = not version_dir.exists()
     version_dir.mkdir(parents=True, exist_ok=True)
+    with sweep_lock(version_dir):
+        try:
+            return _sweep(config, inputs, version_dir, gallery, backend, progress, log)
+        except BaseException:
+            if fresh and not finished_scenes(version_dir):  # a sweep refused or stopped before its first scene leaves nothing
+                shutil.rmtree(version_dir, ignore_errors=True)
+            raise
+
+
+@contextmanager
+def sweep_lock(version_dir: Path) -> Iterator[None]:
+    """One sweep per version folder: a second one into the same --out is refused, not interleaved."""
+    fd = os.open(version_dir, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as exc:
+            raise DatasetError(f"{version_dir}: another sweep is writing this version right now; wait for it to finish "
+                               "(its last line names the version) or stop it, then rerun") from exc
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the lock
+
+
+def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, backend, progress: bool, log) -> Path:
     marker = version_dir / IN_PROGRESS_FILE
     if not marker.exists():
-        write_text_atomic(marker, json.dumps({"config": config.to_dict(), "started_at": _now()}, indent=2, sort_keys=True))
+        write_text_atomic(marker, json_text({"config": config.to_dict(), "started_at": _now()}, sort_keys=True))
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     plans = plan_scenes(config)
     done = finished_scenes(version_dir)

@@ -11,16 +11,16 @@ in MuJoCo on its own (`pipelines.sim.scene.compile_occluder`) to enter the pool.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import zipfile
 from pathlib import Path
 
-from core.cli import run
+from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import sha256_file
 from pipelines.assets.pool import CATALOG, load_pool, pool_complete, pool_hash, write_pool
+from schemas.info import check_output
 
 
 def build_pool(pool_dir: Path, *, seed: int = 0, progress: bool = True) -> Path:
@@ -73,7 +73,7 @@ def build_pool(pool_dir: Path, *, seed: int = 0, progress: bool = True) -> Path:
 
 
 def execute(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="activeface-assets",
         description="Build the occluder pool: meshes from the pybullet, robosuite and metaworld wheels "
                     "(downloaded with pip, never installed) plus procedural shapes, as catalog.json + "
@@ -86,6 +86,7 @@ def execute(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seed < 0:
         raise ArgumentError(f"--seed {args.seed} is out of range; must be >= 0")
+    check_output(args.out, "--out")
     path = build_pool(args.out, seed=args.seed, progress=not args.quiet)
     objects = load_pool(args.out)
     counts: dict[str, int] = {}

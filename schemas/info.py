@@ -10,14 +10,13 @@ Path templates live here as constants so that no stage spells a file name twice.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from core.errors import UserError
-from core.files import strict_json
+from core.files import check_writable, json_text, read_text, strict_json
 
 CODEBASE_VERSION = "v1.0"  # bump when a table or file contract changes incompatibly
 
@@ -32,6 +31,7 @@ LABELS_FILE = "labels.parquet"
 IMAGES_DIR = "images"
 IMAGES_FILE = "images/{split}-{part:05d}.parquet"  # Parquet mirror of the shards, for `datasets`
 FIGURES_DIR = "figures"
+CARD_FILE = "README.md"  # the dataset card (`make card`)
 WORK_DIR = ".work"  # per-scene outputs of an unfinished sweep
 SPLITS = ("train", "val", "test")
 
@@ -60,7 +60,7 @@ class DatasetInfo:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True) + "\n"
+        return json_text(dataclasses.asdict(self), sort_keys=True)  # allow_nan=False: a reader's strict_json accepts it
 
     @classmethod
     def from_json(cls, text: str, source: str) -> "DatasetInfo":
@@ -159,7 +159,7 @@ def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tu
     info_path = path / INFO_FILE
     if not info_path.is_file():
         raise DatasetError(f"{path}: no {INFO_FILE}; this is not a finished dataset version (run `make dataset`)")
-    version = DatasetVersion(path=path, info=DatasetInfo.from_json(info_path.read_text(), str(info_path)))
+    version = DatasetVersion(path=path, info=DatasetInfo.from_json(read_text(info_path, DatasetError, "version file"), str(info_path)))
     if check_files:
         for entry in version.info.files:
             if entry["path"].startswith(rewrites):
@@ -172,6 +172,30 @@ def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tu
             if size != entry["bytes"]:
                 raise DatasetError(f"{file}: {size} bytes, {INFO_FILE} records {entry['bytes']}; truncated or changed: {fix}")
     return version
+
+
+def enclosing_version(path: str | os.PathLike) -> Path | None:
+    """The dataset version folder (finished or not) that `path` is or lies inside, or None."""
+    path = Path(path).expanduser().resolve()
+    for folder in (path, *path.parents):
+        if (folder / INFO_FILE).is_file() or (folder / IN_PROGRESS_FILE).is_file():
+            return folder
+    return None
+
+
+def refuse_inside_version(path: str | os.PathLike, flag: str) -> None:
+    """DatasetError when an output folder is, or lies inside, a dataset version: only the sweep, `make labels`
+    and `make card` write there, each its own files."""
+    version = enclosing_version(path)
+    if version is not None:
+        raise DatasetError(f"{flag} {str(path)!r} lies inside the dataset version {version}; nothing but make dataset, "
+                           "labels and card writes there: pass a folder outside it")
+
+
+def check_output(path: str | os.PathLike, flag: str) -> None:
+    """An output folder is outside every dataset version and writable (refused before any work)."""
+    refuse_inside_version(path, flag)
+    check_writable(path, flag)
 
 
 def _remake(relative: str) -> str:

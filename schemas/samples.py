@@ -83,7 +83,7 @@ def decode_face(data: bytes) -> np.ndarray:
     """(H, W, 3) uint8 RGB of face.jpg bytes; ValueError if they are not an image."""
     import cv2
 
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if _whole(FACE, data) else None
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if is_whole(FACE, data) else None
     if bgr is None:  # OpenCV decodes a truncated JPEG without complaint: the end marker is checked first
         raise ValueError(f"{FACE} is not a whole JPEG")
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
@@ -93,13 +93,14 @@ def decode_depth(data: bytes) -> np.ndarray:
     """(H, W) uint16 millimetres of depth.png bytes; ValueError if they are not a 16-bit image."""
     import cv2
 
-    depth = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if _whole(DEPTH, data) else None
+    depth = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if is_whole(DEPTH, data) else None
     if depth is None or depth.dtype != np.uint16 or depth.ndim != 2:
         raise ValueError(f"{DEPTH} is not a valid 16-bit PNG")
     return depth
 
 
-def _whole(member: str, data: bytes) -> bool:
+def is_whole(member: str, data: bytes) -> bool:
+    """`data` starts and ends with the signature of its member's format (face.jpg: JPEG, depth.png: PNG)."""
     head, tail = SIGNATURES[member]
     return len(data) >= len(head) + len(tail) and data.startswith(head) and data.endswith(tail)
 

@@ -107,7 +107,7 @@ def policy_kwargs(tmp_path_factory):
     args = ModelArgs(backbone="mobilenet_v3_small", depth=False)
     path = tmp_path_factory.mktemp("policy") / "best.pt"
     torch.save({"model": HydraNet(args).state_dict(), "model_args": args.to_dict(), "label_column": "ec",
-                "config": {"input_size": [80, 64], "data": None}}, path)
+                "config": {"input_size": [80, 64], "data": None}, "dataset_version": "v0"}, path)
     return {"model": {"checkpoint": str(path)}}
 
 

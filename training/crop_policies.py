@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from training.checkpoint import load_policy_model
 from training.data import SIZE, decode_crops, load_crops
-from training.model import HydraNet, ModelArgs
 from training.moves import Context, axis_moves
 from training.parallax import ParallaxRule
 
@@ -29,9 +29,7 @@ class ModelPolicy:
 
     def __init__(self, checkpoint: str, soft: bool = False, none_threshold: float = 0.0, device: str = "cpu",
                  acts_when_lost: bool = False):
-        state = torch.load(checkpoint, map_location=device, weights_only=False)
-        model = HydraNet(ModelArgs(**{**state["model_args"], "pretrained": False})).to(device).eval()
-        model.load_state_dict(state["model"])
+        model, state = load_policy_model(checkpoint, device)  # plain data only: a checkpoint cannot run code
         self._bind(model, tuple(state["config"].get("input_size") or SIZE), none_threshold if soft else 0.0, device)
         self.label_column = state["label_column"]
         self.acts_when_lost = acts_when_lost

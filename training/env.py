@@ -29,6 +29,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -55,8 +57,12 @@ class ActiveFaceEnv(gym.Env):
                                      ("render_mode", render_mode, (None, *self.metadata["render_modes"]))):
             if value not in allowed:
                 raise ArgumentError(f"ActiveFaceEnv {name}={value!r}; choose one of {list(allowed)}")
-        if steps < 1 or not 0 <= max_redraws <= 1000:
-            raise ArgumentError(f"ActiveFaceEnv steps={steps}, max_redraws={max_redraws}: need steps >= 1 and 0 <= max_redraws <= 1000")
+        if not (_is_int(steps) and 1 <= steps <= 1000 and _is_int(max_redraws) and 0 <= max_redraws <= 1000):
+            raise ArgumentError(f"ActiveFaceEnv steps={steps!r}, max_redraws={max_redraws!r}: need integers, "
+                                "1 <= steps <= 1000 and 0 <= max_redraws <= 1000")
+        if step_size is not None and not (isinstance(step_size, (int, float)) and not isinstance(step_size, bool)
+                                          and math.isfinite(step_size) and 0 < step_size <= 1):
+            raise ArgumentError(f"ActiveFaceEnv step_size={step_size!r}: must be a finite number of metres in (0, 1], or None for the grid spacing")
         version = open_version(data)
         config, gallery, pools = val_world(version.info, scenario)
         self.setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=(), steps=steps,
@@ -91,9 +97,13 @@ class ActiveFaceEnv(gym.Env):
 
     def step(self, action):
         if self._view is None:
-            raise RuntimeError("call reset() before step()")
-        if not self.action_space.contains(np.asarray(action) if self.actions == "multi" else action):
-            raise ArgumentError(f"action {action!r} is not in {self.action_space}")
+            raise ArgumentError("ActiveFaceEnv.step() before reset(): call reset() first")
+        if self._step >= self.steps:
+            raise ArgumentError(f"ActiveFaceEnv.step() after the episode was truncated ({self.steps} steps): call reset() first")
+        array = np.asarray(action)
+        if array.dtype == bool or not np.issubdtype(array.dtype, np.integer) or not self.action_space.contains(
+                array if self.actions == "multi" else action):
+            raise ArgumentError(f"action {action!r} is not in {self.action_space} (integer actions only)")
         dh, dv = self.move(action)
         before = self._view(*self._position)["true_score"]
         self._position = (self._position[0] + dh, self._position[1] + dv)
@@ -141,6 +151,10 @@ class ActiveFaceEnv(gym.Env):
         return {"true_score": row["true_score"], "score": row["score"], "correct": row["correct"], "detected": row["detected"],
                 "offset_h": row["offset_h"], "offset_v": row["offset_v"], "step": self._step, "start_redraws": self._redraws,
                 "human_id": self._staged.human.human_id}
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 gym.register(id=ENV_ID, entry_point="training.env:ActiveFaceEnv")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from core.cli import run
+from core.cli import ArgumentParser, run
 from core.engines import ENGINES
 from training.policies import POLICIES
 
@@ -22,7 +22,7 @@ START_MODES = ("center", "random", "any")  # what training.episodes implements (
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="activeface-eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="activeface-eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", help="a train.py checkpoint (best.pt); needed for the 'model' policy")
     p.add_argument("--data", help="dataset version (default: the one the checkpoint was trained on)")
     p.add_argument("--episodes", type=int, default=500, help="(default: %(default)s)")

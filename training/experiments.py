@@ -19,8 +19,9 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from core.cli import run
-from core.errors import UserError
+from core.cli import ArgumentParser, run
+from core.errors import ArgumentError, UserError
+from core.files import json_text, write_text_atomic
 from training import evaluate, replay, train
 from training.recipe import RECIPES, stage
 
@@ -32,7 +33,7 @@ THESIS = {  # THESIS.md section 6: final verification score (%) after 10 steps, 
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="activeface-experiments", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="activeface-experiments", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     p.add_argument("--labels", default=",".join(METHODS), help="comma list of label columns (default: %(default)s)")
     p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="training recipe (default: %(default)s)")
@@ -143,15 +144,45 @@ def write_results(args, recipe, results: list[dict], baselines: dict | None, out
                             for n, b in baselines.items()) + "."]
     lines += ["", "The thesis column is ref's number: 500 episodes, 15 cm moves in 1 cm steps, episodes that lost the face "
               "dropped, a GPU-trained EfficientNet-B0 at 160x128 on its own data; it is not measured on the same episodes."]
-    (out / "results.md").write_text("\n".join(lines) + "\n")
-    (out / "results.json").write_text(json.dumps({"data": args.data, "recipe": args.recipe, "max_steps": args.max_steps,
-                                                  "episodes": args.episodes, "baselines": baselines, "results": results}, indent=2) + "\n")
+    write_text_atomic(out / "results.md", "\n".join(lines) + "\n")
+    write_text_atomic(out / "results.json", json_text({"data": args.data, "recipe": args.recipe, "max_steps": args.max_steps,
+                                                       "episodes": args.episodes, "baselines": baselines, "results": results}))
+
+
+def check_args(args) -> list[str]:
+    """Every argument checked before the first stage writes; the label columns to train."""
+    from schemas.info import check_output, open_version
+    from training.backbones import BACKBONES
+    from training.train import DEVICE
+
+    rules = [("--max-steps", args.max_steps, 1 <= args.max_steps <= 10**7, "between 1 and 10000000"),
+             ("--batch-size", args.batch_size, args.batch_size is None or 1 <= args.batch_size <= 4096, "between 1 and 4096"),
+             ("--episodes", args.episodes, 0 <= args.episodes <= 10**6, "between 0 and 1000000"),
+             ("--steps", args.steps, 1 <= args.steps <= 1000, "between 1 and 1000"),
+             ("--eval-workers", args.eval_workers, 1 <= args.eval_workers <= 256, "between 1 and 256"),
+             ("--seed", args.seed, args.seed >= 0, ">= 0"),
+             ("--device", args.device, DEVICE.fullmatch(args.device) is not None, "auto, cpu, cuda or cuda:N"),
+             ("--backbone", args.backbone, args.backbone is None or args.backbone in BACKBONES, f"one of {sorted(BACKBONES)}")]
+    for flag, value, ok, allowed in rules:
+        if not ok:
+            raise ArgumentError(f"{flag} {value!r} is out of range; must be {allowed}")
+    columns = [m.strip() for m in args.labels.split(",") if m.strip()]
+    if not columns:
+        raise ArgumentError(f"--labels {args.labels!r} names no label column; e.g. --labels {','.join(METHODS)}")
+    check_output(args.out, "--out")
+    version = open_version(args.data)
+    unknown = [c for c in columns if c not in version.info.labels]
+    if unknown:
+        raise ArgumentError(f"--labels: {version.path} has no label column {unknown[0]!r} (it has {sorted(version.info.labels)}); "
+                            "run `make labels METHOD=all` or pick another")
+    return columns
 
 
 def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
     recipe = RECIPES[args.recipe]
-    recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v})
+    recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v is not None})
+    columns = check_args(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     baselines = None
@@ -168,7 +199,7 @@ def execute(argv: list[str] | None = None) -> int:
     replayed = detected(out / "replay-baselines" / "summary.json")
     replayed["agreement"] = json.loads((out / "replay-baselines" / "summary.json").read_text())["agreement"]["parallax"]
     results = [run_config(args, recipe, labels, depth, out, baselines, replayed)
-               for labels in [m.strip() for m in args.labels.split(",") if m.strip()] for depth in (True, False)]
+               for labels in columns for depth in (True, False)]
     write_results(args, recipe, results, baselines, out)
     print((out / "results.md").read_text())
     print(f"wrote {out / 'results.md'}")

@@ -9,16 +9,17 @@ flown on a local or Ray engine, written as tables.
 from __future__ import annotations
 
 import argparse
-import json
+import math
 from pathlib import Path
 
 from tqdm import tqdm
 
 from core.engines import ENGINES
 from core.errors import ArgumentError
-from schemas.info import open_version
+from core.files import json_text, write_text_atomic
+from schemas.info import check_output, open_version
 from schemas.tables import EPISODES, write_table
-from training.checkpoint import load_checkpoint
+from training.checkpoint import load_checkpoint, load_policy_model
 from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
 from training.eval_report import summarise, write_results
 from training.moves import none_threshold_of
@@ -33,13 +34,21 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     for name in policies:  # fail here, not in a worker: your own policies must import and have decide()
         if ":" in name:
             make_policy(name)
-    if args.episodes < 1 or args.steps < 1 or args.workers < 1:
-        raise ArgumentError("--episodes, --steps and --workers must be >= 1")
+    if not (1 <= args.episodes <= 10**6 and 1 <= args.steps <= 1000 and 1 <= args.workers <= 256):
+        raise ArgumentError("--episodes (1 to 1000000), --steps (1 to 1000) and --workers (1 to 256) are out of range")
+    if args.seed < 0:
+        raise ArgumentError(f"--seed {args.seed} must be >= 0")
+    if args.step_size is not None and not (math.isfinite(args.step_size) and 0 < args.step_size <= 1):
+        raise ArgumentError(f"--step-size {args.step_size} must be a finite number of metres in (0, 1]")
+    if args.out is not None:
+        check_output(args.out, "--out")
     if not 0 <= args.redraws <= 1000:
         raise ArgumentError(f"--redraws {args.redraws} is out of range; must be between 0 and 1000")
     state = load_checkpoint(Path(args.checkpoint)) if args.checkpoint else None
     if "model" in policies and state is None:
         raise ArgumentError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
+    if "model" in policies:
+        load_policy_model(args.checkpoint)  # weights that do not fit are refused here, not in a worker
     data = args.data or (state["config"]["data"] if state else None)
     if data is None:
         raise ArgumentError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
@@ -62,6 +71,7 @@ def evaluate(args: argparse.Namespace) -> int:
     scenario = setup.config.scenario_pack().name
     run = Path(args.checkpoint).parent.name if args.checkpoint else "baselines"
     out = Path(args.out or f"runs/eval/{scenario}-{run}")
+    check_output(out, "--out")
     out.mkdir(parents=True, exist_ok=True)
     plans = [EpisodePlan(i, episode_seed(args.seed, i)) for i in range(args.episodes)]
     rows: list[dict] = []
@@ -78,7 +88,7 @@ def evaluate(args: argparse.Namespace) -> int:
     write_table(table, out / "episodes.parquet", EPISODES)
     summary = {**meta, "scenario": scenario, "start": args.start, "max_redraws": setup.max_redraws if args.start != "any" else 0,
                "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(out / "summary.json", json_text(summary))
     write_results(summary, out, f"closed loop, scenario {scenario}, start {args.start}, {meta['dataset']}")
     print((out / "results.md").read_text())
     print(f"wrote {out}")

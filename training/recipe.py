@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from core.cli import run
+from core.cli import ArgumentParser, run
 from core.errors import UserError
+from core.files import check_name, json_text, write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ class RecipeError(UserError, ValueError):
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="activeface-policy", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="activeface-policy", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="(default: %(default)s)")
     p.add_argument("--config", default="configs/policy.toml", help="dataset config to sweep if missing (default: %(default)s)")
     p.add_argument("--out", default="data", help="dataset root (default: %(default)s)")
@@ -91,16 +93,31 @@ def run_stage(name: str, cost: dict, call) -> None:
         raise RecipeError(f"stage {name!r} failed (exit {code}); fix what it printed and rerun `make policy` (done stages are kept)")
 
 
+def check_args(args) -> None:
+    """Every argument checked before the first stage writes."""
+    from schemas.info import check_output
+
+    check_name(args.name, "--name")
+    if args.labels is not None and not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", args.labels):
+        raise RecipeError(f"--labels {args.labels!r} is not a label column name (e.g. ec)")
+    for flag, value, low, high in (("--epochs", args.epochs, 1, 10**5), ("--episodes", args.episodes, 1, 10**6)):
+        if value is not None and not low <= value <= high:
+            raise RecipeError(f"{flag} {value} is out of range; must be between {low} and {high}")
+    check_output(args.runs, "--runs")
+    check_output(args.out, "--out")
+
+
 def execute(argv: list[str] | None = None) -> int:
     args = get_args_parser().parse_args(argv)
     recipe = RECIPES[args.recipe]
-    recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes)) if v})
+    recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes))
+                                if v is not None})
+    check_args(args)
     from pipelines.config import load_config
 
     config = load_config(args.config)
     version_dir = Path(args.out) / config.dataset.name / "latest"
-    run_dir = Path(args.runs) / args.name
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = Path(args.runs) / args.name  # the train stage makes it
     cost: dict[str, float] = {}
     if not (version_dir / "info.json").is_file():
         from pipelines.cli import execute as sweep
@@ -129,8 +146,8 @@ def execute(argv: list[str] | None = None) -> int:
                                                       "--no-progress"]))
     previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
     stages = {**previous.get("stages", {}), **cost}
-    (run_dir / "cost.json").write_text(json.dumps({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
-                                                   "total_seconds": round(sum(stages.values()), 1)}, indent=2) + "\n")
+    write_text_atomic(run_dir / "cost.json", json_text({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
+                                                       "total_seconds": round(sum(stages.values()), 1)}))
     print(f"policy: {run_dir} ({', '.join(f'{k} {v:.0f} s' for k, v in cost.items())})")
     return 0
 

@@ -23,7 +23,6 @@ Writes <out>/replay.parquet (one row per policy, walk and step), summary.json, r
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -31,8 +30,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from core.cli import run
-from schemas.info import DatasetVersion, open_version
+from core.cli import ArgumentParser, run
+from core.files import json_text, write_text_atomic
+from schemas.info import SPLITS, DatasetVersion, check_output, open_version
 from schemas.tables import REPLAY, write_table
 from training.replay_report import replay_table, results_markdown, summarise
 from training.walks import (
@@ -92,12 +92,11 @@ def model_moves(version: DatasetVersion, grids: Grids, policy, workers: int = 0,
 
 
 def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers: int = 0, progress: bool = True) -> TablePolicy:
-    import torch
-
+    from training.checkpoint import load_checkpoint
     from training.crop_policies import ModelPolicy
     from training.moves import none_threshold_of
 
-    column = torch.load(checkpoint, map_location="cpu", weights_only=False)["label_column"]
+    column = load_checkpoint(checkpoint)["label_column"]
     spec = version.info.labels.get(column, {}).get("spec", {})
     threshold = none_threshold_of(spec)
     policy = ModelPolicy(checkpoint, soft=threshold > 0, none_threshold=threshold, acts_when_lost=bool(spec.get("label_undetected")))
@@ -173,7 +172,7 @@ def replay(version: DatasetVersion, names: list[str], steps: int = 10, checkpoin
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="activeface-replay", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="activeface-replay", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", help="dataset version (default: the checkpoint's)")
     p.add_argument("--checkpoint", help="a train.py checkpoint for the 'model' policy")
     p.add_argument("--policies", default=None,
@@ -188,29 +187,33 @@ def get_args_parser() -> argparse.ArgumentParser:
 
 
 def execute(args: argparse.Namespace) -> int:
-    if args.steps < 1 or not 0 <= args.workers <= 64:
-        raise ReplayError("--steps must be >= 1 and --workers between 0 and 64")
-    if args.checkpoint and not Path(args.checkpoint).is_file():
-        raise ReplayError(f"{args.checkpoint}: no checkpoint there; train one with `python training/train.py` or fix the path")
+    if not 1 <= args.steps <= 1000 or not 0 <= args.workers <= 64 or args.seed < 0:
+        raise ReplayError("--steps must be between 1 and 1000, --workers between 0 and 64 and --seed >= 0")
+    if args.split not in SPLITS:
+        raise ReplayError(f"--split {args.split!r}: choose one of {list(SPLITS)}")
+    out = Path(args.out or f"runs/replay/{Path(args.checkpoint).parent.name if args.checkpoint else 'baselines'}")
+    check_output(out, "--out")
     data = args.data
-    if data is None and args.checkpoint:
-        import torch
+    if args.checkpoint:
+        from training.checkpoint import load_checkpoint
 
-        data = torch.load(args.checkpoint, map_location="cpu", weights_only=False)["config"]["data"]
+        state = load_checkpoint(args.checkpoint)  # refuses unsafe and foreign files before anything runs
+        data = data or state["config"].get("data")
     if data is None:
         raise ReplayError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
     version = open_version(data)
     names = args.policies.split(",") if args.policies else ["stay", "random", "grid-oracle", "labels:all", "parallax"] + (["model"] if args.checkpoint else [])
     names = [n.strip() for n in names if n.strip()]
+    if not names:
+        raise ReplayError(f"--policies {args.policies!r} names no policy; e.g. --policies stay,grid-oracle,parallax")
     start = time.perf_counter()
     summary, table, meta = replay(version, names, args.steps, args.checkpoint, args.split, args.seed, args.workers,
                                   not args.no_progress)
     meta["seconds"] = round(time.perf_counter() - start, 2)
-    out = Path(args.out or f"runs/replay/{Path(args.checkpoint).parent.name if args.checkpoint else 'baselines'}")
     out.mkdir(parents=True, exist_ok=True)
     write_table(table, out / "replay.parquet", REPLAY)
-    (out / "summary.json").write_text(json.dumps({**meta, "results": summary}, indent=2) + "\n")
-    (out / "results.md").write_text(results_markdown(summary, meta))
+    write_text_atomic(out / "summary.json", json_text({**meta, "results": summary}))
+    write_text_atomic(out / "results.md", results_markdown(summary, meta))
     print((out / "results.md").read_text())
     print(f"wrote {out} in {meta['seconds']} s")
     return 0

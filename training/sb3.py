@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.cli import run
+from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from schemas.samples import decode_depth, decode_face
 from training.moves import MOVES
@@ -41,16 +41,13 @@ def small(face: np.ndarray, depth: np.ndarray, detected: int) -> dict:
 
 def small_env(data: str, steps: int, seed: int = 0):
     import gymnasium as gym
-    from gymnasium import spaces
 
     from training.env import ActiveFaceEnv
 
     class Small(gym.ObservationWrapper):
         def __init__(self, env):
             super().__init__(env)
-            self.observation_space = spaces.Dict({"face": spaces.Box(0, 255, (*FACE_SIZE, 3), np.uint8),
-                                                  "depth": spaces.Box(0.0, 1.0, DEPTH_SIZE, np.float32),
-                                                  "detected": spaces.Box(0.0, 1.0, (1,), np.float32)})
+            self.observation_space = agent_spaces()[0]
 
         def observation(self, obs):
             return small(obs["face"], obs["depth"], obs["detected"])
@@ -58,30 +55,62 @@ def small_env(data: str, steps: int, seed: int = 0):
     return Small(ActiveFaceEnv(data, steps=steps))
 
 
+def agent_spaces():
+    """(observation space, action space) the agent is trained and flown with (`small_env`)."""
+    from gymnasium import spaces
+
+    observation = spaces.Dict({"face": spaces.Box(0, 255, (*FACE_SIZE, 3), np.uint8),
+                               "depth": spaces.Box(0.0, 1.0, DEPTH_SIZE, np.float32),
+                               "detected": spaces.Box(0.0, 1.0, (1,), np.float32)})
+    return observation, spaces.Discrete(len(MOVES))
+
+
 class Agent:
-    """A saved PPO agent (path in $ACTIVEFACE_SB3_AGENT) as an evaluator policy: `decide(context)`."""
+    """A saved PPO agent (path in $ACTIVEFACE_SB3_AGENT) as an evaluator policy: `decide(context)`.
+
+    Only the policy weights are read (`policy.pth`, tensors only): the archive's `data` entry,
+    which SB3 unpickles with cloudpickle in `PPO.load`, is never deserialised, so a shared
+    agent.zip cannot run code here."""
 
     name = "ppo"
 
     def __init__(self, path: str | None = None):
-        from stable_baselines3 import PPO
+        try:
+            from gymnasium import spaces
+            from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+            from stable_baselines3.common.save_util import load_from_zip_file
+        except ImportError as exc:
+            raise UserError("stable-baselines3 is an optional extra: pip install '.[rl]'") from exc
 
         path = path or os.environ.get(AGENT_ENV)
         if not path or not Path(path).is_file():
             raise UserError(f"Agent needs a saved PPO agent: set {AGENT_ENV}=<agent.zip> (train one with python -m training.sb3)")
-        self.model = PPO.load(path, device="cpu")
+        try:
+            _, params, _ = load_from_zip_file(path, load_data=False, device="cpu")  # torch.load(weights_only=True) per .pth
+        except Exception as exc:  # not a zip, a damaged entry, or objects the weights-only loader refuses
+            raise UserError(f"{path}: not a loadable PPO agent of activeface-ppo ({type(exc).__name__}: "
+                            f"{str(exc).splitlines()[0][:120] if str(exc) else ''}); train one with activeface-ppo") from exc
+        observation, action = agent_spaces()
+        # SB3 trains on channel-first images (VecTransposeImage); predict() transposes the HWC crops back
+        observation = spaces.Dict({**observation.spaces, "face": spaces.Box(0, 255, (3, *FACE_SIZE), np.uint8)})
+        self.policy = MultiInputActorCriticPolicy(observation, action, lambda _: 0.0)
+        try:
+            self.policy.load_state_dict(params["policy"])
+        except (KeyError, RuntimeError, TypeError, AttributeError) as exc:
+            raise UserError(f"{path}: its policy weights do not fit the activeface-ppo agent; train one with activeface-ppo") from exc
+        self.policy.set_training_mode(False)
 
     def decide(self, ctx) -> tuple[int, int]:
         if ctx.crops is None:
             obs = small(np.zeros((*FACE_SIZE, 3), np.uint8), np.zeros(DEPTH_SIZE, np.uint16), 0)
         else:
             obs = small(decode_face(ctx.crops[0]), decode_depth(ctx.crops[1]), 1)
-        action, _ = self.model.predict(obs, deterministic=True)
+        action, _ = self.policy.predict(obs, deterministic=True)
         return MOVES[int(action)]
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="activeface-ppo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="activeface-ppo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, help="dataset version whose val humans and objects the agent flies among")
     p.add_argument("--timesteps", type=int, default=2048, help="environment steps of PPO training (default: %(default)s)")
     p.add_argument("--steps", type=int, default=10, help="moves per episode (default: %(default)s)")

@@ -12,15 +12,20 @@ Writes runs/<name>/: best.pt, last.pt, metrics.jsonl, curves.png, confusion.png,
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
-from core.cli import run
+from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
+from core.files import check_name
+from schemas.info import check_output
 from training.backbones import BACKBONES, INPUT_SIZE
+
+DEVICE = re.compile(r"auto|cpu|cuda(:\d{1,2})?|mps")
 
 
 def get_args_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="activeface-train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="activeface-train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--labels", required=True, help="label column of labels.parquet (ds, ir, ss, ec or a variant)")
     p.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     p.add_argument("--backbone", default="efficientnet_b0", choices=sorted(BACKBONES), help="torchvision backbone (default: %(default)s)")
@@ -61,10 +66,15 @@ def check_args(args: argparse.Namespace) -> None:
              ("--input-size", all(32 <= n <= 1024 for n in args.input_size), "two sizes in [32, 1024]"),
              ("--workers", 0 <= args.workers <= 64, "between 0 and 64"),
              ("--max-score", args.max_score is None or 0 < args.max_score <= 1, "in (0, 1]"),
-             ("--depth-weight", args.depth_weight >= 0, ">= 0")]
+             ("--depth-weight", 0 <= args.depth_weight <= 100, "in [0, 100]"),
+             ("--replay-steps", 1 <= args.replay_steps <= 1000, "between 1 and 1000"),
+             ("--seed", 0 <= args.seed < 2**63, ">= 0"),
+             ("--device", DEVICE.fullmatch(args.device) is not None, "auto, cpu, cuda or cuda:N")]
     for flag, ok, allowed in rules:
         if not ok:
             raise ArgumentError(f"{flag} {getattr(args, flag[2:].replace('-', '_'))!r} is out of range; must be {allowed}")
+    check_name(args.name, "--name")
+    check_output(args.out, "--out")
 
 
 def execute(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import torch
 from tqdm import tqdm
 
 from core.errors import ArgumentError
+from core.files import json_text, write_text_atomic
 from schemas.info import open_version
 from training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
 from training.data import DataError, DataSpec, batches, label_index
@@ -57,6 +59,9 @@ def train_one_epoch(model, spec, epoch, skip, optimizer, scheduler, device, stat
         with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=device.type == "cuda"):
             out = model(batch["image"])
         losses = hydra_loss(out, batch, args.depth_weight)
+        if not torch.isfinite(losses["total"]):
+            raise ArgumentError(f"the training loss became {float(losses['total'])} at step {state['step']}; "
+                                "lower --lr (or --depth-weight) and start a new run")
         optimizer.zero_grad(set_to_none=True)
         losses["total"].backward()
         optimizer.step()
@@ -105,12 +110,33 @@ def evaluate(model, spec, device, args, none_threshold: float = 0.0) -> tuple[di
 
 
 def fit(args: argparse.Namespace) -> int:
+    """Train into runs/<name>/; a run refused or stopped before its first checkpoint leaves no folder behind."""
+    run_dir = Path(args.out) / run_name(args)
+    fresh = not run_dir.exists()
+    try:
+        return _fit(args, run_dir)
+    except BaseException:
+        if fresh and run_dir.is_dir() and not any(run_dir.glob("*.pt")):
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+
+
+def run_name(args: argparse.Namespace) -> str:
+    return args.name or f"{args.labels}-{args.backbone}-{'nodepth' if args.no_depth else 'depth'}"
+
+
+def _fit(args: argparse.Namespace, run_dir: Path) -> int:
     device = pick_device(args.device)
     version = open_version(args.data)
     index = label_index(version, args.labels)
     label_hash = version.info.labels.get(args.labels, {}).get("hash", "unknown")
     model_args = ModelArgs(backbone=args.backbone, depth=not args.no_depth, pretrained=args.pretrained)
-    run_dir = Path(args.out) / (args.name or f"{args.labels}-{args.backbone}-{'nodepth' if args.no_depth else 'depth'}")
+    saved = None  # the run to continue: read (safely) and checked before any data or model is built
+    if args.resume:
+        saved = load_checkpoint(run_dir / "last.pt", resume=True)
+        check_compatible(saved, version.info.version, args.labels, label_hash, model_args.to_dict())
+    elif (run_dir / "last.pt").exists():
+        raise CheckpointError(f"{run_dir} already holds a run; pass --resume to continue it or --name for a new one")
 
     # data
     size = tuple(args.input_size)
@@ -138,19 +164,19 @@ def fit(args: argparse.Namespace) -> int:
     none_threshold = none_threshold_of(spec)
     selection = ReplaySelection(version, args.labels, args.replay_steps, args.workers) if args.select == "replay" else None
     config = {k: v for k, v in vars(args).items() if k != "resume"}
-    if args.resume:
-        saved = load_checkpoint(run_dir / "last.pt")
-        check_compatible(saved, version.info.version, args.labels, label_hash, model_args.to_dict())
-        model.load_state_dict(saved["model"])
-        optimizer.load_state_dict(saved["optimizer"])
-        scheduler.load_state_dict(saved["scheduler"])
-        state = saved["state"]
-        torch.set_rng_state(saved["rng"])
+    if saved is not None:
+        try:
+            model.load_state_dict(saved["model"])
+            optimizer.load_state_dict(saved["optimizer"])
+            scheduler.load_state_dict(saved["scheduler"])
+            state = {**state, **{k: saved["state"][k] for k in state}}
+            torch.set_rng_state(saved["rng"])
+        except (RuntimeError, KeyError, TypeError, ValueError, IndexError) as exc:
+            raise CheckpointError(f"{run_dir / 'last.pt'}: its training state does not fit this run ({type(exc).__name__}); "
+                                  "start a new run (another --name)") from exc
         print(f"resumed {run_dir / 'last.pt'}: epoch {state['epoch']}, batch {state['batch_in_epoch']}, step {state['step']}")
-    elif (run_dir / "last.pt").exists():
-        raise CheckpointError(f"{run_dir} already holds a run; pass --resume to continue it or --name for a new one")
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
+    write_text_atomic(run_dir / "config.json", json_text(config, sort_keys=True))
 
     def checkpoint(path: Path) -> None:
         save_checkpoint(path, {"model": model.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
@@ -176,7 +202,7 @@ def fit(args: argparse.Namespace) -> int:
                **{f"val_{k}": v for k, v in val.items()}, "confusion": confusions}
         history.append(row)
         with open(run_dir / "metrics.jsonl", "a") as fh:
-            fh.write(json.dumps(row) + "\n")
+            fh.write(json_text(row, indent=None))
         replayed = f" replay gain {100 * val['replay_gain']:+.2f} pts ({val['replay_fraction']:.2f} of the labels')" if selection else ""
         print(f"epoch {state['epoch']}{' (partial)' if partial else ''}: train {train.get('total', 0):.4f} "
               f"val {val['total']:.4f} acc h {val['acc_h']:.3f} v {val['acc_v']:.3f} "

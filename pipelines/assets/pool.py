@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.files import sha256_file, write_bytes_atomic
+from core.files import json_text, sha256_file, write_bytes_atomic
 from pipelines.assets.occluder import Occluder, OccluderPart, OccluderPoolError
 
 POOL_VERSION = 1
@@ -57,7 +57,7 @@ def write_pool(objects: list[Occluder], pool_dir: Path, sources: dict, *, seed: 
     catalog = {"pool_version": POOL_VERSION, "seed": seed, "objects": entries, "sources": sources,
                "skipped": [{"object_id": i, "reason": r} for i, r in (skipped or [])]}
     path = pool_dir / CATALOG
-    write_bytes_atomic(path, (json.dumps(catalog, indent=1, sort_keys=True) + "\n").encode())
+    write_bytes_atomic(path, json_text(catalog, indent=1, sort_keys=True).encode())
     return path
 
 
