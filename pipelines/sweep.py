@@ -137,7 +137,7 @@ class SceneWorker:
             if cell_crops is not None:  # every detected cell; undetected ones too with face.undetected_crops
                 jpg, png = cell_crops
                 samples.append({"__key__": row["key"], "face.jpg": jpg, "depth.png": png,
-                                "json": json.dumps(row, sort_keys=True).encode()})
+                                "json": json.dumps(row, sort_keys=True, allow_nan=False).encode()})
         return scores, samples
 
     def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int,

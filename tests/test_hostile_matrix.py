@@ -673,3 +673,13 @@ def test_verify_reports_any_file_a_version_does_not_list(smoke_labelled, tmp_pat
     capsys.readouterr()
     assert main(["verify", "--data", str(version)]) == 1
     assert "replay/summary.json: not listed in info.json" in capsys.readouterr().out
+
+
+def test_a_version_without_train_scenes_is_flagged_loudly_in_its_card(smoke_labelled):
+    from datacards.card import no_train_warning
+    from schemas.info import open_version
+
+    info = open_version(smoke_labelled).info
+    assert no_train_warning(info) == ""
+    info.counts = {k: v for k, v in info.counts.items() if k != "scenes_train"}  # what splits.train_scenes = 0 sweeps
+    assert "WARNING: this version has no train scenes" in no_train_warning(info)
