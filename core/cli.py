@@ -8,7 +8,7 @@
 What `run` turns into one line on stderr:
 - a UserError (bad input, a missing prerequisite): `error: <message>`, exit 2;
 - an argparse mistake (parsers built with `ArgumentParser` below): `error: <prog>: <message>`, exit 2;
-- the machine refusing a write (read-only folder, no permission, disk full): `error: cannot write …`, exit 2;
+- the machine refusing a path (read-only folder, no permission, disk full): `error: cannot use …`, exit 2;
 - Ctrl-C: `interrupted: <what to do>`, exit 130.
 Anything else is a bug and keeps its traceback.
 """
@@ -26,7 +26,7 @@ USER_ERROR_STATUS = 2
 INTERRUPTED_STATUS = 130
 # OSError numbers that describe the machine or the user's paths, not a bug
 ENVIRONMENT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT, errno.ENAMETOOLONG, errno.ENOTDIR,
-                      errno.EISDIR, errno.EEXIST, errno.ENOTEMPTY}
+                      errno.EISDIR}
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -47,8 +47,8 @@ def run(main: Callable[[list[str] | None], int], argv: list[str] | None = None, 
         if exc.errno not in ENVIRONMENT_ERRNOS:
             raise
         where = exc.filename or "the output"
-        print(f"error: cannot write {where}: {exc.strerror or exc}; pass a writable, existing folder with free space "
-              "(what was already written is kept)", file=sys.stderr)
+        print(f"error: cannot use {where}: {exc.strerror or exc}; pass paths this user may read and write, on a disk with "
+              "free space (what was already written is kept)", file=sys.stderr)
         return USER_ERROR_STATUS
     except KeyboardInterrupt:
         print(f"interrupted: {interrupted or 'stopped before the end; finished files are complete, rerun the command'}",

@@ -3,7 +3,7 @@
     from labelers.reference import reference_labels
     h, v = reference_labels(grid, spec, gy, gx)      # plain Python, one cell at a time
 
-Written straight from THESIS.md section 3 with loops and scalars, independent of the
+Written straight from docs/method.md §3 with loops and scalars, independent of the
 vectorised engine (it shares only the scalar Gaussian helpers). Never used on the
 main path: it is ~1000x slower.
 """

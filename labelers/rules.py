@@ -1,4 +1,4 @@
-"""The formulas of THESIS.md section 3, vectorised over many 1-d score series at once.
+"""The formulas of docs/method.md §3, vectorised over many 1-d score series at once.
 
     from labelers.rules import smooth, RULES
     smoothed = smooth(series, width=3)          # (B, n), NaN = missing

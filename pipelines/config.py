@@ -3,7 +3,7 @@
     from pipelines.config import load_config
     config = load_config("configs/smoke.toml", overrides=["engine.workers=1"])
 
-Defaults equal the method of THESIS.md (20x20 grid, 2 cm, 2.0 m, camera straight
+Defaults equal the method of docs/method.md (20x20 grid, 2 cm, 2.0 m, camera straight
 ahead). Unknown keys and bad values raise ConfigError naming the key, the value and
 what is allowed, before any rendering starts.
 """

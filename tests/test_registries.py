@@ -150,7 +150,7 @@ def test_every_label_rule_gives_class_probabilities_and_no_side_on_a_flat_series
     assert known.any() and (labels[known] >= 0).all()
     np.testing.assert_allclose(labels[known].sum(axis=-1), 1.0)
     np.testing.assert_array_equal(RULES[rule](smooth(series[:1], spec.smoothing), spec), labels[:1])  # rows are independent
-    reach = max(spec.border, spec.window or 0)  # where the whole window fits (ec corrects cut windows, THESIS 3.4)
+    reach = max(spec.border, spec.window or 0)  # where the whole window fits (ec corrects cut windows, docs/method.md §3)
     flat = RULES[rule](smooth(np.full((1, 20), 0.5), spec.smoothing), spec)[0, reach:20 - reach]
     np.testing.assert_allclose(flat[:, 0], flat[:, 2])
     if rule not in SOFT_RULES:

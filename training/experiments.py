@@ -26,7 +26,7 @@ from training import evaluate, replay, train
 from training.recipe import RECIPES, stage
 
 METHODS = ("ds", "ir", "ss", "ec")
-THESIS = {  # THESIS.md section 6: final verification score (%) after 10 steps, ref's filtered episodes
+THESIS = {  # docs/method.md §6: final verification score (%) after 10 steps, ref's filtered episodes
     ("ds", False): "94.04 ± 3.96", ("ds", True): "94.06 ± 4.10", ("ir", False): "92.41 ± 5.20", ("ir", True): "91.84 ± 5.63",
     ("ss", False): "93.32 ± 4.72", ("ss", True): "92.40 ± 5.31", ("ec", False): "93.68 ± 4.57", ("ec", True): "94.87 ± 3.96",
 }

@@ -4,7 +4,7 @@
     model = HydraNet(ModelArgs(backbone="efficientnet_b0", depth=True))
     out = model(images)          # {"h": (B, 3) logits, "v": (B, 3) logits, "depth": (B, 1, H, W) in [0, 1]}
 
-THESIS.md section 4: heads Linear(features -> 128) -> ReLU -> Linear(128 -> 3) on pooled
+docs/method.md §4: heads Linear(features -> 128) -> ReLU -> Linear(128 -> 3) on pooled
 features; the depth decoder stacks ConvTranspose2d(k=4, s=2) + ReLU on the backbone's
 last convolutional map (stride 32) back to the input resolution, ending in 1 channel
 + sigmoid.

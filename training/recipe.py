@@ -55,7 +55,7 @@ RECIPES = {
     # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (README, "A policy on 2 CPU cores")
     "cpu": Recipe(backbone="mobilenet_v3_small", depth=False, input_size=(80, 64), batch_size=64, lr=1e-3,
                   schedule="cosine", epochs=5, patience=5, select="replay", workers=1),
-    # THESIS.md section 4, unchanged: EfficientNet-B0 + depth head at 160x128, Adam 5e-5, plateau schedule
+    # docs/method.md §4-5, unchanged: EfficientNet-B0 + depth head at 160x128, Adam 5e-5, plateau schedule
     "thesis": Recipe(backbone="efficientnet_b0", depth=True, input_size=(160, 128), batch_size=32, lr=5e-5,
                      schedule="plateau", epochs=100, patience=5, select="loss", workers=2),
 }

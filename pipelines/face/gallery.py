@@ -5,7 +5,7 @@
     gallery = render_gallery(pack, config)              # the same with a GL context of its own
     match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
 
-Score = exp(-distance to the nearest gallery embedding) (THESIS.md section 2).
+Score = exp(-distance to the nearest gallery embedding) (docs/method.md §2).
 Near-duplicate characters (mean same-view distance below a threshold) form one
 identity; a match inside the group counts as correct.
 """

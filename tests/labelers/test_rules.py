@@ -1,4 +1,4 @@
-"""Hand-computed examples of every formula (THESIS.md section 3)."""
+"""Hand-computed examples of every formula (docs/method.md §3)."""
 
 import math
 
