@@ -24,10 +24,10 @@ ASSETS_STAMP := $(CACHE)/objects/catalog.json
 SCENARIO ?=
 ENGINE ?=
 CHECKPOINT ?= runs/ec-efficientnet_b0-depth/best.pt
-EPISODES ?= 500
-STEPS ?= 10
+EPISODES ?=
+STEPS ?=
 LABELS ?= ec
-EPOCHS ?= 100
+EPOCHS ?=
 MAX_STEPS ?=
 A ?=
 B ?=
@@ -86,17 +86,17 @@ publish: setup
 	$(PY) -m datacards.cli publish --data $(DATA) --dist $(DIST) $(if $(PUSH),--push $(PUSH))
 
 train: setup
-	$(PY) -m training.train --labels $(LABELS) --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
+	$(PY) -m training.train --labels $(LABELS) --data $(DATA) $(if $(EPOCHS),--epochs $(EPOCHS)) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
 
 experiments: setup
-	$(PY) -m training.experiments --data $(DATA) --epochs $(EPOCHS) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
+	$(PY) -m training.experiments --data $(DATA) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
 
 eval: setup
-	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) --episodes $(EPISODES) --steps $(STEPS) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
+	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
 
 # offline replay on the recorded val grids: baselines, label columns, parallax (+ model with CHECKPOINT=)
 replay: setup
-	$(PY) -m training.replay --data $(DATA) --steps $(STEPS) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT))
+	$(PY) -m training.replay --data $(DATA) $(if $(STEPS),--steps $(STEPS)) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT))
 
 # sweep configs/policy.toml if missing -> labels -> train (CPU recipe) -> replay -> live eval, into $(RUNS)/policy
 policy: setup assets

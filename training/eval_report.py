@@ -13,6 +13,7 @@ import polars as pl
 import pyarrow as pa
 
 from core.figures import pyplot, save_figure
+from core.files import write_text_atomic
 
 plt = pyplot()
 
@@ -91,7 +92,7 @@ def write_results(summary: dict, out: Path, title: str) -> list[Path]:
         text += ["Final gain over `stay`: " + ", ".join(f"{n} {100 * g:+.2f} pts" for n, g in gain.items()) + "."]
     if frac:
         text += ["Fraction of the oracle's gain reached: " + ", ".join(f"{n} {f:.2f}" for n, f in frac.items()) + "."]
-    (out / "results.md").write_text("\n".join(text) + "\n")
+    write_text_atomic(out / "results.md", "\n".join(text) + "\n")
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for name, p in summary["policies"].items():
         steps = [r["step"] for r in p["unfiltered"]]

@@ -7,7 +7,7 @@
 Stages: sweep (only if the version is missing; an unfinished sweep resumes) -> labels
 (only if a column is missing or stale) -> train (resumes runs/<name>/last.pt) -> replay
 on the val grids -> live closed-loop evaluation. Each stage's wall time goes to
-runs/<name>/cost.json, so the README's cost table can be re-measured with one command.
+runs/<name>/cost.json, so the cost table of docs/results.md can be re-measured with one command.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class Recipe:
 
 
 RECIPES = {
-    # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (README, "A policy on 2 CPU cores")
+    # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (docs/results.md, "A policy on 2 CPU cores")
     "cpu": Recipe(backbone="mobilenet_v3_small", depth=False, input_size=(80, 64), batch_size=64, lr=1e-3,
                   schedule="cosine", epochs=5, patience=5, select="replay", workers=1),
     # docs/method.md §4-5, unchanged: EfficientNet-B0 + depth head at 160x128, Adam 5e-5, plateau schedule

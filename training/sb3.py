@@ -22,6 +22,7 @@ import numpy as np
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
+from core.files import atomic_path
 from schemas.samples import decode_depth, decode_face
 from training.moves import MOVES
 
@@ -132,8 +133,8 @@ def execute(args: argparse.Namespace) -> int:
     agent = PPO("MultiInputPolicy", env, n_steps=min(256, args.timesteps), batch_size=64, n_epochs=4, learning_rate=3e-4,
                 gamma=0.9, seed=args.seed, device="cpu", verbose=1)
     agent.learn(total_timesteps=args.timesteps)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    agent.save(args.out)
+    with atomic_path(args.out, suffix=".zip") as tmp:  # SB3 adds .zip to a path without it
+        agent.save(tmp)
     env.close()
     print(f"saved {args.out}")
     return 0

@@ -33,7 +33,7 @@ def sweep_both(path, scenes: int) -> dict[str, list]:
     gallery = render_gallery(inputs.pack, base)
     # Asset split of seed 0, on which the equivalence numbers were measured. With the smoke config's own
     # split (seed 7) one of 117 detected cells gets another detector box in the window (104 vs 86 px), so
-    # its crop differs by 15 grey levels: the crop bar does not hold for every cell (README, "face window").
+    # its crop differs by 15 grey levels: the crop bar does not hold for every cell (docs/guide.md, "The face window").
     pools = split_assets(gallery.identity, inputs.object_ids, base.splits, 0)
     results = {}
     for window in ("full", "face"):
