@@ -21,7 +21,7 @@ from core.files import write_text_atomic
 from datacards.figures import card_figures
 from datacards.images import write_image_mirror
 from datacards.sections import assets_section, made_table, schema_section, splits_section, statistics_section
-from schemas.info import CARD_FILE, FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, DatasetVersion
+from schemas.info import CARD_FILE, FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, SCORES_DIR, DatasetVersion
 from schemas.tables import IMAGES, SCORES
 
 TEMPLATE = Path(__file__).resolve().parent / "template.md"
@@ -62,8 +62,8 @@ def configs_and_info(version: DatasetVersion) -> tuple[list[dict], list[dict]]:
                       for s, n in sizes.items()]
         infos.append({"config_name": name, "features": features, "splits": split_info})
 
-    add("scores", {HF_SPLITS[s]: f"scores/{s}-*.parquet" for s in splits}, _features_yaml(SCORES.schema),
-        {HF_SPLITS[s]: sum(n for p, n in rows.items() if p.startswith(f"scores/{s}-")) for s in splits}, default=True)
+    add("scores", {HF_SPLITS[s]: f"{SCORES_DIR}/{s}-*.parquet" for s in splits}, _features_yaml(SCORES.schema),
+        {HF_SPLITS[s]: sum(n for p, n in rows.items() if p.startswith(f"{SCORES_DIR}/{s}-")) for s in splits}, default=True)
     add("scenes", {"full": SCENES_FILE}, _features_yaml(pq.read_schema(version.file(SCENES_FILE))),
         {"full": rows.get(SCENES_FILE, 0)})
     if version.file(LABELS_FILE).exists():

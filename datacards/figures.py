@@ -14,7 +14,7 @@ import pyarrow as pa
 
 from core.figures import pyplot, save_figure
 from schemas.info import FIGURES_DIR, DatasetVersion
-from schemas.samples import decode_face, read_samples
+from schemas.samples import FACE, decode_face, read_samples
 from schemas.tables import SCORES, read_table
 
 plt = pyplot()
@@ -32,7 +32,7 @@ def sample_mosaic(version: DatasetVersion) -> Path | None:
             for i, (lo, hi) in enumerate(OCCLUSION_BINS):
                 scenes = {r["scene_id"] for r, _ in picked[i]}
                 if lo <= row["occlusion"] < hi and len(picked[i]) < PER_BIN and row["scene_id"] not in scenes:
-                    picked[i].append((row, sample["face.jpg"]))
+                    picked[i].append((row, sample[FACE]))
         if all(len(v) == PER_BIN for v in picked.values()):
             break
     if not any(picked.values()):

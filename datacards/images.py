@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 
 from core.files import sha256_file, strict_json, write_text_atomic
 from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion
-from schemas.samples import DEPTH, FACE, ShardError, is_whole, parse_key, read_samples
+from schemas.samples import DEPTH, FACE, META, ShardError, is_whole, parse_key, read_samples
 from schemas.tables import IMAGES, write_table
 
 ROWS_PER_FILE = 1000
@@ -24,11 +24,11 @@ def checked_sample(sample: dict, shard) -> dict:
     """The score row of a sample; ShardError when a member is missing, unreadable or not the format readers decode."""
     key = sample["__key__"]
     fix = "rebuild the version (make dataset); `make verify` lists every problem"
-    missing = [m for m in ("json", FACE, DEPTH) if m not in sample]
+    missing = [m for m in (META, FACE, DEPTH) if m not in sample]
     if missing:
         raise ShardError(f"{shard}: sample {key} lacks {missing[0]}; {fix}")
     try:
-        row = strict_json(sample["json"].decode("utf-8"))
+        row = strict_json(sample[META].decode("utf-8"))
     except ValueError as exc:  # UnicodeDecodeError and JSONDecodeError included
         raise ShardError(f"{shard}: sample {key}.json is unreadable ({exc}); {fix}") from exc
     if not isinstance(row, dict) or not {"detected", "score", "occlusion"} <= set(row):
@@ -48,8 +48,8 @@ def _rows(version: DatasetVersion, split: str):
                 continue
             scene_id, gy, gx = parse_key(sample["__key__"])
             yield {"scene_id": scene_id, "gx": gx, "gy": gy, "key": sample["__key__"], "score": row["score"],
-                   "occlusion": row["occlusion"], "face": {"bytes": sample["face.jpg"], "path": None},
-                   "depth": {"bytes": sample["depth.png"], "path": None}}
+                   "occlusion": row["occlusion"], "face": {"bytes": sample[FACE], "path": None},
+                   "depth": {"bytes": sample[DEPTH], "path": None}}
 
 
 def mirror_is_current(version: DatasetVersion) -> bool:

@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 
 from pipelines.quality import format_report
 from schemas.info import LABELS_FILE, DatasetInfo, DatasetVersion
-from schemas.tables import LABEL_CLASSES, SCENES, SCORES, TableSpec, label_spec_table
+from schemas.tables import LABEL_CLASSES, LABEL_KEYS, SCENES, SCORES, TableSpec, label_spec_table
 
 
 def _table(header: list[str], rows: list[list]) -> str:
@@ -107,7 +107,7 @@ def schema_section(version: DatasetVersion) -> str:
     parts = [_spec_table(SCENES, "scenes.parquet — one row per scene"),
              _spec_table(SCORES, "scores/<split>-NNNNN.parquet — one row per grid cell (detected or not)")]
     if version.file(LABELS_FILE).exists():
-        methods = [n for n in pq.read_schema(version.file(LABELS_FILE)).names if n not in ("scene_id", "gx", "gy", "key")]
+        methods = [n for n in pq.read_schema(version.file(LABELS_FILE)).names if n not in LABEL_KEYS]
         parts.append(_spec_table(label_spec_table(methods), "labels.parquet — one row per labelled cell")
                      + f"\n\nClass order on both axes: {list(LABEL_CLASSES)} = [left, none, right] / [down, none, up].")
     parts.append("**shards/<split>-NNNNNN.tar** — WebDataset, one sample per detected cell, key "

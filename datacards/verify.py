@@ -40,11 +40,10 @@ from schemas.info import (
     open_version,
 )
 from schemas.samples import DEPTH, FACE, MEMBERS, META, decode_depth, decode_face, members, parse_key
-from schemas.tables import IMAGES, LABEL_KEY_COLUMNS, SCENES, SCORES, SchemaError, TableSpec, label_spec_table
+from schemas.tables import IMAGES, LABEL_KEYS, SCENES, SCORES, SchemaError, TableSpec, label_spec_table
 
 STAMP_FILE = ".verified.json"
 DECODERS = {FACE: decode_face, DEPTH: decode_depth}
-LABEL_KEYS = [c.name for c in LABEL_KEY_COLUMNS]
 SHOWN = 5  # keys quoted per problem message
 
 

@@ -15,9 +15,8 @@ import json
 from pathlib import Path
 
 from datacards.verify import verified_status
-from schemas.info import IN_PROGRESS_FILE, INFO_FILE, SPLITS, DatasetError, open_version
+from schemas.info import CARD_FILE, IN_PROGRESS_FILE, INFO_FILE, SPLITS, DatasetError, open_version
 
-CARD_FILE = "README.md"
 COLUMNS = ("name", "id", "created_at", "status", "scenes", "grid", "seed", "scenario", "cells", "detected", "card", "verified")
 
 

@@ -17,7 +17,7 @@ import time
 from core.cli import ArgumentParser, run
 from core.files import check_writable
 from labelers.spec import SpecError, builtin_specs, check_fits_grid, load_spec
-from schemas.info import LABELS_FILE, open_version
+from schemas.info import CARD_FILE, LABELS_FILE, open_version
 from schemas.tables import check_version_tables
 
 
@@ -85,7 +85,7 @@ def execute(argv: list[str] | None = None) -> int:
 
         for path in write_label_figures(version, table, read_scores(version)):
             print(f"  figure {path}")
-    if version.file("README.md").exists():  # `make labels` refreshes the card after this command
+    if version.file(CARD_FILE).exists():  # `make labels` refreshes the card after this command
         print(f"  card: README.md shows the old label statistics; `activeface-card card --data {version.path}` refreshes it")
     print(version.path)
     return 0

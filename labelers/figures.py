@@ -17,11 +17,11 @@ import pyarrow.compute as pc
 from core.figures import pyplot, save_figure
 from labelers.engine import score_grids
 from schemas.info import FIGURES_DIR, DatasetVersion
-from schemas.tables import label_vectors
+from schemas.tables import LABEL_KEYS, label_vectors
 
 plt = pyplot()
 
-KEYS = ("scene_id", "gx", "gy", "key")
+KEYS = LABEL_KEYS
 
 
 def _vectors(labels: pa.Table, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ from pathlib import Path
 from core.errors import UserError
 from core.tomlfile import read_toml
 from labelers.rules import RULES, SOFT_RULES
+from schemas.tables import LABEL_KEYS
 
 SPEC_DIR = Path(__file__).resolve().parent / "specs"
 MISSING = ("skip", "zero")
@@ -75,7 +76,7 @@ def make_spec(data: dict, source: str) -> LabelSpec:
         if key not in data:
             raise SpecError(f"{source}: missing key {key!r}")
     name, rule = data["name"], data["rule"]
-    if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name) or name in ("scene_id", "gx", "gy", "key"):
+    if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name) or name in LABEL_KEYS:
         raise SpecError(f"{source}: name {name!r} must be lower-case letters, digits and '_' (a column name), not a key column")
     if rule not in RULES:
         raise SpecError(f"{source}: rule {rule!r} is unknown; choose one of {list(RULES)}")

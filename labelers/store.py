@@ -21,16 +21,16 @@ from core.files import sha256_file, write_text_atomic
 from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
-from schemas.info import INFO_FILE, LABELS_FILE, DatasetVersion
-from schemas.tables import LABEL_KEY_COLUMNS, SCENES, SCORES, label_spec_table, label_vectors, read_label_table, read_table, write_table
+from schemas.info import INFO_FILE, LABELS_FILE, SCENES_FILE, SCORES_DIR, DatasetVersion
+from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_spec_table, label_vectors, read_label_table, read_table, write_table
 
 META_PREFIX = "activeface.label."
-KEYS = [c.name for c in LABEL_KEY_COLUMNS]
+KEYS = list(LABEL_KEYS)
 
 
 def scores_hash(version: DatasetVersion) -> str:
     """Hash of the score files the labels derive from (their sha256 in info.json)."""
-    entries = sorted((f["path"], f["sha256"]) for f in version.info.files if f["path"].startswith("scores/"))
+    entries = sorted((f["path"], f["sha256"]) for f in version.info.files if f["path"].startswith(SCORES_DIR + "/"))
     return hashlib.sha256(json.dumps(entries).encode()).hexdigest()[:16]
 
 
@@ -126,7 +126,7 @@ def _merge(old: pa.Table, new: pa.Table) -> pa.Table:
 
 
 def _update_info(version: DatasetVersion, table: pa.Table, lineage: dict, path) -> None:
-    scenes = read_table(version.file("scenes.parquet"), SCENES)
+    scenes = read_table(version.file(SCENES_FILE), SCENES)
     split_of = dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
     info = version.info
     info.labels = {n: {**lineage[n], "rows": int(np.asarray(table.column(n).is_valid()).sum()),

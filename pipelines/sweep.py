@@ -29,7 +29,7 @@ from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager, StagedScene
 from schemas.info import SPLITS
-from schemas.samples import sample_key
+from schemas.samples import DEPTH, FACE, META, sample_key
 
 
 @dataclass(frozen=True)
@@ -136,8 +136,8 @@ class SceneWorker:
             scores.append(row)
             if cell_crops is not None:  # every detected cell; undetected ones too with face.undetected_crops
                 jpg, png = cell_crops
-                samples.append({"__key__": row["key"], "face.jpg": jpg, "depth.png": png,
-                                "json": json.dumps(row, sort_keys=True, allow_nan=False).encode()})
+                samples.append({"__key__": row["key"], FACE: jpg, DEPTH: png,
+                                META: json.dumps(row, sort_keys=True, allow_nan=False).encode()})
         return scores, samples
 
     def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int,

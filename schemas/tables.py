@@ -225,6 +225,7 @@ LABEL_VECTOR = pa.list_(f32, 3)
 LABEL = pa.struct([pa.field("h", LABEL_VECTOR), pa.field("v", LABEL_VECTOR)])
 LABEL_CLASSES = ("negative", "none", "positive")  # h: left/none/right, v: down/none/up
 LABEL_KEY_COLUMNS = CELL_COLUMNS + (Column("key", pa.string(), "WebDataset sample key of the cell"),)
+LABEL_KEYS = tuple(c.name for c in LABEL_KEY_COLUMNS)  # the columns of labels.parquet that are not labels
 
 
 def label_vectors(values: pa.ChunkedArray, axis: str) -> tuple[np.ndarray, np.ndarray]:
@@ -268,7 +269,7 @@ def read_label_table(path: str | os.PathLike, listed: list[str] | tuple[str, ...
     if not path.is_file():
         raise SchemaError(f"{path}: missing labels table; make it with `make labels METHOD=all`")
     try:
-        names = [n for n in pq.read_schema(path).names if n not in {c.name for c in LABEL_KEY_COLUMNS}]
+        names = [n for n in pq.read_schema(path).names if n not in LABEL_KEYS]
     except (pa.ArrowException, OSError) as exc:
         raise SchemaError(f"{path}: not a readable Parquet file ({exc}); delete it and rerun `make labels`") from exc
     lost = [n for n in listed if n not in names]

@@ -26,9 +26,9 @@ import torch
 
 from core.errors import UserError
 from labelers.store import read_labels
-from schemas.info import DatasetVersion
+from schemas.info import LABELS_FILE, SCENES_FILE, DatasetVersion
 from schemas.samples import CROPS, SIGNATURES, ShardError, decode_depth, decode_face, scan_shard
-from schemas.tables import SCENES, SCORES, label_vectors, read_table
+from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_vectors, read_table
 from training.backbones import INPUT_SIZE as SIZE  # H x W, as the crops are written (the thesis input size)
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -57,14 +57,14 @@ def label_index(version: DatasetVersion, column: str) -> LabelIndex:
     table, lineage = read_labels(version)
     if table is None:
         raise DataError(f"{version.path}: no labels.parquet; make them with `make labels METHOD={column} DATA={version.path}`")
-    available = [n for n in table.column_names if n not in ("scene_id", "gx", "gy", "key")]
+    available = [n for n in table.column_names if n not in LABEL_KEYS]
     if column not in available:
-        raise DataError(f"label column {column!r} is not in {version.path / 'labels.parquet'}; available: {available} "
+        raise DataError(f"label column {column!r} is not in {version.path / LABELS_FILE}; available: {available} "
                         f"(add it with `make labels METHOD={column}` or SPEC=<file>)")
     h, valid = label_vectors(table.column(column), "h")
     v, _ = label_vectors(table.column(column), "v")
     keys = table.column("key").to_pylist()
-    scenes = read_table(version.file("scenes.parquet"), SCENES)
+    scenes = read_table(version.file(SCENES_FILE), SCENES)
     scene_split = dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files()])
     score_of = {k: s for k, s in zip(scores.column("key").to_pylist(), scores.column("score").to_pylist()) if k}

@@ -23,6 +23,7 @@ from pathlib import Path
 from core.cli import ArgumentParser, run
 from core.errors import UserError
 from core.files import check_name, json_text, write_text_atomic
+from schemas.info import INFO_FILE
 
 
 @dataclass(frozen=True)
@@ -119,7 +120,7 @@ def execute(argv: list[str] | None = None) -> int:
     version_dir = Path(args.out) / config.dataset.name / "latest"
     run_dir = Path(args.runs) / args.name  # the train stage makes it
     cost: dict[str, float] = {}
-    if not (version_dir / "info.json").is_file():
+    if not (version_dir / INFO_FILE).is_file():
         from pipelines.cli import execute as sweep
 
         run_stage("sweep", cost, lambda: sweep(["--config", args.config, "--out", args.out]))

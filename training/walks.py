@@ -20,7 +20,7 @@ import pyarrow as pa
 
 from core.errors import UserError
 from labelers.store import read_labels
-from schemas.info import DatasetVersion
+from schemas.info import SCENES_FILE, DatasetVersion
 from schemas.samples import parse_key
 from schemas.tables import SCENES, SCORES, label_vectors, read_table
 
@@ -67,7 +67,7 @@ class Grids:
 
 
 def load_grids(version: DatasetVersion, split: str = "val", border: int | None = None) -> Grids:
-    scenes = read_table(version.file("scenes.parquet"), SCENES)
+    scenes = read_table(version.file(SCENES_FILE), SCENES)
     wanted = {s for s, sp in zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()) if sp == split}
     if not wanted:
         raise ReplayError(f"{version.path}: no {split!r} scenes to replay")
