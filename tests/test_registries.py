@@ -17,8 +17,10 @@ from tests.conftest import SMOKE
 from training.backbones import BACKBONES
 from training.moves import Context
 from training.policies import POLICIES, make_policy
+from training.replay import REPLAY_POLICIES, TAKES_ARGUMENT, replay
 
-REGISTRIES = {"engine": ENGINES, "face backend": BACKENDS, "backbone": BACKBONES, "policy": POLICIES, "label rule": RULES}
+REGISTRIES = {"engine": ENGINES, "face backend": BACKENDS, "backbone": BACKBONES, "policy": POLICIES, "label rule": RULES,
+              "replay policy": REPLAY_POLICIES}
 
 
 @pytest.mark.parametrize("kind", sorted(REGISTRIES))
@@ -195,3 +197,25 @@ def test_a_model_trained_on_lost_faces_decides_on_the_projected_crop_and_undoes_
     assert acting.decide(lost) == acting.decide(seen)
     assert undoing.decide(lost) == (-1, 0)
     assert acting.decide(Context(None, (1, 0), np.random.default_rng(0), look)) == (-1, 0)  # face off the frame: undo
+
+
+@pytest.mark.parametrize("name", list(REPLAY_POLICIES))
+def test_every_replay_policy_walks_the_recorded_grids_one_cell_per_axis(name, smoke_labelled, policy_kwargs):
+    """Each replay policy builds on a real version and its walks stay on the grid, moving at most one cell per step."""
+    from schemas.info import open_version
+
+    version = open_version(smoke_labelled)
+    policy = f"{name}:ec" if name in TAKES_ARGUMENT else name
+    summary, table, _ = replay(version, [policy], steps=3, checkpoint=policy_kwargs["model"]["checkpoint"], progress=False)
+    assert policy in summary["interior"]["all"]
+    rows = [row for row in table.to_pylist() if row["policy"] == policy]
+    assert rows
+    by_walk: dict = {}
+    for row in rows:
+        by_walk.setdefault((row["start_set"], row["walk"]), []).append(row)
+    cols, rows_n = version.info.grid["cols"], version.info.grid["rows"]
+    for steps in by_walk.values():
+        steps.sort(key=lambda r: r["step"])
+        for before, after in zip(steps, steps[1:]):
+            assert abs(after["gx"] - before["gx"]) <= 1 and abs(after["gy"] - before["gy"]) <= 1
+            assert 0 <= after["gx"] < cols and 0 <= after["gy"] < rows_n

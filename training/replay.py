@@ -25,13 +25,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pyarrow as pa
 
 from core.cli import ArgumentParser, run
 from core.files import json_text, write_text_atomic
+from core.registry import Registry
 from schemas.info import SPLITS, DatasetVersion, check_output, open_version
 from schemas.tables import REPLAY, write_table
 from training.replay_report import replay_table, results_markdown, summarise
@@ -124,31 +127,49 @@ class ReplaySelection:
                 "replay_fraction": gain / self.label_gain if self.label_gain > 0 else 0.0}
 
 
+@dataclass(frozen=True)
+class ReplaySetup:
+    """What a replay policy is built from: the version, its grids and the command's options."""
+
+    version: DatasetVersion
+    grids: Grids
+    checkpoint: str | None = None
+    workers: int = 0
+    progress: bool = True
+
+
+def _model(setup: ReplaySetup, _: str):
+    if not setup.checkpoint:
+        raise ReplayError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
+    return model_policy(setup.version, setup.grids, setup.checkpoint, setup.workers, setup.progress)
+
+
+# name -> builder(setup, argument); `labels:<column>` passes the column as the argument
+REPLAY_POLICIES: Registry[Callable[[ReplaySetup, str], object]] = Registry("replay policy", {
+    "stay": lambda setup, _: StayReplay(),
+    "random": lambda setup, _: RandomReplay(),
+    "grid-oracle": lambda setup, _: GridOracle(),
+    "labels": lambda setup, column: label_policy(setup.version, setup.grids, column),
+    "parallax": lambda setup, _: parallax_policy(setup.version, setup.grids, setup.workers, setup.progress),
+    "model": _model,
+})
+TAKES_ARGUMENT = ("labels",)
+
+
 def build_policies(names: list[str], version: DatasetVersion, grids: Grids, checkpoint: str | None, workers: int = 0,
                    progress: bool = True) -> dict:
-    label_columns = [n for n in version.info.labels]
+    label_columns = list(version.info.labels)
     expanded = []
     for name in names:
         expanded += [f"labels:{c}" for c in label_columns] if name == "labels:all" else [name]
+    setup = ReplaySetup(version, grids, checkpoint, workers, progress)
     policies = {}
     for name in expanded:
-        if name == "stay":
-            policies[name] = StayReplay()
-        elif name == "random":
-            policies[name] = RandomReplay()
-        elif name == "grid-oracle":
-            policies[name] = GridOracle()
-        elif name.startswith("labels:"):
-            policies[name] = label_policy(version, grids, name.split(":", 1)[1])
-        elif name == "parallax":
-            policies[name] = parallax_policy(version, grids, workers, progress)
-        elif name == "model":
-            if not checkpoint:
-                raise ReplayError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
-            policies[name] = model_policy(version, grids, checkpoint, workers, progress)
-        else:
+        base, _, argument = name.partition(":")
+        if base not in REPLAY_POLICIES or bool(argument) != (base in TAKES_ARGUMENT):
             raise ReplayError(f"unknown replay policy {name!r}; choose from stay, random, grid-oracle, labels:<column>, "
                               f"labels:all, parallax, model (label columns here: {label_columns})")
+        policies[name] = REPLAY_POLICIES[base](setup, argument)
     if "stay" not in policies:
         policies = {"stay": StayReplay(), **policies}  # gains are measured against it
     return policies
