@@ -109,22 +109,23 @@ def starts(grids: Grids, which: str) -> np.ndarray:
     return np.column_stack([scene, np.tile(cells, (n, 1))]).astype(np.int64)
 
 
-# ---- policies: decide(grids, scene, gy, gx, last (W, 2), rng) -> (W, 2) moves
+# ---- replay policies: moves_for(grids, scene, gy, gx, last (W, 2), rng) -> (W, 2) moves, one row per walk
+# (vectorised over walks; the live policies of training.policies decide(context) one view at a time)
 
 class StayReplay:
-    def decide(self, grids, s, y, x, last, rng):
+    def moves_for(self, grids, s, y, x, last, rng):
         return np.zeros((len(s), 2), np.int64)
 
 
 class RandomReplay:
-    def decide(self, grids, s, y, x, last, rng):
+    def moves_for(self, grids, s, y, x, last, rng):
         return rng.integers(-1, 2, (len(s), 2))
 
 
 class GridOracle:
     """Privileged: the recorded neighbour (or the cell itself) with the best score."""
 
-    def decide(self, grids, s, y, x, last, rng):
+    def moves_for(self, grids, s, y, x, last, rng):
         n, rows, cols = grids.shape
         ny = np.clip(y[:, None] + MOVES[None, :, 1], 0, rows - 1)
         nx = np.clip(x[:, None] + MOVES[None, :, 0], 0, cols - 1)
@@ -139,7 +140,7 @@ class TablePolicy:
     def __init__(self, dh: np.ndarray, dv: np.ndarray):
         self.dh, self.dv = dh, dv
 
-    def decide(self, grids, s, y, x, last, rng):
+    def moves_for(self, grids, s, y, x, last, rng):
         move = np.stack([self.dh[s, y, x], self.dv[s, y, x]], 1).astype(np.int64)
         undecided = move[:, 0] == NO_DECISION
         move[undecided] = 0
@@ -206,7 +207,7 @@ def walk(grids: Grids, start: np.ndarray, policy, steps: int, seed: int = 0) -> 
         out["score"][:, step], out["detected"][:, step], out["correct"][:, step] = grids.score[s, y, x], grids.detected[s, y, x], grids.correct[s, y, x]
         if step == steps:
             break
-        move = np.asarray(policy.decide(grids, s, y, x, last, rng), dtype=np.int64)
+        move = np.asarray(policy.moves_for(grids, s, y, x, last, rng), dtype=np.int64)
         nx, ny = np.clip(x + move[:, 0], 0, cols - 1), np.clip(y + move[:, 1], 0, rows - 1)
         last = np.stack([nx - x, ny - y], 1)  # the move made: a blocked axis counts as no move
         x, y = nx, ny

@@ -160,4 +160,4 @@ def test_a_table_policy_acts_on_a_lost_face_where_it_has_a_decision_and_undoes_e
     policy = TablePolicy(dh, dv)
     s, y, x = np.array([0, 0]), np.array([1, 0]), np.array([1, 0])
     last = np.array([[0, 1], [1, 1]])
-    np.testing.assert_array_equal(policy.decide(grids, s, y, x, last, None), [[1, 0], [-1, -1]])
+    np.testing.assert_array_equal(policy.moves_for(grids, s, y, x, last, None), [[1, 0], [-1, -1]])
