@@ -52,8 +52,7 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
     return chosen
 
 
-def execute(argv: list[str] | None = None) -> int:
-    args = get_args_parser().parse_args(argv)
+def execute(args: argparse.Namespace) -> int:
     version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,))
     check_version_tables(version)  # nothing is written into a version with a bad table
     if args.check:
@@ -96,7 +95,7 @@ def _fmt(fractions: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run(execute, argv)
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
 
 
 if __name__ == "__main__":

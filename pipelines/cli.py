@@ -34,8 +34,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def execute(argv: list[str] | None = None) -> int:
-    args = get_args_parser().parse_args(argv)
+def execute(args: argparse.Namespace) -> int:
     overrides: list = list(args.overrides)  # flags become (key, value) pairs: paths stay data, never TOML text
     for key, value in (("output.root", args.out), ("engine.workers", args.workers), ("engine.kind", args.engine),
                        ("assets.humans", args.humans)):
@@ -58,7 +57,7 @@ def execute(argv: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run(execute, argv, interrupted="rerun the same command to resume the sweep")
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv, interrupted="rerun the same command to resume the sweep")
 
 
 if __name__ == "__main__":

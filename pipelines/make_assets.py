@@ -11,6 +11,7 @@ in MuJoCo on its own (`pipelines.sim.scene.compile_occluder`) to enter the pool.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 import zipfile
@@ -72,7 +73,7 @@ def build_pool(pool_dir: Path, *, seed: int = 0, progress: bool = True) -> Path:
     return path
 
 
-def execute(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="activeface-assets",
         description="Build the occluder pool: meshes from the pybullet, robosuite and metaworld wheels "
@@ -83,7 +84,10 @@ def execute(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0,
                         help="seed for procedural shapes, colours and sizes (default: 0)")
     parser.add_argument("--quiet", action="store_true", help="do not print progress")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def execute(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ArgumentError(f"--seed {args.seed} is out of range; must be >= 0")
     check_output(args.out, "--out")
@@ -99,7 +103,7 @@ def execute(argv: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run(execute, argv)
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ unpickler refuses every global that is not a tensor type (no `__reduce__` runs),
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import os
 import pickle
@@ -154,22 +155,26 @@ def convert(source: Path, target: Path) -> Path:
     return target
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-checkpoint", description="Convert a trusted checkpoint to plain data.")
     commands = parser.add_subparsers(dest="command", required=True)
     conv = commands.add_parser("convert", help="re-save a checkpoint you trust with tensors and plain data only")
     conv.add_argument("source")
     conv.add_argument("target")
     conv.add_argument("--trust", action="store_true", help="required: loading the source runs any code it holds")
+    return parser
 
-    def execute(argv):
-        args = parser.parse_args(argv)
-        if not args.trust:
-            raise CheckpointError("convert loads the old file with full unpickling, which runs any code inside it; "
-                                  "pass --trust only for a file from a source you trust")
-        print(f"wrote {convert(Path(args.source), Path(args.target))}")
-        return 0
-    return run(execute, argv)
+
+def execute(args: argparse.Namespace) -> int:
+    if not args.trust:
+        raise CheckpointError("convert loads the old file with full unpickling, which runs any code inside it; "
+                              "pass --trust only for a file from a source you trust")
+    print(f"wrote {convert(Path(args.source), Path(args.target))}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
 
 
 if __name__ == "__main__":

@@ -178,8 +178,7 @@ def check_args(args) -> list[str]:
     return columns
 
 
-def execute(argv: list[str] | None = None) -> int:
-    args = get_args_parser().parse_args(argv)
+def execute(args: argparse.Namespace) -> int:
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v is not None})
     columns = check_args(args)
@@ -207,7 +206,7 @@ def execute(argv: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run(execute, argv)
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
 
 
 if __name__ == "__main__":

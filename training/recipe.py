@@ -108,29 +108,28 @@ def check_args(args) -> None:
     check_output(args.out, "--out")
 
 
-def execute(argv: list[str] | None = None) -> int:
-    args = get_args_parser().parse_args(argv)
+def execute(args: argparse.Namespace) -> int:
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes))
                                 if v is not None})
     check_args(args)
     from pipelines.config import load_config
 
-    config = load_config(args.config)
-    version_dir = Path(args.out) / config.dataset.name / "latest"
+    config = load_config(args.config, [("output.root", args.out)])
+    version_dir = config.output_root() / config.dataset.name / "latest"
     run_dir = Path(args.runs) / args.name  # the train stage makes it
     cost: dict[str, float] = {}
     if not (version_dir / INFO_FILE).is_file():
-        from pipelines.cli import execute as sweep
+        from pipelines.dataset import build_dataset
 
-        run_stage("sweep", cost, lambda: sweep(["--config", args.config, "--out", args.out]))
-    from labelers.cli import execute as labels
+        run_stage("sweep", cost, lambda: build_dataset(config, progress=False) and 0)  # the library call, with the typed config
+    from labelers import cli as labels
     from labelers.store import check_labels
     from schemas.info import open_version
 
     version = open_version(version_dir)
     if recipe.labels not in version.info.labels or check_labels(version):
-        run_stage("labels", cost, lambda: labels(["--data", str(version_dir), "--method", "all"]))
+        run_stage("labels", cost, lambda: stage(labels, ["--data", str(version_dir), "--method", "all"]))
     from training import evaluate, replay, train
 
     train_argv = [*recipe.train_args(), "--data", str(version_dir), "--out", args.runs, "--name", args.name, "--no-progress"]
@@ -154,7 +153,7 @@ def execute(argv: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run(execute, argv)
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
 
 
 if __name__ == "__main__":
