@@ -20,7 +20,7 @@ from core.errors import UserError
 from labelers.rules import RULES, smooth
 from labelers.spec import LabelSpec
 from schemas.samples import sample_key
-from schemas.tables import label_spec_table
+from schemas.tables import cell_grids, label_spec_table
 
 
 class LabelError(UserError, ValueError):
@@ -35,21 +35,11 @@ class ScoreGrids:
 
 def score_grids(scores: pa.Table) -> ScoreGrids:
     """Pivot a scores table (one row per cell) into dense per-scene grids."""
-    scene = scores.column("scene_id").to_numpy()
-    gx = scores.column("gx").to_numpy().astype(np.int64)
-    gy = scores.column("gy").to_numpy().astype(np.int64)
     value = scores.column("score").to_numpy(zero_copy_only=False).astype(np.float64)  # nulls -> NaN
     detected = scores.column("detected").to_numpy(zero_copy_only=False).astype(bool)
     value[~detected] = np.nan
-    scene_ids, index = np.unique(scene, return_inverse=True)
-    rows, cols = int(gy.max()) + 1, int(gx.max()) + 1
-    counts = np.bincount(index, minlength=len(scene_ids))
-    if (counts != rows * cols).any():
-        bad = int(scene_ids[np.argmax(counts != rows * cols)])
-        raise LabelError(f"scene {bad} has {counts[np.argmax(counts != rows * cols)]} cells, expected a full {rows}x{cols} grid")
-    grid = np.full((len(scene_ids), rows, cols), np.nan)
-    grid[index, gy, gx] = value
-    return ScoreGrids(scene_ids, grid)
+    scene_ids, grids = cell_grids(scores, {"score": value}, LabelError, "scores")
+    return ScoreGrids(scene_ids, grids["score"])
 
 
 def _axis_labels(grids: np.ndarray, spec: LabelSpec, axis: str, cache: dict) -> np.ndarray:

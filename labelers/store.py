@@ -21,8 +21,8 @@ from core.files import sha256_file, write_text_atomic
 from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
-from schemas.info import INFO_FILE, LABELS_FILE, SCENES_FILE, SCORES_DIR, DatasetVersion
-from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_spec_table, label_vectors, read_label_table, read_table, write_table
+from schemas.info import INFO_FILE, LABELS_FILE, SCORES_DIR, DatasetVersion
+from schemas.tables import LABEL_KEYS, SCORES, label_spec_table, label_vectors, read_label_table, read_table, scene_splits, write_table
 
 META_PREFIX = "activeface.label."
 KEYS = list(LABEL_KEYS)
@@ -126,8 +126,7 @@ def _merge(old: pa.Table, new: pa.Table) -> pa.Table:
 
 
 def _update_info(version: DatasetVersion, table: pa.Table, lineage: dict, path) -> None:
-    scenes = read_table(version.file(SCENES_FILE), SCENES)
-    split_of = dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
+    split_of = scene_splits(version)
     info = version.info
     info.labels = {n: {**lineage[n], "rows": int(np.asarray(table.column(n).is_valid()).sum()),
                        "class_balance": class_balance(table, n, split_of)} for n in lineage}

@@ -59,6 +59,13 @@ class DatasetInfo:
     labels: dict[str, Any] = field(default_factory=dict)  # method -> spec, hash, class balance
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def label_spec(self, column: str) -> dict[str, Any]:
+        """The spec a label column was made with ({} for a column this version does not hold)."""
+        return self.labels.get(column, {}).get("spec", {})
+
+    def label_hash(self, column: str) -> str:
+        return self.labels.get(column, {}).get("hash", "unknown")
+
     def to_json(self) -> str:
         return json_text(dataclasses.asdict(self), sort_keys=True)  # allow_nan=False: a reader's strict_json accepts it
 

@@ -347,3 +347,31 @@ def check_version_tables(version) -> None:
         read_table(path, SCORES)
     if version.file(LABELS_FILE).exists() or version.info.labels:
         read_label_table(version.file(LABELS_FILE), list(version.info.labels))
+
+
+def scene_splits(version) -> dict[int, str]:
+    """{scene_id: split} of a dataset version, from its scenes table (the one place this map is built)."""
+    scenes = read_table(version.file(SCENES_FILE), SCENES)
+    return dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
+
+
+def cell_grids(table: pa.Table, values: dict[str, np.ndarray], error: type[Exception], where: str) -> tuple[np.ndarray, dict]:
+    """(scene ids, {name: (scenes, rows, cols) grid}) of per-cell arrays (one entry per row of a cell table).
+
+    The one pivot from cell rows (scene_id, gx, gy) to dense grids; `error` names `where` when a scene
+    does not hold a full grid."""
+    scene = table.column("scene_id").to_numpy()
+    gx = table.column("gx").to_numpy().astype(np.int64)
+    gy = table.column("gy").to_numpy().astype(np.int64)
+    scene_ids, index = np.unique(scene, return_inverse=True)
+    rows, cols = int(gy.max()) + 1, int(gx.max()) + 1
+    counts = np.bincount(index, minlength=len(scene_ids))
+    if (counts != rows * cols).any():
+        first = int(np.argmax(counts != rows * cols))
+        raise error(f"{where}: scene {int(scene_ids[first])} has {counts[first]} cells, expected a full {rows}x{cols} grid; "
+                    "rebuild the version (make dataset)")
+    grids = {}
+    for name, array in values.items():
+        grids[name] = np.zeros((len(scene_ids), rows, cols), np.asarray(array).dtype)
+        grids[name][index, gy, gx] = array
+    return scene_ids, grids

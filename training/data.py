@@ -26,9 +26,9 @@ import torch
 
 from core.errors import UserError
 from labelers.store import read_labels
-from schemas.info import LABELS_FILE, SCENES_FILE, DatasetVersion
+from schemas.info import LABELS_FILE, DatasetVersion
 from schemas.samples import CROPS, SIGNATURES, ShardError, decode_depth, decode_face, scan_shard
-from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_vectors, read_table
+from schemas.tables import LABEL_KEYS, SCORES, label_vectors, read_table, scene_splits
 from training.backbones import INPUT_SIZE as SIZE  # H x W, as the crops are written (the thesis input size)
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
@@ -64,8 +64,7 @@ def label_index(version: DatasetVersion, column: str) -> LabelIndex:
     h, valid = label_vectors(table.column(column), "h")
     v, _ = label_vectors(table.column(column), "v")
     keys = table.column("key").to_pylist()
-    scenes = read_table(version.file(SCENES_FILE), SCENES)
-    scene_split = dict(zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()))
+    scene_split = scene_splits(version)
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files()])
     score_of = {k: s for k, s in zip(scores.column("key").to_pylist(), scores.column("score").to_pylist()) if k}
     targets, split_of = {}, {}

@@ -57,7 +57,7 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
         raise ArgumentError(f"the checkpoint was trained on {state['dataset_version']}, not {version.info.version}; pass its --data")
     info = version.info
     config, gallery, pools = val_world(info, args.scenario)
-    spec = info.labels.get(state["label_column"], {}).get("spec", {}) if state else {}
+    spec = info.label_spec(state["label_column"]) if state else {}
     threshold = none_threshold_of(spec)
     setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
                          step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,

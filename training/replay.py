@@ -100,7 +100,7 @@ def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers
     from training.moves import none_threshold_of
 
     column = load_checkpoint(checkpoint)["label_column"]
-    spec = version.info.labels.get(column, {}).get("spec", {})
+    spec = version.info.label_spec(column)
     threshold = none_threshold_of(spec)
     policy = ModelPolicy(checkpoint, soft=threshold > 0, none_threshold=threshold, acts_when_lost=bool(spec.get("label_undetected")))
     return TablePolicy(*grids.table(model_moves(version, grids, policy, workers, progress)))
@@ -114,7 +114,7 @@ class ReplaySelection:
         self.version, self.steps, self.workers = version, steps, workers
         self.grids = load_grids(version, "val")
         self.label_gain = detected_gain(self.grids, label_policy(version, self.grids, column), steps)
-        self.acts_when_lost = bool(version.info.labels.get(column, {}).get("spec", {}).get("label_undetected"))
+        self.acts_when_lost = bool(version.info.label_spec(column).get("label_undetected"))
 
     def __call__(self, model, device, input_size, none_threshold: float) -> dict:
         from training.crop_policies import ModelPolicy

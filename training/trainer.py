@@ -129,7 +129,7 @@ def _fit(args: argparse.Namespace, run_dir: Path) -> int:
     device = pick_device(args.device)
     version = open_version(args.data)
     index = label_index(version, args.labels)
-    label_hash = version.info.labels.get(args.labels, {}).get("hash", "unknown")
+    label_hash = version.info.label_hash(args.labels)
     model_args = ModelArgs(backbone=args.backbone, depth=not args.no_depth, pretrained=args.pretrained)
     saved = None  # the run to continue: read (safely) and checked before any data or model is built
     if args.resume:
@@ -160,7 +160,7 @@ def _fit(args: argparse.Namespace, run_dir: Path) -> int:
     else:
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5, patience=2)
     state = {"epoch": 0, "batch_in_epoch": 0, "step": 0, "best_val": float("inf"), "best_selection": -float("inf"), "bad_epochs": 0}
-    spec = version.info.labels.get(args.labels, {}).get("spec", {})
+    spec = version.info.label_spec(args.labels)
     none_threshold = none_threshold_of(spec)
     selection = ReplaySelection(version, args.labels, args.replay_steps, args.workers) if args.select == "replay" else None
     config = {k: v for k, v in vars(args).items() if k != "resume"}

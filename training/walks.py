@@ -20,9 +20,9 @@ import pyarrow as pa
 
 from core.errors import UserError
 from labelers.store import read_labels
-from schemas.info import SCENES_FILE, DatasetVersion
+from schemas.info import DatasetVersion
 from schemas.samples import parse_key
-from schemas.tables import SCENES, SCORES, label_vectors, read_table
+from schemas.tables import SCORES, cell_grids, label_vectors, read_table, scene_splits
 
 NO_DECISION = -128  # a cell where a table policy has nothing to say (int8)
 MOVES = np.array([(dh, dv) for dv in (0, -1, 1) for dh in (0, -1, 1)])  # stay first: ties keep the walker still
@@ -67,29 +67,22 @@ class Grids:
 
 
 def load_grids(version: DatasetVersion, split: str = "val", border: int | None = None) -> Grids:
-    scenes = read_table(version.file(SCENES_FILE), SCENES)
-    wanted = {s for s, sp in zip(scenes.column("scene_id").to_pylist(), scenes.column("split").to_pylist()) if sp == split}
+    wanted = {s for s, sp in scene_splits(version).items() if sp == split}
     if not wanted:
         raise ReplayError(f"{version.path}: no {split!r} scenes to replay")
     files = version.scores_files(split)
     if not files:
         raise ReplayError(f"{version.path}: no scores/{split}-*.parquet; rebuild the version (make dataset)")
     table = pa.concat_tables([read_table(p, SCORES) for p in files])
-    scene = table.column("scene_id").to_numpy()
-    gx, gy = table.column("gx").to_numpy().astype(np.int64), table.column("gy").to_numpy().astype(np.int64)
-    scene_ids, row = np.unique(scene, return_inverse=True)
-    rows, cols = int(gy.max()) + 1, int(gx.max()) + 1
-    if len(table) != len(scene_ids) * rows * cols:
-        raise ReplayError(f"{version.path}: the {split} score tables do not hold full {rows}x{cols} grids; rebuild the version")
     detected = table.column("detected").to_numpy(zero_copy_only=False).astype(bool)
-    out = {name: np.zeros((len(scene_ids), rows, cols), dtype) for name, dtype in
-           (("score", np.float64), ("detected", bool), ("correct", bool), ("keys", object))}
-    out["score"][row, gy, gx] = np.where(detected, np.nan_to_num(table.column("true_score").to_numpy(zero_copy_only=False)), 0.0)
-    out["detected"][row, gy, gx] = detected
-    out["correct"][row, gy, gx] = detected & table.column("correct").fill_null(False).to_numpy(zero_copy_only=False)
-    out["keys"][row, gy, gx] = [k or "" for k in table.column("key").to_pylist()]
+    scene_ids, out = cell_grids(table, {
+        "score": np.where(detected, np.nan_to_num(table.column("true_score").to_numpy(zero_copy_only=False)), 0.0),
+        "detected": detected,
+        "correct": detected & table.column("correct").fill_null(False).to_numpy(zero_copy_only=False),
+        "keys": np.array([k or "" for k in table.column("key").to_pylist()], dtype=object),
+    }, ReplayError, f"{version.path}: the {split} score tables")
     if border is None:
-        specs = [entry.get("spec", {}) for entry in version.info.labels.values()]
+        specs = [version.info.label_spec(column) for column in version.info.labels]
         border = max((int(s.get("border", 0)) for s in specs), default=0)
     return Grids(scene_ids, out["score"], out["detected"], out["correct"], out["keys"], border, split)
 
@@ -156,7 +149,7 @@ def label_moves(version: DatasetVersion, grids: Grids, column: str) -> dict[str,
     table, _ = read_labels(version)
     if table is None or column not in table.column_names:
         raise ReplayError(f"{version.path}: no label column {column!r}; make it with `make labels METHOD={column} DATA={version.path}`")
-    threshold = none_threshold_of(version.info.labels.get(column, {}).get("spec", {}))
+    threshold = none_threshold_of(version.info.label_spec(column))
     h, valid = label_vectors(table.column(column), "h")
     v, _ = label_vectors(table.column(column), "v")
     keys = np.array(table.column("key").to_pylist(), dtype=object)
