@@ -29,7 +29,6 @@ import numpy as np
 from PIL import Image
 
 from benchmarks.results import RESULTS, write_result
-from pipelines.assets.scenarios import scenario_objects
 from pipelines.assets.splits import split_assets
 from pipelines.config import load_config
 from pipelines.dataset import resolve_inputs
@@ -59,9 +58,9 @@ def pil_encode_crops(view, face) -> tuple[bytes, bytes]:
 def rendered_views(scenes: int, side: int) -> tuple[list, object]:
     config = load_config(REPO / "configs" / "smoke.toml", [f"splits.train_scenes={scenes}", "splits.val_scenes=0"])
     inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config)
+    gallery = render_gallery(inputs.pack, config.gallery_settings())
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-    worker = SceneWorker(config, gallery, pools, scenario_objects(config))
+    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
     views = []
     offsets_h, offsets_v = cell_offsets(side, side, config.grid.spacing * 20 / side)
     for plan in plan_scenes(config):

@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     contexts = {}
     for window, config in configs.items():
         inputs = resolve_inputs(config)
-        gallery = render_gallery(inputs.pack, config)
+        gallery = render_gallery(inputs.pack, config.gallery_settings())
         pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
         contexts[window] = WorkerContext(config, gallery, pools)
     plans = plan_scenes(configs["face"])

@@ -24,7 +24,6 @@ import dlib  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
-from pipelines.assets.scenarios import scenario_objects  # noqa: E402
 from pipelines.assets.splits import split_assets  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.dataset import resolve_inputs  # noqa: E402
@@ -84,9 +83,9 @@ def main(argv: list[str] | None = None) -> int:
 
     config = load_config("configs/default.toml", ["camera.window=full", f"camera.window_scale={WIDE}", f"face.roi_scale={WIDE}", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
     inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config)
+    gallery = render_gallery(inputs.pack, config.gallery_settings())
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-    worker = SceneWorker(config, gallery, pools, scenario_objects(config))
+    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
     observer, backend, face = worker.observer, worker.observer.backend, config.face
     focal = (config.camera.height / 2.0) / np.tan(np.radians(config.camera.fovy) / 2.0)
     reaches: dict[str, list[float]] = {"box": [], "box_size": [], "box_offset": [], "crop": [], "chip": [], "face_mask": []}

@@ -22,9 +22,22 @@ from core.engines import ENGINES
 from core.env import REPO_ROOT
 from core.errors import UserError
 from core.tomlfile import Override, build_dataclass, parse_override, read_toml
-from pipelines.assets.scenarios import ScenarioError, load_scenario
+from pipelines.assets.scenarios import ScenarioError, load_scenario, scenario_objects
 from pipelines.face.backends import BACKENDS, RUNTIMES
 from pipelines.face.observe import FACE_BOX_SIZE
+from pipelines.sections import (
+    AssetSection,
+    CameraSection,
+    DatasetSection,
+    EngineSection,
+    FaceSection,
+    GallerySection,
+    GridSection,
+    OutputSection,
+    SceneSection,
+    SplitSection,
+    out_of_bounds,
+)
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 OPT_IN = (("face", "undetected_crops"),)  # (section, key) of options that are off by default and left out of the recipe
@@ -37,103 +50,6 @@ class ConfigError(UserError, ValueError):
     def __init__(self, message: str, key: str | None = None):
         super().__init__(message)
         self.key = key  # the dotted config key at fault, when there is one
-
-
-@dataclass(frozen=True)
-class DatasetSection:
-    name: str = "default"
-    version: str = "1.0.0"  # semantic version of the dataset recipe
-    seed: int = 0
-
-
-@dataclass(frozen=True)
-class SplitSection:
-    train_scenes: int = 12
-    val_scenes: int = 4
-    test_scenes: int = 0
-    val_humans: int = 7  # humans held out for val (test draws from the same held-out pool)
-    val_objects: int = 13
-    duplicate_distance: float = 0.12  # mean same-view gallery distance below which two humans are one identity
-    # Pairs the pack README names as the same face (measured apart by dlib, kept together anyway).
-    known_duplicates: tuple[tuple[int, ...], ...] = ((7, 8), (11, 12), (34, 35))
-
-
-@dataclass(frozen=True)
-class GridSection:
-    cols: int = 20
-    rows: int = 20
-    spacing: float = 0.02  # m between neighbouring cells
-    distance: float = 2.0  # m from the face to the grid plane
-    aim: str = "straight"  # "straight": the drone translates; "face": the camera re-aims at the face
-
-
-@dataclass(frozen=True)
-class CameraSection:
-    width: int = 640
-    height: int = 480
-    fovy: float = 20.0  # vertical field of view, degrees (face box ~90-130 px at 2 m)
-    near: float = 0.05  # m; explicit so that close occluders are not clipped
-    far: float = 50.0
-    # "face": render only a window around the projected face, with an off-centre frustum of the same
-    # camera; "full": the whole frame (equivalence checks, debugging).
-    window: str = "face"
-    # The render window: a square this many projected face heights wide. 2.5: the saved crop reaches at
-    # most 1.23 face heights from the projected centre (6 default scenes, 2400 cells:
-    # benchmarks/results/window.json); it also holds the detection window and the alignment chip.
-    window_scale: float = 2.5
-
-
-@dataclass(frozen=True)
-class SceneSection:
-    scenario: str = "indoor"  # a pack of configs/scenarios/ (occluder source, style, ranges) or a *.toml path
-    scale_jitter: float = 0.15  # occluder size multiplied by U(1 - j, 1 + j)
-    placement_steps: int = 12  # bisection steps when sliding the occluder to the target
-
-
-@dataclass(frozen=True)
-class FaceSection:
-    backend: str = "dlib"
-    runtime: str = "torch"  # runs dlib's ResNet weights: "torch" (fast, same network) or "dlib" itself
-    upsample: int = 0  # HOG pyramid upsampling
-    # Detection window: a square this many projected face heights wide around the projected face.
-    # The detector box reaches at most 0.71 face heights; HOG cost grows with the area: 1.8 instead of
-    # 2.5 detects 4.6 instead of 7.7 ms per cell and 65.7 % instead of 66.7 % of cells
-    # (benchmarks.sweep, 3 scenes x 10x10, both paths).
-    roi_scale: float = 1.8
-    crop_height: int = 160
-    crop_width: int = 128
-    crop_margin: float = 0.25  # crop = box grown by this fraction on each side
-    jpeg_quality: int = 90
-    # Opt-in: also store the crops of cells without a detection, cut at the projected face box (their
-    # score row gets a key, their sample json says detected: false). Left off, versions keep their ids.
-    undetected_crops: bool = False
-
-
-@dataclass(frozen=True)
-class GallerySection:
-    distance: float = 2.0
-    elevation: float = 15.0  # degrees for the above/below views
-    azimuth: float = 20.0  # degrees for the left/right views
-
-
-@dataclass(frozen=True)
-class AssetSection:
-    humans: str = ""  # empty: $ACTIVEFACE_HUMANS, else ../shared/assets/humans next to the repo
-    objects: str = ""  # empty: <cache>/objects (built by `make assets`)
-    cache: str = ""  # empty: $ACTIVEFACE_CACHE, else <repo>/.cache
-
-
-@dataclass(frozen=True)
-class OutputSection:
-    root: str = "data"
-    shard_max_count: int = 1000
-    shard_max_bytes: int = 200_000_000
-
-
-@dataclass(frozen=True)
-class EngineSection:
-    kind: str = "local"  # "local" process pool or "ray" (a local instance, or the cluster at RAY_ADDRESS)
-    workers: int = 2
 
 
 @dataclass(frozen=True)
@@ -165,6 +81,21 @@ class SweepConfig:
 
     def scenario_pack(self):
         return load_scenario(self.scene.scenario)
+
+    # what the lower layers take instead of the whole config
+    def scenario_objects(self) -> dict:
+        """The occluders this config's scenario pack draws from."""
+        return scenario_objects(self.scenario_pack(), self.objects_dir(), self.dataset.seed)
+
+    def stage_settings(self):
+        from pipelines.sim.staging import StageSettings
+
+        return StageSettings(self.scenario_pack(), self.humans_dir(), self.grid, self.camera, self.scene)
+
+    def gallery_settings(self):
+        from pipelines.face.gallery import GallerySettings
+
+        return GallerySettings(self.camera, self.face, self.gallery, self.splits, self.cache_dir())
 
     # resolved paths
     def humans_dir(self) -> Path:
@@ -217,26 +148,17 @@ WINDOWS = ("face", "full")
 def validate(config: SweepConfig) -> SweepConfig:
     """Check value ranges and choices; raise ConfigError with the key and the fix."""
     c = config
-    checks = [
-        ("grid.cols", lambda: c.grid.cols >= 1, "a positive integer"),
-        ("grid.rows", lambda: c.grid.rows >= 1, "a positive integer"),
-        ("grid.cols", lambda: c.grid.cols <= 99, "at most 99 (sample keys hold two digits)"),
-        ("grid.rows", lambda: c.grid.rows <= 99, "at most 99 (sample keys hold two digits)"),
-        ("dataset.seed", lambda: 0 <= c.dataset.seed < 2**32, "an integer in [0, 2**32)"),
-        ("grid.spacing", lambda: 0 < c.grid.spacing <= 1, "in (0, 1] metres"),
-        ("grid.distance", lambda: 0 < c.grid.distance <= 50, "in (0, 50] metres"),
+    bounds = [hit for f in dataclasses.fields(c) for hit in out_of_bounds(getattr(c, f.name), f.name)]
+    if bounds:  # declared on the fields (pipelines/sections.py), checked before the relations below read them
+        key, value, allowed = bounds[0]
+        raise ConfigError(f"config key {key!r}: value {value!r} is invalid; must be {allowed}", key)
+    checks = [  # choices and relations between keys
         ("grid.aim", lambda: c.grid.aim in AIMS, f"one of {list(AIMS)}"),
-        ("camera.width", lambda: 32 <= c.camera.width <= 4096, "between 32 and 4096 pixels"),
-        ("camera.height", lambda: 32 <= c.camera.height <= 4096, "between 32 and 4096 pixels"),
-        ("camera.fovy", lambda: 1 <= c.camera.fovy <= 120, "between 1 and 120 degrees"),
-        ("camera.far", lambda: 0 < c.camera.far <= 10_000, "in (0, 10000] metres"),
         ("camera.near", lambda: 0 < c.camera.near < c.camera.far, "> 0 and below camera.far"),
         ("camera.window", lambda: c.camera.window in WINDOWS, f"one of {list(WINDOWS)}"),
         ("scene.scale_jitter", lambda: 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
-        ("scene.placement_steps", lambda: 1 <= c.scene.placement_steps <= 40, "between 1 and 40"),
         ("face.backend", lambda: c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
         ("face.runtime", lambda: c.face.runtime in RUNTIMES, f"one of {list(RUNTIMES)}"),
-        ("face.upsample", lambda: 0 <= c.face.upsample <= 2, "0, 1 or 2"),
         ("camera.window_scale", lambda: c.camera.window_scale >= 2 * crop_reach(c.face),
          lambda: f">= {2 * crop_reach(c.face):.2f}, so that the window holds the {c.face.crop_height}x{c.face.crop_width} crop "
          f"with face.crop_margin {c.face.crop_margin} (or lower the margin)"),
@@ -245,24 +167,8 @@ def validate(config: SweepConfig) -> SweepConfig:
          f"{min(c.grid.distance, c.gallery.distance)} m) fits the {c.camera.width}x{c.camera.height} frame"),
         ("face.roi_scale", lambda: 1.6 <= c.face.roi_scale <= c.camera.window_scale,
          f"between 1.6 (the detector box reaches 0.71 face heights) and camera.window_scale {c.camera.window_scale}"),
-        ("face.crop_height", lambda: 16 <= c.face.crop_height <= 1024, "between 16 and 1024"),
-        ("face.crop_width", lambda: 16 <= c.face.crop_width <= 1024, "between 16 and 1024"),
-        ("face.crop_margin", lambda: 0 <= c.face.crop_margin <= 1, "in [0, 1]"),
-        ("face.jpeg_quality", lambda: 1 <= c.face.jpeg_quality <= 100, "between 1 and 100"),
-        ("splits.train_scenes", lambda: c.splits.train_scenes >= 0, ">= 0"),
-        ("splits.val_scenes", lambda: c.splits.val_scenes >= 0, ">= 0"),
-        ("splits.test_scenes", lambda: c.splits.test_scenes >= 0, ">= 0"),
         ("splits", lambda: c.splits.train_scenes + c.splits.val_scenes + c.splits.test_scenes > 0, "at least one scene in some split"),
-        ("splits.val_humans", lambda: c.splits.val_humans >= 1, ">= 1"),
-        ("splits.val_objects", lambda: c.splits.val_objects >= 1, ">= 1"),
-        ("splits.duplicate_distance", lambda: 0 <= c.splits.duplicate_distance <= 2, "in [0, 2]"),
-        ("gallery.distance", lambda: 0 < c.gallery.distance <= 50, "in (0, 50] metres"),
-        ("gallery.elevation", lambda: 0 <= c.gallery.elevation <= 80, "in [0, 80] degrees"),
-        ("gallery.azimuth", lambda: 0 <= c.gallery.azimuth <= 80, "in [0, 80] degrees"),
-        ("output.shard_max_count", lambda: c.output.shard_max_count >= 1, ">= 1"),
-        ("output.shard_max_bytes", lambda: c.output.shard_max_bytes >= 1_000_000, ">= 1000000"),
         ("engine.kind", lambda: c.engine.kind in ENGINES, f"one of {list(ENGINES)}"),
-        ("engine.workers", lambda: 1 <= c.engine.workers <= 256, "between 1 and 256"),
         ("dataset.name", lambda: c.dataset.name.replace("-", "").replace("_", "").isalnum(), "letters, digits, '-' and '_'"),
         ("dataset.version", lambda: _is_semver(c.dataset.version), "a semantic version like 1.0.0"),
     ]

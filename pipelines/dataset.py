@@ -31,7 +31,6 @@ from tqdm import tqdm
 from core.files import json_text, sha256_file, write_text_atomic
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.pool import load_pool, pool_hash
-from pipelines.assets.scenarios import scenario_objects
 from pipelines.assets.splits import split_assets
 from pipelines.config import SweepConfig
 from pipelines.engine import RunStats, WorkerContext, run_scenes
@@ -88,7 +87,7 @@ def resolve_inputs(config: SweepConfig) -> Inputs:
         objects_hash, sources = pool_hash(objects_dir), catalog.get("sources", {})
     else:  # generated from the recipe (urban) or drawn from the human pack (humans)
         items = [{"object_id": o.object_id, "kind": o.kind, "source": o.source, "license": o.license, "size_m": o.size_m}
-                 for o in scenario_objects(config).values()]
+                 for o in config.scenario_objects().values()]
         objects_hash = hashlib.sha256(json.dumps(items, sort_keys=True).encode()).hexdigest()
     recipe = {"recipe": config.recipe(), "humans": pack.pack_hash, "objects": objects_hash,
               "face_models": model_hashes(), "codebase_version": CODEBASE_VERSION}
@@ -123,7 +122,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         return version_dir
     backend = backend_for(config.face)  # also describes itself in info.json
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
-        gallery = render_gallery(inputs.pack, config, bar, backend)
+        gallery = render_gallery(inputs.pack, config.gallery_settings(), bar, backend)
 
     # every input has been read (a bad human pack fails above), so the version folder starts here
     fresh = not version_dir.exists()

@@ -16,7 +16,6 @@ from pathlib import Path
 from tqdm import tqdm
 
 from core.engines import process_map
-from pipelines.assets.scenarios import scenario_objects
 from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
 from pipelines.face.gallery import Gallery
@@ -65,7 +64,7 @@ def _init_worker(context: WorkerContext, version_dir: Path) -> None:
 
     torch.set_num_threads(1)  # the embedding network: one thread per worker, workers fill the cores
     global _WORKER, _VERSION_DIR
-    _WORKER = SceneWorker(context.config, context.gallery, context.pools, scenario_objects(context.config))
+    _WORKER = SceneWorker(context.config, context.gallery, context.pools, context.config.scenario_objects())
     _VERSION_DIR = version_dir
 
 

@@ -69,7 +69,7 @@ class SceneWorker:
     def __init__(self, config: SweepConfig, gallery: Gallery, pools: AssetPools, objects: dict[str, Occluder]):
         self.config = config
         self.gallery = gallery
-        self.stager = SceneStager(config, pools, objects, Renderer(config.camera.width, config.camera.height))
+        self.stager = SceneStager(config.stage_settings(), pools, objects, Renderer(config.camera.width, config.camera.height))
         self.scenario = self.stager.scenario
         self.renderer = self.stager.renderer
         self.observer = Observer(self.renderer, backend_for(config.face), config.camera, config.face)

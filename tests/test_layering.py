@@ -2,8 +2,9 @@
 and no module patches sys.path.
 
 Layers, lowest first (a module may import its own layer and the ones below):
-core < schemas < pipelines.assets < pipelines.sim < pipelines.face < pipelines < labelers < datacards < training.
-Imports under `if TYPE_CHECKING:` are annotations only and are not counted.
+core < schemas < pipelines.sections < pipelines.assets < pipelines.sim < pipelines.face < pipelines < labelers < datacards < training.
+Imports under `if TYPE_CHECKING:` count like any other: a lower layer does not name an upper layer's types
+(it takes config sections, resolved paths or small value objects instead).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-LAYERS = ("core", "schemas", "pipelines.assets", "pipelines.sim", "pipelines.face", "pipelines", "labelers", "datacards", "training")
+LAYERS = ("core", "schemas", "pipelines.sections", "pipelines.assets", "pipelines.sim", "pipelines.face", "pipelines", "labelers", "datacards", "training")
 PACKAGES = ("core", "schemas", "pipelines", "labelers", "datacards", "training")
 
 
@@ -32,24 +33,13 @@ def layer_of(module: str) -> int:
     return max(matches, key=lambda i: len(LAYERS[i]))
 
 
-def _type_checking_nodes(tree: ast.AST) -> set[int]:
-    skipped = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            skipped |= {id(n) for child in node.body for n in ast.walk(child)}
-    return skipped
-
-
 def project_imports(module: str) -> set[str]:
     """Project modules that `module` imports anywhere in its code (lazy imports included)."""
     path = MODULES[module]
     tree = ast.parse(path.read_text())
-    skipped = _type_checking_nodes(tree)
     found = set()
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     for node in ast.walk(tree):
-        if id(node) in skipped:
-            continue
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipelines.assets.humans import HumanPack
-from pipelines.assets.scenarios import scenario_objects
 from pipelines.assets.splits import AssetPools, split_assets
 from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.backends import backend_for
@@ -59,12 +58,12 @@ def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, 
     """(config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a pack
     name or file, instead of its own), its gallery, and its held-out humans and objects."""
     config = config_from_dict(info.config, [f'scene.scenario="{scenario}"'] if scenario else [])
-    gallery = render_gallery(HumanPack(config.humans_dir()), config)
+    gallery = render_gallery(HumanPack(config.humans_dir()), config.gallery_settings())
     humans = info.splits["humans"]
     if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
         objects = info.splits["objects"]
     else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
-        objects = split_assets(gallery.identity, sorted(scenario_objects(config)), config.splits, config.dataset.seed).objects
+        objects = split_assets(gallery.identity, sorted(config.scenario_objects()), config.splits, config.dataset.seed).objects
     return config, gallery, AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
 
 
@@ -83,7 +82,8 @@ class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
         config = setup.config
-        self.stager = SceneStager(config, setup.pools, scenario_objects(config), Renderer(config.camera.width, config.camera.height))
+        self.stager = SceneStager(config.stage_settings(), setup.pools, config.scenario_objects(),
+                                  Renderer(config.camera.width, config.camera.height))
         self.observer = Observer(self.stager.renderer, backend_for(config.face), config.camera, config.face)
         self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft, none_threshold=setup.none_threshold,
                                            acts_when_lost=setup.projected_crops) if name == "model" else make_policy(name)

@@ -4,7 +4,7 @@
     sorted(registered())                           # ['indoor', 'over_the_shoulder', 'urban']: configs/scenarios/*.toml
     pack = load_scenario("urban")                  # a registered name ...
     pack = load_scenario("my_packs/alley.toml")    # ... or a user-defined file
-    objects = scenario_objects(config)             # {object_id: Occluder} the config's pack draws from
+    objects = scenario_objects(pack, objects_dir, seed)   # {object_id: Occluder} the pack draws from
 
 `source` says where occluders come from: "pool" (the `make assets` objects), "urban"
 (procedural street props generated from the dataset seed) or "humans" (another person
@@ -20,7 +20,6 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,9 +29,6 @@ from core.tomlfile import read_toml
 from pipelines.assets.occluder import Occluder
 from pipelines.assets.pool import load_pool
 from pipelines.assets.urban import build_urban
-
-if TYPE_CHECKING:  # annotations only: the config lives in the layer above
-    from pipelines.config import SweepConfig
 
 SCENARIO_DIR = REPO_ROOT / "configs" / "scenarios"
 SOURCES = ("pool", "urban", "humans")
@@ -108,11 +104,11 @@ def load_scenario(name_or_path: str) -> ScenarioPack:
     return make_scenario(read_toml(path, ScenarioError, "scenario pack", "configs/scenarios/urban.toml"), str(path))
 
 
-def scenario_objects(config: "SweepConfig") -> dict[str, Occluder]:
-    """The occluders a scenario draws from: the asset pool, generated street props, or none (humans)."""
-    pack = config.scenario_pack()
+def scenario_objects(pack: ScenarioPack, objects_dir: Path, seed: int) -> dict[str, Occluder]:
+    """The occluders a scenario draws from: the asset pool (at `objects_dir`), street props generated from
+    the dataset `seed`, or none (humans)."""
     if pack.source == "pool":
-        return {o.object_id: o for o in load_pool(config.objects_dir())}
+        return {o.object_id: o for o in load_pool(objects_dir)}
     if pack.source == "urban":
-        return {o.object_id: o for o in build_urban(np.random.default_rng([config.dataset.seed, 3]), pack.props)}
+        return {o.object_id: o for o in build_urban(np.random.default_rng([seed, 3]), pack.props)}
     return {}

@@ -10,15 +10,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from core.errors import UserError
-
-if TYPE_CHECKING:  # annotations only: the config lives in the layer above
-    from pipelines.config import SplitSection
-
+from pipelines.sections import SplitSection
 
 
 class SplitError(UserError, ValueError):
@@ -60,7 +56,7 @@ class AssetPools:
         }
 
 
-def split_assets(identity: dict[int, int], object_ids: list[str], config: "SplitSection", seed: int) -> AssetPools:
+def split_assets(identity: dict[int, int], object_ids: list[str], config: SplitSection, seed: int) -> AssetPools:
     rng = np.random.default_rng([seed, 1])  # stream 1 of the dataset seed: asset split
     groups: dict[int, list[int]] = {}
     for human, group in sorted(identity.items()):

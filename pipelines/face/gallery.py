@@ -1,8 +1,8 @@
 """The gallery ("database"): 5 unoccluded views per human, embedded once and cached by hash.
 
     from pipelines.face.gallery import build_gallery
-    gallery = build_gallery(pack, observer, config)     # renders only humans missing from the cache
-    gallery = render_gallery(pack, config)              # the same with a GL context of its own
+    gallery = build_gallery(pack, observer, config.gallery_settings())   # renders only humans missing from the cache
+    gallery = render_gallery(pack, config.gallery_settings())            # the same with a GL context of its own
     match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
 
 Score = exp(-distance to the nearest gallery embedding) (docs/method.md §2).
@@ -12,12 +12,13 @@ identity; a match inside the group counts as correct.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
+from pathlib import Path
 
 import numpy as np
 
@@ -26,18 +27,27 @@ from core.files import atomic_path
 from pipelines.assets.humans import HumanPack
 from pipelines.face.backends import backend_for
 from pipelines.face.observe import Observer
+from pipelines.sections import CameraSection, FaceSection, GallerySection, SplitSection
 from pipelines.sim.render import Renderer
 from pipelines.sim.scene import build_scene
 from schemas.info import CODEBASE_VERSION
-
-if TYPE_CHECKING:  # annotations only: the config lives in the layer above
-    from pipelines.config import SweepConfig
 
 VIEWS = ("front", "above", "below", "left", "right")
 
 
 class GalleryError(UserError, RuntimeError):
     """A gallery view could not be rendered or detected."""
+
+
+@dataclass(frozen=True)
+class GallerySettings:
+    """What the gallery reads of a sweep's config (`SweepConfig.gallery_settings()` builds it)."""
+
+    camera: CameraSection
+    face: FaceSection
+    gallery: GallerySection
+    splits: SplitSection  # duplicate_distance and known_duplicates: which humans are one identity
+    cache_dir: Path
 
 
 @dataclass(frozen=True)
@@ -78,9 +88,9 @@ class Gallery:
         return list(members.values())
 
 
-def view_directions(config: "SweepConfig") -> dict[str, np.ndarray]:
+def view_directions(gallery: GallerySection) -> dict[str, np.ndarray]:
     """Unit vectors from the face to the camera for the 5 gallery views."""
-    el, az = math.radians(config.gallery.elevation), math.radians(config.gallery.azimuth)
+    el, az = math.radians(gallery.elevation), math.radians(gallery.azimuth)
     return {
         "front": np.array([1.0, 0.0, 0.0]),
         "above": np.array([math.cos(el), 0.0, math.sin(el)]),
@@ -90,26 +100,26 @@ def view_directions(config: "SweepConfig") -> dict[str, np.ndarray]:
     }
 
 
-def cache_key(pack: HumanPack, human_id: int, config: "SweepConfig", backend_info: dict) -> str:
+def cache_key(pack: HumanPack, human_id: int, config: GallerySettings, backend_info: dict) -> str:
     human = pack.load(human_id)  # pose as placed by this code, so a change of facing invalidates the cache
     recipe = {
         "codebase": CODEBASE_VERSION,
         "human": pack.human_hash(human_id),
         "pose": [round(human.yaw_deg, 4)] + [round(float(v), 5) for v in human.face_center],
-        "gallery": config.to_dict()["gallery"],
-        "camera": config.to_dict()["camera"],
-        "face": config.to_dict()["face"],
+        "gallery": dataclasses.asdict(config.gallery),
+        "camera": dataclasses.asdict(config.camera),
+        "face": dataclasses.asdict(config.face),
         "backend": backend_info,
     }
     return hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:20]
 
 
-def render_views(pack: HumanPack, human_id: int, observer: Observer, config: "SweepConfig") -> np.ndarray:
+def render_views(pack: HumanPack, human_id: int, observer: Observer, config: GallerySettings) -> np.ndarray:
     human = pack.load(human_id)
     scene = build_scene(human, [], config.camera)
     observer.renderer.bind(scene)
     vectors = []
-    for name, direction in view_directions(config).items():
+    for name, direction in view_directions(config.gallery).items():
         scene.set_camera(human.face_center + config.gallery.distance * direction, forward=-direction)
         view = observer.look(scene, human, occlusion=False)
         if view.embedding is None:
@@ -118,9 +128,9 @@ def render_views(pack: HumanPack, human_id: int, observer: Observer, config: "Sw
     return np.stack(vectors)
 
 
-def build_gallery(pack: HumanPack, observer: Observer, config: "SweepConfig", progress=None) -> Gallery:
+def build_gallery(pack: HumanPack, observer: Observer, config: GallerySettings, progress=None) -> Gallery:
     """Embeddings of every human's 5 views, from the cache where present."""
-    folder = config.cache_dir() / "gallery"
+    folder = config.cache_dir / "gallery"
     folder.mkdir(parents=True, exist_ok=True)
     info = observer.backend.describe()
     ids, vectors = [], []
@@ -144,7 +154,7 @@ def build_gallery(pack: HumanPack, observer: Observer, config: "SweepConfig", pr
     return Gallery(human_ids, embeddings, groups)
 
 
-def render_gallery(pack: HumanPack, config: "SweepConfig", progress=None, backend=None) -> Gallery:
+def render_gallery(pack: HumanPack, config: GallerySettings, progress=None, backend=None) -> Gallery:
     """build_gallery with a renderer of its own (freed after) and `backend`, by default the config's."""
     renderer = Renderer(config.camera.width, config.camera.height)
     try:

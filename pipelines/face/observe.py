@@ -18,19 +18,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from pipelines.assets.humans import Human
 from pipelines.face.backends import Detection, FaceBackend
+from pipelines.sections import CameraSection, FaceSection
 from pipelines.sim.render import Frame, Renderer
 from pipelines.sim.scene import Scene, project
 from schemas.samples import depth_millimetres, encode_depth, encode_face
-
-if TYPE_CHECKING:  # annotations only: the config lives in the layer above
-    from pipelines.config import CameraSection, FaceSection
 
 
 @dataclass
@@ -52,7 +49,7 @@ FACE_BOX_SIZE = 1.2
 
 
 class Observer:
-    def __init__(self, renderer: Renderer, backend: FaceBackend, camera: "CameraSection", face: "FaceSection"):
+    def __init__(self, renderer: Renderer, backend: FaceBackend, camera: CameraSection, face: FaceSection):
         self.renderer, self.backend, self.camera, self.face = renderer, backend, camera, face
 
     def box(self, scene: Scene, human: Human, scale: float) -> tuple[tuple[int, int, int, int], tuple[float, float]] | None:
@@ -153,7 +150,7 @@ def crop_resize(image: np.ndarray, region: tuple[int, int, int, int], size: tupl
     return cv2.resize(image[y0:y1, x0:x1], size, interpolation=interpolation)
 
 
-def crop_arrays(view: View, face: "FaceSection") -> tuple[np.ndarray, np.ndarray]:
+def crop_arrays(view: View, face: FaceSection) -> tuple[np.ndarray, np.ndarray]:
     """(RGB (H, W, 3) uint8, depth (H, W) uint16 mm) crops of a detected view, at face.crop_height x crop_width.
 
     RGB: area averaging when the crop shrinks, bilinear when it grows (within 3 grey levels, mean
@@ -166,13 +163,13 @@ def crop_arrays(view: View, face: "FaceSection") -> tuple[np.ndarray, np.ndarray
     return rgb, depth_millimetres(crop_resize(view.frame.depth, region, size, cv2.INTER_NEAREST_EXACT))
 
 
-def encode_crops(view: View, face: "FaceSection") -> tuple[bytes, bytes]:
+def encode_crops(view: View, face: FaceSection) -> tuple[bytes, bytes]:
     """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
     rgb, depth_mm = crop_arrays(view, face)
     return encode_face(rgb, face.jpeg_quality), encode_depth(depth_mm)
 
 
-def projected_crops(observer: Observer, scene: Scene, human: Human, view: View, face: "FaceSection") -> tuple[bytes, bytes] | None:
+def projected_crops(observer: Observer, scene: Scene, human: Human, view: View, face: FaceSection) -> tuple[bytes, bytes] | None:
     """face.jpg and depth.png cropped where the face projects (a detector-sized box around the projected
     centre) for a view without a detection; None when the face is behind the camera or off the frame.
     The view must hold depth (`look(..., depth_always=True)`)."""

@@ -14,18 +14,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import cv2
 import mujoco
 import numpy as np
 
 from pipelines.assets.humans import Human
+from pipelines.assets.occluder import Occluder
+from pipelines.sections import CameraSection
 from pipelines.sim.grid import FORWARD
-
-if TYPE_CHECKING:  # annotations only
-    from pipelines.assets.occluder import Occluder
-    from pipelines.config import CameraSection
 
 GROUP_HUMAN, GROUP_OCCLUDER, GROUP_FACE_MASK, GROUP_BACKDROP = 0, 1, 2, 3
 EXTENT = 10.0  # fixed model extent (m): znear/zfar are fractions of it
@@ -36,7 +33,7 @@ FLOOR_GRID = 2.0
 
 @dataclass(frozen=True)
 class Placement:
-    occluder: "Occluder"
+    occluder: Occluder
     position: np.ndarray  # (3,) world, m
     quaternion: np.ndarray  # (4,) wxyz
     scale: float
@@ -123,7 +120,7 @@ class Scene:
         mujoco.mj_camlight(self.model, self.data)
 
 
-def compile_occluder(occluder: "Occluder") -> mujoco.MjModel:
+def compile_occluder(occluder: Occluder) -> mujoco.MjModel:
     """A MuJoCo model holding just this occluder (and a light); raises if it does not compile (the pool check)."""
     spec = mujoco.MjSpec()
     spec.worldbody.add_light(pos=[0, -1, 2], dir=[0, 0.45, -0.9])
@@ -132,7 +129,7 @@ def compile_occluder(occluder: "Occluder") -> mujoco.MjModel:
     return spec.compile()
 
 
-def build_scene(human: Human, placements: list[Placement], camera: "CameraSection", extra_humans: tuple[Human, ...] = ()) -> Scene:
+def build_scene(human: Human, placements: list[Placement], camera: CameraSection, extra_humans: tuple[Human, ...] = ()) -> Scene:
     spec = mujoco.MjSpec()
     spec.stat.extent = EXTENT
     spec.visual.map.znear = camera.near / EXTENT

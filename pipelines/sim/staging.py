@@ -1,7 +1,7 @@
 """Scene staging: draw a scene from its seed (human, occluders, placement) and bind it to a renderer.
 
     from pipelines.sim.staging import SceneStager
-    stager = SceneStager(config, pools, objects, Renderer(640, 480))
+    stager = SceneStager(config.stage_settings(), pools, objects, Renderer(640, 480))
     staged = stager.stage(seed, "val")      # StagedScene: human, scene (camera at the grid centre), placements
     staged.scene.set_camera(position)
 
@@ -13,20 +13,30 @@ scene's own draws (the evaluator draws its random start from it).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from pathlib import Path
 
 import numpy as np
 
 from pipelines.assets.humans import Human, HumanPack, as_occluder
 from pipelines.assets.occluder import Occluder
+from pipelines.assets.scenarios import ScenarioPack
 from pipelines.assets.splits import AssetPools
+from pipelines.sections import CameraSection, GridSection, SceneSection
 from pipelines.sim.grid import camera_position
 from pipelines.sim.placement import draw_placements, place_occluders
 from pipelines.sim.render import Renderer
 from pipelines.sim.scene import Scene, build_scene
 
-if TYPE_CHECKING:  # annotations only: the config lives in the layer above
-    from pipelines.config import SweepConfig
+
+@dataclass(frozen=True)
+class StageSettings:
+    """What staging reads of a sweep's config (`SweepConfig.stage_settings()` builds it)."""
+
+    scenario: ScenarioPack
+    humans_dir: Path
+    grid: GridSection
+    camera: CameraSection
+    scene: SceneSection
 
 
 @dataclass
@@ -42,17 +52,17 @@ class StagedScene:
 class SceneStager:
     """Holds the human pack, the occluders and a renderer; stages scenes one after another."""
 
-    def __init__(self, config: "SweepConfig", pools: AssetPools, objects: dict[str, Occluder], renderer: Renderer):
-        self.config = config
-        self.scenario = config.scenario_pack()
+    def __init__(self, settings: StageSettings, pools: AssetPools, objects: dict[str, Occluder], renderer: Renderer):
+        self.settings = settings
+        self.scenario = settings.scenario
         self.pools = pools
         self.objects = objects
-        self.pack = HumanPack(config.humans_dir())
+        self.pack = HumanPack(settings.humans_dir)
         self.renderer = renderer
 
     def stage(self, seed: int, split: str) -> "StagedScene":
         """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer."""
-        config, pack = self.config, self.scenario
+        config, pack = self.settings, self.scenario
         rng = np.random.default_rng(seed)
         humans, object_ids = self.pools.for_split(split)
         human_id = int(humans[rng.integers(len(humans))])

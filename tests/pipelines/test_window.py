@@ -22,7 +22,6 @@ SCORE_SHARE = 0.9  # share of detected cells whose scores agree within 1e-3 (mea
 
 def sweep_both(path, scenes: int) -> dict[str, list]:
     """SceneResults of the first `scenes` scenes, swept with the full frame and with the window."""
-    from pipelines.assets.scenarios import scenario_objects
     from pipelines.assets.splits import split_assets
     from pipelines.dataset import resolve_inputs
     from pipelines.face.gallery import render_gallery
@@ -30,7 +29,7 @@ def sweep_both(path, scenes: int) -> dict[str, list]:
 
     base = load_config(path)
     inputs = resolve_inputs(base)
-    gallery = render_gallery(inputs.pack, base)
+    gallery = render_gallery(inputs.pack, base.gallery_settings())
     # Asset split of seed 0, on which the equivalence numbers were measured. With the smoke config's own
     # split (seed 7) one of 117 detected cells gets another detector box in the window (104 vs 86 px), so
     # its crop differs by 15 grey levels: the crop bar does not hold for every cell (docs/guide.md, "The face window").
@@ -38,7 +37,7 @@ def sweep_both(path, scenes: int) -> dict[str, list]:
     results = {}
     for window in ("full", "face"):
         config = load_config(path, [f"camera.window={window}"])
-        worker = SceneWorker(config, gallery, pools, scenario_objects(config))
+        worker = SceneWorker(config, gallery, pools, config.scenario_objects())
         try:
             results[window] = [worker.run(plan) for plan in plan_scenes(config)[:scenes]]
         finally:

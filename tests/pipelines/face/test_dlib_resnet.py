@@ -30,7 +30,7 @@ def faces():
         human = pack.load(human_id)
         scene = build_scene(human, [], config.camera)
         renderer.bind(scene)
-        for direction in view_directions(config).values():
+        for direction in view_directions(config.gallery).values():
             scene.set_camera(human.face_center + config.gallery.distance * direction, forward=-direction)
             view = observer.look(scene, human, embed=False, occlusion=False)
             assert view.detection is not None

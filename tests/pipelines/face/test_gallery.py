@@ -66,11 +66,11 @@ def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch):
         return np.full((5, 4), human_id, np.float32)
 
     monkeypatch.setattr(gallery_module, "render_views", fake_render)
-    first = build_gallery(pack, observer, config)
+    first = build_gallery(pack, observer, config.gallery_settings())
     assert sorted(calls) == pack.ids and first.embeddings.shape == (5 * len(pack.ids), 4)
     calls.clear()
-    second = build_gallery(pack, observer, config)
+    second = build_gallery(pack, observer, config.gallery_settings())
     assert calls == [] and np.array_equal(first.embeddings, second.embeddings)
     other = load_config(None, [f'assets.cache="{tmp_path}"', "gallery.elevation=10"])
-    build_gallery(pack, observer, other)
+    build_gallery(pack, observer, other.gallery_settings())
     assert sorted(calls) == pack.ids  # a different rig is a different cache entry
