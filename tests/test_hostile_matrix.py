@@ -208,6 +208,7 @@ MATRIX = [
            *[(f"{flag}-{value}", [*EVAL, flag, value], re.escape(flag)) for flag, value in (
                ("--episodes", "0"), ("--steps", "0"), ("--workers", "0"), ("--redraws", "-1"), ("--seed", "-1"))],
            ("empty-policies", [*EVAL, "--policies", ","], "unknown policies"),
+           ("scenario-with-quotes", [*EVAL, "--scenario", f"{F}/it's \"x\".toml"], r'files/it\\?.s "x"\.toml.* not found'),
            ("out-in-version", [*EVAL, "--out", f"{V}/eval"], "inside the dataset version"),
            ("out-under-file", [*EVAL, "--out", f"{F}/a-file/eval"], "is a file, not a folder"),
            *[(f"checkpoint-{kind}", ["--checkpoint", f"{F}/{file}", "--data", V, "--policies", "stay,model", "--episodes", "1",

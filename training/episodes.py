@@ -57,7 +57,7 @@ class EpisodePlan:
 def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, AssetPools]:
     """(config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a pack
     name or file, instead of its own), its gallery, and its held-out humans and objects."""
-    config = config_from_dict(info.config, [f'scene.scenario="{scenario}"'] if scenario else [])
+    config = config_from_dict(info.config, [("scene.scenario", scenario)] if scenario else [])  # a value, never TOML text
     gallery = render_gallery(HumanPack(config.humans_dir()), config.gallery_settings())
     humans = info.splits["humans"]
     if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
