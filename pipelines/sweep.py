@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,13 +23,15 @@ from pipelines.assets.occluder import Occluder
 from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
 from pipelines.face.backends import backend_for
+from pipelines.face.cells import CellView, observe_cell
 from pipelines.face.gallery import Gallery
-from pipelines.face.observe import Observer, View, encode_crops, projected_crops
+from pipelines.face.observe import Observer
 from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager, StagedScene
 from schemas.info import SPLITS
 from schemas.samples import DEPTH, FACE, META, sample_key
+from schemas.tables import SCORES
 
 
 @dataclass(frozen=True)
@@ -104,57 +106,46 @@ class SceneWorker:
         """Look from every cell; the detected faces are embedded together at the end (one batched network pass)."""
         config, backend = self.config, self.observer.backend
         offsets_h, offsets_v = cell_offsets(config.grid.cols, config.grid.rows, config.grid.spacing)
-        cells, chips, crops = [], [], []
+        cells = []
         for gy, off_v in enumerate(offsets_v):
             for gx, off_h in enumerate(offsets_h):
                 position, forward = camera_pose(human.face_center, config.grid.distance, config.grid.aim, off_h, off_v)
                 scene.set_camera(position, forward)
-                view = self.observer.look(scene, human, embed=False, depth_always=config.face.undetected_crops)
-                for name, seconds in view.timings.items():
+                cell = observe_cell(self.observer, scene, human, config.face, embed=False, projected=config.face.undetected_crops)
+                for name, seconds in cell.view.timings.items():
                     timings[name] = timings.get(name, 0.0) + seconds
-                if view.detection is not None:
-                    start = time.perf_counter()
-                    chips.append(self.observer.chip(view))
-                    timings["embed"] = timings.get("embed", 0.0) + time.perf_counter() - start
-                    start = time.perf_counter()
-                    crops.append(encode_crops(view, config.face))
-                    timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
-                elif config.face.undetected_crops:  # where the face projects; None when it is off the frame
-                    start = time.perf_counter()
-                    crops.append(projected_crops(self.observer, scene, human, view, config.face))
-                    timings["encode"] = timings.get("encode", 0.0) + time.perf_counter() - start
-                cells.append((gx, gy, position, off_h, off_v, replace(view, frame=None)))
+                cells.append((gx, gy, position, off_h, off_v, cell))
         start = time.perf_counter()
+        chips = [cell.chip for *_, cell in cells if cell.chip is not None]
         vectors = iter(backend.embed_chips(np.stack(chips)) if chips else [])
         timings["embed"] = timings.get("embed", 0.0) + time.perf_counter() - start
-        scores, samples, crops = [], [], iter(crops)
-        for gx, gy, position, off_h, off_v, view in cells:
-            if view.detection is not None:
-                view.embedding = next(vectors)
-            cell_crops = next(crops) if view.detection is not None or config.face.undetected_crops else None
-            row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, view, human.human_id, cell_crops is not None)
+        scores, samples = [], []
+        for gx, gy, position, off_h, off_v, cell in cells:
+            if cell.detected:
+                cell.embedded(next(vectors)).matched(self.gallery, human.human_id)
+            row = self.score_row(plan.scene_id, gx, gy, position, off_h, off_v, cell)
             scores.append(row)
-            if cell_crops is not None:  # every detected cell; undetected ones too with face.undetected_crops
-                jpg, png = cell_crops
+            if cell.crops is not None:  # every detected cell; undetected ones too with face.undetected_crops
+                jpg, png = cell.crops
                 samples.append({"__key__": row["key"], FACE: jpg, DEPTH: png,
                                 META: json.dumps(row, sort_keys=True, allow_nan=False).encode()})
         return scores, samples
 
-    def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, view: View, human_id: int,
-                  sampled: bool) -> dict:
-        """The cell's score row; `key` names its sample (every detected cell; undetected ones with a stored crop)."""
-        row = {
+    def score_row(self, scene_id: int, gx: int, gy: int, position, off_h: float, off_v: float, cell: CellView) -> dict:
+        """The cell's score row, with exactly the columns of schemas.tables.SCORES (null where undetected);
+        `key` names its sample (every detected cell; undetected ones with a stored crop)."""
+        view = cell.view
+        row = dict.fromkeys(SCORES.names)
+        row.update({
             "scene_id": scene_id, "gx": gx, "gy": gy,
             "cam_x": float(position[0]), "cam_y": float(position[1]), "cam_z": float(position[2]),
             "offset_h": float(off_h), "offset_v": float(off_v),
             "detected": view.embedding is not None,
-            "det_confidence": None, "box_x0": None, "box_y0": None, "box_x1": None, "box_y1": None,
-            "score": None, "distance": None, "nearest_id": None, "true_distance": None, "true_score": None,
-            "correct": None, "occlusion": float(view.occlusion), "face_pixels": int(view.face_pixels),
-            "key": sample_key(scene_id, gy, gx) if sampled else None,
-        }
-        if view.embedding is not None:
-            match = self.gallery.match(view.embedding, human_id)
+            "occlusion": float(view.occlusion), "face_pixels": int(view.face_pixels),
+            "key": sample_key(scene_id, gy, gx) if cell.crops is not None else None,
+        })
+        if cell.match is not None:
+            match = cell.match
             x0, y0, x1, y1 = view.detection.box
             row.update({
                 "det_confidence": float(view.detection.confidence), "box_x0": x0, "box_y0": y0, "box_x1": x1, "box_y1": y1,

@@ -36,10 +36,9 @@ import numpy as np
 from gymnasium import spaces
 
 from core.errors import ArgumentError
-from pipelines.sim.grid import camera_pose
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
-from training.episodes import EpisodeSetup, EpisodeWorker, redraw_seed, val_world
+from training.episodes import EpisodeSetup, EpisodeWorker, LiveView, redraw_seed, val_world
 from training.moves import MOVES
 
 ENV_ID = "ActiveFace-v0"
@@ -89,7 +88,7 @@ class ActiveFaceEnv(gym.Env):
         redraws = self.setup.max_redraws if self.setup.start != "any" else 0
         for attempt in range(redraws + 1):
             self._staged, self._view = self.worker.views(redraw_seed(first, attempt))
-            if self._view(0, 0)["detected"]:
+            if self._view(0, 0).detected:
                 break
         self._position, self._step, self._redraws = (0, 0), 0, attempt
         row = self._view(0, 0)
@@ -105,23 +104,20 @@ class ActiveFaceEnv(gym.Env):
                 array if self.actions == "multi" else action):
             raise ArgumentError(f"action {action!r} is not in {self.action_space} (integer actions only)")
         dh, dv = self.move(action)
-        before = self._view(*self._position)["true_score"]
+        before = self._view(*self._position).true_score
         self._position = (self._position[0] + dh, self._position[1] + dv)
         self._step += 1
         row = self._view(*self._position)
-        reward = row["true_score"] - before if self.reward_kind == "delta" else row["true_score"]
+        reward = row.true_score - before if self.reward_kind == "delta" else row.true_score
         return self._observation(row), float(reward), False, self._step >= self.steps, self._info(row)
 
     def render(self):
         if self.render_mode != "rgb_array" or self._staged is None:
             return None
-        renderer = self.worker.stager.renderer
-        self._place_camera()  # cached rows leave the camera where it last rendered
-        renderer.set_window(None)
-        return renderer.render(depth=False).rgb.copy()
+        return self.worker.camera_frame(self._staged, self._view(*self._position))
 
     def close(self):
-        self.worker.stager.renderer.close()
+        self.worker.close()
 
     # ---- helpers
 
@@ -132,24 +128,18 @@ class ActiveFaceEnv(gym.Env):
         a_h, a_v = (int(a) for a in np.asarray(action).ravel())
         return a_h - 1, a_v - 1
 
-    def _place_camera(self) -> None:
-        config, staged = self.setup.config, self._staged
-        row = self._view(*self._position)
-        staged.scene.set_camera(*camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim,
-                                             row["offset_h"], row["offset_v"]))
-
-    def _observation(self, row: dict) -> dict:
-        crops = row["crops"] or row["projected"]
+    def _observation(self, row: LiveView) -> dict:
+        crops = row.crops or row.projected
         face_space = self.observation_space["face"]
         if crops is None:  # the face is behind the camera or off the frame
             face, depth = np.zeros(face_space.shape, np.uint8), np.zeros(self.observation_space["depth"].shape, np.uint16)
         else:
             face, depth = decode_face(crops[0]), decode_depth(crops[1])
-        return {"face": face, "depth": depth, "detected": int(row["detected"])}
+        return {"face": face, "depth": depth, "detected": int(row.detected)}
 
-    def _info(self, row: dict) -> dict:
-        return {"true_score": row["true_score"], "score": row["score"], "correct": row["correct"], "detected": row["detected"],
-                "offset_h": row["offset_h"], "offset_v": row["offset_v"], "step": self._step, "start_redraws": self._redraws,
+    def _info(self, row: LiveView) -> dict:
+        return {"true_score": row.true_score, "score": row.score, "correct": row.correct, "detected": row.detected,
+                "offset_h": row.offset_h, "offset_v": row.offset_v, "step": self._step, "start_redraws": self._redraws,
                 "human_id": self._staged.human.human_id}
 
 

@@ -23,8 +23,9 @@ from pipelines.assets.humans import HumanPack
 from pipelines.assets.splits import AssetPools, split_assets
 from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.backends import backend_for
+from pipelines.face.cells import observe_cell
 from pipelines.face.gallery import Gallery, render_gallery
-from pipelines.face.observe import Observer, encode_crops, projected_crops
+from pipelines.face.observe import Observer
 from pipelines.sim.grid import camera_pose
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager
@@ -46,6 +47,28 @@ class EpisodeSetup:
     none_threshold: float
     max_redraws: int = 20
     projected_crops: bool = False  # undetected views also get crops where the face projects (row['projected'])
+
+
+@dataclass(frozen=True)
+class LiveView:
+    """One live view of an episode: what the table records, what a policy and the env see."""
+
+    offset_h: float
+    offset_v: float
+    position: tuple[float, float, float]
+    occlusion: float
+    detected: bool
+    score: float  # 0 without a detection
+    true_score: float
+    correct: bool
+    crops: tuple[bytes, bytes] | None  # face.jpg, depth.png of a detected face
+    projected: tuple[bytes, bytes] | None = None  # undetected: the crops at the projected face box (when asked for)
+
+    def table_row(self) -> dict:
+        """The view's columns of schemas.tables.EPISODES."""
+        return {"offset_h": self.offset_h, "offset_v": self.offset_v, "cam_x": self.position[0], "cam_y": self.position[1],
+                "cam_z": self.position[2], "occlusion": self.occlusion, "detected": self.detected, "score": self.score,
+                "true_score": self.true_score, "correct": self.correct}
 
 
 @dataclass(frozen=True)
@@ -90,31 +113,28 @@ class EpisodeWorker:
                          for name in setup.policies}
 
     def views(self, seed: int):
-        """Stage the scene of `seed`; return (staged scene, view(ih, iv) -> row dict, cached per lattice cell)."""
+        """Stage the scene of `seed`; return (staged scene, view(ih, iv) -> LiveView, cached per lattice cell)."""
         setup, config = self.setup, self.setup.config
         staged = self.stager.stage(seed, "val")
         rng = staged.rng
         half_h = (config.grid.cols - 1) / 2 * config.grid.spacing
         half_v = (config.grid.rows - 1) / 2 * config.grid.spacing
         start = (float(rng.uniform(-half_h, half_h)), float(rng.uniform(-half_v, half_v))) if setup.start == "random" else (0.0, 0.0)
-        cache: dict[tuple[int, int], dict] = {}
+        cache: dict[tuple[int, int], LiveView] = {}
 
-        def view(ih: int, iv: int) -> dict:
+        def view(ih: int, iv: int) -> LiveView:
             if (ih, iv) not in cache:
                 off_h, off_v = start[0] + ih * setup.step_size, start[1] + iv * setup.step_size
                 position, forward = camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim, off_h, off_v)
                 staged.scene.set_camera(position, forward)
-                seen = self.observer.look(staged.scene, staged.human, depth_always=setup.projected_crops)
-                row = {"offset_h": off_h, "offset_v": off_v, "cam_x": float(position[0]), "cam_y": float(position[1]),
-                       "cam_z": float(position[2]), "occlusion": float(seen.occlusion), "detected": seen.embedding is not None,
-                       "score": 0.0, "true_score": 0.0, "correct": False, "crops": None, "projected": None}
-                if seen.embedding is not None:
-                    match = setup.gallery.match(seen.embedding, staged.human.human_id)
-                    row.update(score=match.score, true_score=match.true_score, correct=match.correct,
-                               crops=encode_crops(seen, config.face))
-                elif setup.projected_crops:
-                    row["projected"] = projected_crops(self.observer, staged.scene, staged.human, seen, config.face)
-                cache[(ih, iv)] = row
+                cell = observe_cell(self.observer, staged.scene, staged.human, config.face, embed=True,
+                                    projected=setup.projected_crops).matched(setup.gallery, staged.human.human_id)
+                match = cell.match
+                cache[(ih, iv)] = LiveView(
+                    off_h, off_v, (float(position[0]), float(position[1]), float(position[2])), float(cell.view.occlusion),
+                    match is not None, match.score if match else 0.0, match.true_score if match else 0.0,
+                    match.correct if match else False, cell.crops if cell.detected else None,
+                    None if cell.detected else cell.crops)
             return cache[(ih, iv)]
 
         return staged, view
@@ -125,7 +145,7 @@ class EpisodeWorker:
         for attempt in range(redraws + 1):
             seed = redraw_seed(plan.seed, attempt)
             staged, view = self.views(seed)
-            if view(0, 0)["detected"]:
+            if view(0, 0).detected:
                 break
         rows = []
         for index, name in enumerate(setup.policies):
@@ -137,15 +157,22 @@ class EpisodeWorker:
                 current = view(ih, iv)
                 rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": seed, "start_redraws": attempt,
                              "human_id": staged.human.human_id, "scenario": self.stager.scenario.name,
-                             "face_lost": not current["detected"],
-                             **{k: v for k, v in current.items() if k not in ("crops", "projected")}})
+                             "face_lost": not current.detected, **current.table_row()})
                 if step == setup.steps:
                     break
-                ctx = Context(current["crops"], last, policy_rng,
-                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv)["true_score"], projected=current.get("projected"))
+                ctx = Context(current.crops, last, policy_rng,
+                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected)
                 last = policy.decide(ctx)
                 ih, iv = ih + last[0], iv + last[1]
         return rows
+
+    def camera_frame(self, staged, view: LiveView) -> np.ndarray:
+        """The drone camera's whole RGB frame at `view` (cached views leave the camera where it last rendered)."""
+        config = self.setup.config
+        staged.scene.set_camera(*camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim,
+                                             view.offset_h, view.offset_v))
+        self.stager.renderer.set_window(None)
+        return self.stager.renderer.render(depth=False).rgb.copy()
 
     def close(self) -> None:
         self.stager.renderer.close()

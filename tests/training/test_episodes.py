@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from training.episodes import EpisodePlan, EpisodeWorker, redraw_seed
+from training.episodes import EpisodePlan, EpisodeWorker, LiveView, redraw_seed
 from training.policies import Stay
 
 
@@ -20,8 +20,7 @@ def worker(start: str, max_redraws: int, detected_from_attempt: int | None) -> t
     def views(seed):
         staged_seeds.append(seed)
         seen = detected_from_attempt is not None and attempts[seed] >= detected_from_attempt
-        row = {"offset_h": 0.0, "offset_v": 0.0, "cam_x": 0.0, "cam_y": 0.0, "cam_z": 0.0, "occlusion": 0.0,
-               "detected": seen, "score": 0.5 * seen, "true_score": 0.5 * seen, "correct": seen, "crops": None}
+        row = LiveView(0.0, 0.0, (0.0, 0.0, 0.0), 0.0, seen, 0.5 * seen, 0.5 * seen, seen, None)
         return SimpleNamespace(human=SimpleNamespace(human_id=3)), lambda ih, iv: row
 
     w.views = views
