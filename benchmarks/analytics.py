@@ -3,11 +3,11 @@
     python -m benchmarks.analytics --data /tmp/policy-data/policy/latest   # writes benchmarks/results/analytics.json
 
 The code before issue 14 is loaded from git (commit 186d95f) and run on the same inputs:
-1. closed-loop summaries (`training.eval_report.summarise`) of a 500-episode x 11-step
+1. closed-loop summaries (`training.live.report.summarise`) of a 500-episode x 11-step
    x 5-policy table (steps 0..10), synthetic, with faces lost;
 2. the realism report (`pipelines.quality.realism_report`) of the version's score tables;
 3. the label class balance (`labelers.store.class_balance`) of each label column;
-4. the replay summary (`training.replay_report.summarise`), numpy today, against a polars
+4. the replay summary (`training.offline.report.summarise`), numpy today, against a polars
    candidate written here: it stays numpy if polars loses;
 5. the label engine's smoothing (`labelers.rules.smooth`, 300,000 cells) against a polars
    rolling mean: the engine moves to polars only if that is faster *and* bit-exact.
@@ -96,7 +96,7 @@ def episodes_table(episodes: int = 500, steps: int = 10, seed: int = 0) -> pa.Ta
 
 def replay_polars(results: dict, start_detected: dict) -> dict:
     """The replay summary with polars (the candidate): one frame per start set and policy, grouped by start group."""
-    from training.replay_report import add_gains
+    from training.offline.report import add_gains
 
     summary = {}
     for which, by_policy in results.items():
@@ -142,7 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     from pipelines import quality
     from schemas.info import open_version
     from schemas.tables import SCENES, SCORES, read_table
-    from training import eval_report, replay_report, walks
+    from training.live import report as eval_report
+    from training.offline import report as replay_report
+    from training.offline import walks
 
     version = open_version(args.data)
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files()])
@@ -152,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {"data": str(args.data), "before_commit": BEFORE, "score_rows": scores.num_rows}
     episodes = episodes_table()
     result["episodes_summary"] = {"rows": episodes.num_rows,
-                                  **compare("episodes summary", module_at(BEFORE, "training/eval_report.py").summarise,
+                                  **compare("episodes summary", module_at(BEFORE, "training/live/report.py").summarise,
                                             eval_report.summarise, episodes)}
     result["realism_report"] = compare("realism report", module_at(BEFORE, "pipelines/quality.py").realism_report,
                                        quality.realism_report, scores, scenes)
@@ -169,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     kept = "numpy" if result["replay_summary"]["speedup"] >= 1 else "polars"
     result["replay_summary"]["kept"] = kept
     result["replay_summary"]["note"] = ("the walks are already (walks x steps) numpy arrays: numpy's column means need no frame; "
-                                        f"the {kept} code is what training.replay_report runs")
+                                        f"the {kept} code is what training.offline.report runs")
     from benchmarks.labels import synthetic_grids
     from labelers.rules import smooth
 

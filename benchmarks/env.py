@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from training.env import ActiveFaceEnv
-    from training.episodes import EpisodePlan, EpisodeWorker, episode_seed
+    from training.live.episodes import EpisodePlan, EpisodeWorker, episode_seed
 
     torch.set_num_threads(1)
     env = ActiveFaceEnv(args.data, steps=args.steps)

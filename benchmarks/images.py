@@ -109,8 +109,8 @@ OLD_CODE = """
 import json, sys, time
 import numpy as np
 from schemas.info import open_version
-from training.data import DataSpec, batches, decode_crops, label_index
-from training.data import _raw_samples
+from training.fit.data import DataSpec, batches, decode_crops, label_index
+from training.fit.data import _raw_samples
 version = open_version(sys.argv[1]); count = int(sys.argv[2])
 samples = [s for _, s in zip(range(count), _raw_samples([str(p) for p in version.shard_files("val")]))]
 def run():
@@ -143,7 +143,7 @@ def after_pipeline(data: Path, count: int) -> dict:
     import torch
 
     from benchmarks.train import pipeline_rate
-    from training.data import DataSpec, augment, decode_crops, label_index, load_crops
+    from training.fit.data import DataSpec, augment, decode_crops, label_index, load_crops
 
     torch.set_num_threads(1)
     version = open_version(data)

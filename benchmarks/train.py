@@ -22,8 +22,8 @@ import torch
 
 from benchmarks.results import RESULTS, write_result
 from schemas.info import DatasetError, open_version
-from training.data import DataSpec, batches, label_index, split_shards
-from training.model import HydraNet, ModelArgs, hydra_loss
+from training.fit.data import DataSpec, batches, label_index, split_shards
+from training.net.model import HydraNet, ModelArgs, hydra_loss
 
 REPO = Path(__file__).resolve().parent.parent
 BACKBONES = ("mobilenet_v3_small", "resnet18", "efficientnet_b0", "mobilenet_v3_large")

@@ -418,8 +418,8 @@ def test_no_command_or_policy_runs_a_planted_payload(workspace, tmp_path, capsys
         assert not (workspace / "PWNED").exists(), f"{name} ran the payload"
 
     from core.errors import UserError
-    from training.crop_policies import ModelPolicy
-    from training.policies import make_policy
+    from training.policies.crop import ModelPolicy
+    from training.policies.registry import make_policy
 
     for build in (lambda: make_policy("model", checkpoint=evil), lambda: ModelPolicy(evil, soft=True)):  # the evaluator's and env's
         with pytest.raises(UserError, match="could run code"):
@@ -438,7 +438,7 @@ def test_a_safe_checkpoint_still_drives_every_reader(workspace, tmp_path, capsys
 def test_a_trusted_old_checkpoint_converts_to_a_safe_one(workspace, tmp_path, capsys):
     import torch
 
-    from training.checkpoint import load_checkpoint, main
+    from training.net.checkpoint import load_checkpoint, main
 
     old = tmp_path / "old.pt"
     state = torch.load(workspace / "runs" / "tiny" / "best.pt", weights_only=True)

@@ -14,9 +14,9 @@ from labelers.spec import builtin_specs
 from pipelines.assets.scenarios import load_scenario, registered
 from pipelines.face.backends import BACKENDS, get_backend
 from tests.conftest import SMOKE
-from training.backbones import BACKBONES
-from training.moves import Context
-from training.policies import POLICIES, make_policy
+from training.net.backbones import BACKBONES
+from training.policies.moves import Context
+from training.policies.registry import POLICIES, make_policy
 from training.replay import REPLAY_POLICIES, TAKES_ARGUMENT, replay
 
 REGISTRIES = {"engine": ENGINES, "face backend": BACKENDS, "backbone": BACKBONES, "policy": POLICIES, "label rule": RULES,
@@ -88,7 +88,7 @@ def test_every_face_backend_detects_and_embeds_a_rendered_face_the_same_way_twic
 def test_every_backbone_builds_offline_and_feeds_both_heads_and_the_depth_decoder(name):
     import torch
 
-    from training.model import HydraNet, ModelArgs
+    from training.net.model import HydraNet, ModelArgs
 
     model = HydraNet(ModelArgs(backbone=name, depth=True)).eval()
     with torch.no_grad():
@@ -104,7 +104,7 @@ def policy_kwargs(tmp_path_factory):
     """Arguments per policy: `model` needs a checkpoint (an untrained small HydraNet is enough here)."""
     import torch
 
-    from training.model import HydraNet, ModelArgs
+    from training.net.model import HydraNet, ModelArgs
 
     args = ModelArgs(backbone="mobilenet_v3_small", depth=False)
     path = tmp_path_factory.mktemp("policy") / "best.pt"
@@ -186,7 +186,7 @@ def test_every_scenario_pack_validates_in_a_config_and_hashes_stably(name):
 
 
 def test_a_model_trained_on_lost_faces_decides_on_the_projected_crop_and_undoes_without_one(policy_kwargs):
-    from training.crop_policies import ModelPolicy
+    from training.policies.crop import ModelPolicy
 
     checkpoint = policy_kwargs["model"]["checkpoint"]
     acting, undoing = ModelPolicy(checkpoint, acts_when_lost=True), ModelPolicy(checkpoint)

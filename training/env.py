@@ -12,7 +12,7 @@
 - `scenario` swaps in another scenario pack.
 
 **Actions:** `Discrete(9)`, or `MultiDiscrete([3, 3])` with `actions="multi"`.
-- Discrete index i means the evaluator's move `training.moves.MOVES[i]`: 0 is stay, then (-1, 0), (1, 0), (0, -1), ...
+- Discrete index i means the evaluator's move `training.policies.moves.MOVES[i]`: 0 is stay, then (-1, 0), (1, 0), (0, -1), ...
 - In multi mode, (a_h, a_v) means the move (a_h - 1, a_v - 1).
 - One move shifts the camera by the grid spacing per axis.
 
@@ -38,8 +38,8 @@ from gymnasium import spaces
 from core.errors import ArgumentError
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
-from training.episodes import EpisodeSetup, EpisodeWorker, LiveView, redraw_seed, val_world
-from training.moves import MOVES
+from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, redraw_seed, val_world
+from training.policies.moves import MOVES
 
 ENV_ID = "ActiveFace-v0"
 REWARDS = ("delta", "score")

@@ -16,9 +16,9 @@ import sys
 
 from core.cli import ArgumentParser, run
 from core.engines import ENGINES
-from training.policies import POLICIES
+from training.policies.registry import POLICIES
 
-START_MODES = ("center", "random", "any")  # what training.episodes implements (EpisodeSetup.start)
+START_MODES = ("center", "random", "any")  # what training.live.episodes implements (EpisodeSetup.start)
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -47,7 +47,7 @@ def get_args_parser() -> argparse.ArgumentParser:
 def execute(args: argparse.Namespace) -> int:
     import torch
 
-    from training.live import evaluate
+    from training.live.evaluator import evaluate
 
     torch.set_num_threads(1)
     return evaluate(args)

@@ -152,7 +152,7 @@ def write_results(args, recipe, results: list[dict], baselines: dict | None, out
 def check_args(args) -> list[str]:
     """Every argument checked before the first stage writes; the label columns to train."""
     from schemas.info import check_output, open_version
-    from training.backbones import BACKBONES
+    from training.net.backbones import BACKBONES
     from training.train import DEVICE
 
     rules = [("--max-steps", args.max_steps, 1 <= args.max_steps <= 10**7, "between 1 and 10000000"),

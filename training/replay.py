@@ -13,7 +13,7 @@ results are reported separately for starts with and without a detected face.
 Policies, all vectorised over walks:
   stay, random, grid-oracle    (the best of the 9 recorded neighbours; stay wins ties)
   labels:<column>              the label column used as a perfect model (labels:all = every column)
-  parallax                     the depth rule of training/parallax.py on the recorded depth crops
+  parallax                     the depth rule of training/policies/parallax.py on the recorded depth crops
   model                        a checkpoint run once over the recorded face crops (needs --checkpoint)
 Where a policy has no decision for a detected cell (labels outside the border) it stays;
 where the face is lost it undoes its last move, as the live model policy does.
@@ -37,8 +37,8 @@ from core.files import json_text, write_text_atomic
 from core.registry import Registry
 from schemas.info import SPLITS, DatasetVersion, check_output, open_version
 from schemas.tables import REPLAY, write_table
-from training.replay_report import replay_table, results_markdown, summarise
-from training.walks import (
+from training.offline.report import replay_table, results_markdown, summarise
+from training.offline.walks import (
     START_SETS,
     GridOracle,
     Grids,
@@ -62,7 +62,7 @@ def crop_moves(version: DatasetVersion, grids: Grids, decide_batch, size: tuple[
     `decide_batch(images (B, 3, H, W), depth mm (B, H, W))`."""
     from tqdm import tqdm
 
-    from training.data import SIZE, crop_batches, shard_index
+    from training.fit.data import SIZE, crop_batches, shard_index
 
     shards = shard_index([str(p) for p in version.shard_files(grids.split)])
     keys = grids.keys[(grids.keys != "") if undetected else grids.detected].tolist()
@@ -80,7 +80,7 @@ def crop_moves(version: DatasetVersion, grids: Grids, decide_batch, size: tuple[
 
 
 def parallax_policy(version: DatasetVersion, grids: Grids, workers: int = 0, progress: bool = True) -> TablePolicy:
-    from training.parallax import ParallaxRule
+    from training.policies.parallax import ParallaxRule
 
     rule = ParallaxRule()
     moves = crop_moves(version, grids, lambda images, depths: rule.moves(depths.numpy()), workers=workers, progress=progress)
@@ -95,9 +95,9 @@ def model_moves(version: DatasetVersion, grids: Grids, policy, workers: int = 0,
 
 
 def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers: int = 0, progress: bool = True) -> TablePolicy:
-    from training.checkpoint import load_checkpoint
-    from training.crop_policies import ModelPolicy
-    from training.moves import none_threshold_of
+    from training.net.checkpoint import load_checkpoint
+    from training.policies.crop import ModelPolicy
+    from training.policies.moves import none_threshold_of
 
     column = load_checkpoint(checkpoint)["label_column"]
     spec = version.info.label_spec(column)
@@ -117,7 +117,7 @@ class ReplaySelection:
         self.acts_when_lost = bool(version.info.label_spec(column).get("label_undetected"))
 
     def __call__(self, model, device, input_size, none_threshold: float) -> dict:
-        from training.crop_policies import ModelPolicy
+        from training.policies.crop import ModelPolicy
 
         policy = ModelPolicy.wrap(model, input_size, none_threshold, device)
         policy.acts_when_lost = self.acts_when_lost
@@ -216,7 +216,7 @@ def execute(args: argparse.Namespace) -> int:
     check_output(out, "--out")
     data = args.data
     if args.checkpoint:
-        from training.checkpoint import load_checkpoint
+        from training.net.checkpoint import load_checkpoint
 
         state = load_checkpoint(args.checkpoint)  # refuses unsafe and foreign files before anything runs
         data = data or state["config"].get("data")

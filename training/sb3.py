@@ -24,7 +24,7 @@ from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from core.files import atomic_path
 from schemas.samples import decode_depth, decode_face
-from training.moves import MOVES
+from training.policies.moves import MOVES
 
 FACE_SIZE, DEPTH_SIZE, DEPTH_MAX_MM = (80, 64), (20, 16), 4000.0  # (H, W)
 AGENT_ENV = "ACTIVEFACE_SB3_AGENT"

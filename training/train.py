@@ -4,7 +4,7 @@
     python training/train.py --labels ds --backbone resnet18 --no-depth --epochs 5 --data data/default/latest
     python training/train.py --labels ec --name my-run --resume        # continue runs/my-run/last.pt exactly
 
-The loop itself is training/trainer.py; this module parses and checks the arguments only
+The loop itself is training/fit/trainer.py; this module parses and checks the arguments only
 (torch is imported after parsing, so `--help` answers at once).
 Writes runs/<name>/: best.pt, last.pt, metrics.jsonl, curves.png, confusion.png, config.json.
 """
@@ -19,7 +19,7 @@ from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import check_name
 from schemas.info import check_output
-from training.backbones import BACKBONES, INPUT_SIZE
+from training.net.backbones import BACKBONES, INPUT_SIZE
 
 DEVICE = re.compile(r"auto|cpu|cuda(:\d{1,2})?|mps")
 
@@ -79,7 +79,7 @@ def check_args(args: argparse.Namespace) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     check_args(args)
-    from training.trainer import fit
+    from training.fit.trainer import fit
 
     return fit(args)
 

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from schemas.samples import ShardError
-from training.data import (
+from training.fit.data import (
     DEPTH_MAX_MM,
     PERSPECTIVE_P,
     DataSpec,

@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from core.errors import ArgumentError
 from training import evaluate
 from training.env import ENV_ID, ActiveFaceEnv
-from training.moves import MOVES
+from training.policies.moves import MOVES
 
 pytestmark = pytest.mark.slow
 

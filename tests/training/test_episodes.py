@@ -4,8 +4,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from training.episodes import EpisodePlan, EpisodeWorker, LiveView, redraw_seed
-from training.policies import Stay
+from training.live.episodes import EpisodePlan, EpisodeWorker, LiveView, redraw_seed
+from training.policies.registry import Stay
 
 
 def worker(start: str, max_redraws: int, detected_from_attempt: int | None) -> tuple[EpisodeWorker, list[int]]:

@@ -3,7 +3,7 @@
 import pyarrow as pa
 import pytest
 
-from training.eval_report import summarise
+from training.live.report import summarise
 
 # (episode, policy, step, score, correct, face_lost); true_score = score here
 ROWS = [(0, "stay", 0, 0.5, True, False), (0, "stay", 1, 0.5, True, False),

@@ -5,7 +5,7 @@ import torch
 import torchvision
 
 from core.registry import UnknownName
-from training.model import BACKBONES, HydraNet, ModelArgs, PretrainedUnavailable, hydra_loss
+from training.net.model import BACKBONES, HydraNet, ModelArgs, PretrainedUnavailable, hydra_loss
 
 
 @pytest.mark.parametrize("backbone", sorted(BACKBONES))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from training.parallax import ParallaxRule
+from training.policies.parallax import ParallaxRule
 
 FACE_MM, OCCLUDER_MM, FAR_MM = 2000, 1300, 30000
 

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-from training import replay, replay_report, walks
-from training.walks import NO_DECISION, GridOracle, Grids, RandomReplay, StayReplay, TablePolicy, starts, walk
+from training import replay
+from training.offline import report as replay_report
+from training.offline import walks
+from training.offline.walks import NO_DECISION, GridOracle, Grids, RandomReplay, StayReplay, TablePolicy, starts, walk
 
 
 def make_grids(score: np.ndarray, detected: np.ndarray | None = None, border: int = 1) -> Grids:
@@ -94,7 +96,7 @@ def test_labels_policy_equals_following_the_labels_by_hand(smoke_labelled):
     from labelers.store import read_labels
     from schemas.info import open_version
     from schemas.tables import label_vectors
-    from training.moves import axis_moves
+    from training.policies.moves import axis_moves
 
     version = open_version(smoke_labelled)
     grids = walks.load_grids(version, "val")

@@ -11,7 +11,7 @@ from schemas.info import LABELS_FILE, open_version
 from schemas.samples import ShardError
 from tests.conftest import relist
 from training import experiments, train
-from training.data import DataSpec, batches, label_index
+from training.fit.data import DataSpec, batches, label_index
 
 pytestmark = pytest.mark.slow
 FAST = ["--backbone", "resnet18", "--batch-size", "2", "--no-progress"]

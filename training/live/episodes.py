@@ -29,8 +29,8 @@ from pipelines.face.observe import Observer
 from pipelines.sim.grid import camera_pose
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager
-from training.moves import Context
-from training.policies import make_policy
+from training.policies.moves import Context
+from training.policies.registry import make_policy
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Walks over recorded score grids: the grids of a split, start cells, table policies, the vectorised walk.
 
-    from training.walks import load_grids, starts, walk, GridOracle, label_policy
+    from training.offline.walks import load_grids, starts, walk, GridOracle, label_policy
     grids = load_grids(version, "val")                    # (scenes, rows, cols) score / detected / correct / keys
     start = starts(grids, "interior")                     # (W, 3) scene, gy, gx
     out = walk(grids, start, GridOracle(), steps=10)      # (W, 11) arrays of gx, gy, score, detected, correct
@@ -103,7 +103,7 @@ def starts(grids: Grids, which: str) -> np.ndarray:
 
 
 # ---- replay policies: moves_for(grids, scene, gy, gx, last (W, 2), rng) -> (W, 2) moves, one row per walk
-# (vectorised over walks; the live policies of training.policies decide(context) one view at a time)
+# (vectorised over walks; the live policies of training.policies.registry decide(context) one view at a time)
 
 class StayReplay:
     def moves_for(self, grids, s, y, x, last, rng):
@@ -144,7 +144,7 @@ class TablePolicy:
 
 def label_moves(version: DatasetVersion, grids: Grids, column: str) -> dict[str, tuple[int, int]]:
     """{key: (dh, dv)}: the move each labelled cell of the grids asks for (`policies.axis_moves`)."""
-    from training.moves import axis_moves, none_threshold_of
+    from training.policies.moves import axis_moves, none_threshold_of
 
     table, _ = read_labels(version)
     if table is None or column not in table.column_names:

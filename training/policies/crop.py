@@ -1,10 +1,10 @@
 """The policies that read the crop: the trained HydraNet and the depth parallax rule.
 
-    from training.crop_policies import ModelPolicy, Parallax
+    from training.policies.crop import ModelPolicy, Parallax
     policy = ModelPolicy("runs/policy/best.pt", soft=True, none_threshold=0.1)
-    move = policy.decide(context)          # (dh, dv); context as in training.policies
+    move = policy.decide(context)          # (dh, dv); context as in training.policies.registry
 
-Registered by name in training.policies (POLICIES["model"], POLICIES["parallax"]).
+Registered by name in training.policies.registry (POLICIES["model"], POLICIES["parallax"]).
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from training.checkpoint import load_policy_model
-from training.data import SIZE, decode_crops, load_crops
-from training.moves import Context, axis_moves
-from training.parallax import ParallaxRule
+from training.fit.data import SIZE, decode_crops, load_crops
+from training.net.checkpoint import load_policy_model
+from training.policies.moves import Context, axis_moves
+from training.policies.parallax import ParallaxRule
 
 
 class ModelPolicy:

@@ -1,6 +1,6 @@
 """HydraNet: a shared torchvision backbone with horizontal, vertical and optional depth heads.
 
-    from training.model import HydraNet, ModelArgs
+    from training.net.model import HydraNet, ModelArgs
     model = HydraNet(ModelArgs(backbone="efficientnet_b0", depth=True))
     out = model(images)          # {"h": (B, 3) logits, "v": (B, 3) logits, "depth": (B, 1, H, W) in [0, 1]}
 
@@ -20,7 +20,7 @@ import torchvision
 from torch import nn
 
 from core.errors import UserError
-from training.backbones import BACKBONES
+from training.net.backbones import BACKBONES
 
 
 class PretrainedUnavailable(UserError, RuntimeError):

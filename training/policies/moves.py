@@ -1,6 +1,6 @@
 """Moves and decisions shared by every policy: the 9 moves, class probabilities to moves, the context.
 
-    from training.moves import MOVES, Context, axis_moves, none_threshold_of
+    from training.policies.moves import MOVES, Context, axis_moves, none_threshold_of
     dh = axis_moves(probs_h, none_threshold_of(spec))    # (N,) in {-1, 0, +1}
 """
 

@@ -1,6 +1,6 @@
 """Closed-loop policies, registered by name: model, stay, random, oracle, parallax.
 
-    from training.policies import POLICIES, make_policy
+    from training.policies.registry import POLICIES, make_policy
     policy = make_policy("model", checkpoint="runs/ec-efficientnet_b0-depth/best.pt")   # or "stay", "oracle", ...
     move = policy.decide(context)              # (dh, dv), each in {-1, 0, +1}
 
@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from core.registry import Registry, UnknownName
-from training.moves import MOVES, Context
+from training.policies.moves import MOVES, Context
 
 
 class Stay:
@@ -45,13 +45,13 @@ class Oracle:
 
 
 def _model(**kwargs):
-    from training.crop_policies import ModelPolicy
+    from training.policies.crop import ModelPolicy
 
     return ModelPolicy(**kwargs)
 
 
 def _parallax(**kwargs):
-    from training.crop_policies import Parallax
+    from training.policies.crop import Parallax
 
     return Parallax(**kwargs)
 

@@ -1,6 +1,6 @@
 """Training data: index a version's WebDataset shards, join labels by key, decode, augment, batch.
 
-    from training.data import DataSpec, label_index, batches
+    from training.fit.data import DataSpec, label_index, batches
     index = label_index(version, "ec")                                   # key -> (h, v) targets
     spec = DataSpec(version, index, split="train", batch_size=32, seed=0, input_size=(80, 64))
     for batch in batches(spec, epoch=0, workers=2):                       # dict of tensors
@@ -29,7 +29,7 @@ from labelers.store import read_labels
 from schemas.info import LABELS_FILE, DatasetVersion
 from schemas.samples import CROPS, SIGNATURES, ShardError, decode_depth, decode_face, scan_shard
 from schemas.tables import LABEL_KEYS, SCORES, label_vectors, read_table, scene_splits
-from training.backbones import INPUT_SIZE as SIZE  # H x W, as the crops are written (the thesis input size)
+from training.net.backbones import INPUT_SIZE as SIZE  # H x W, as the crops are written (the thesis input size)
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)

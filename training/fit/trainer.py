@@ -1,6 +1,6 @@
 """The training loop behind `train.py`: data, model, optimiser, epochs, checkpoints, selection.
 
-    from training.trainer import fit
+    from training.fit.trainer import fit
     fit(args)        # args as train.py parses them; writes runs/<name>/
 
 Reads top to bottom: build data -> build model -> loop -> checkpoint.
@@ -22,12 +22,12 @@ from tqdm import tqdm
 from core.errors import ArgumentError
 from core.files import json_text, write_text_atomic
 from schemas.info import open_version
-from training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
-from training.data import DataError, DataSpec, batches, label_index
-from training.model import HydraNet, ModelArgs, hydra_loss
-from training.moves import axis_moves, none_threshold_of
+from training.fit.data import DataError, DataSpec, batches, label_index
+from training.fit.report import confusion, decisions, write_confusions, write_curves
+from training.net.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
+from training.net.model import HydraNet, ModelArgs, hydra_loss
+from training.policies.moves import axis_moves, none_threshold_of
 from training.replay import ReplaySelection
-from training.report import confusion, decisions, write_confusions, write_curves
 
 
 def cosine_with_warmup(total_steps: int, warmup: int = 100):

@@ -22,7 +22,7 @@ NAMES = {"h": ("left", "none", "right"), "v": ("down", "none", "up")}
 
 def decisions(probs: torch.Tensor, none_threshold: float = 0.0) -> torch.Tensor:
     """Class of each target row (0 negative, 1 none, 2 positive), as `policies.axis_moves` decides it."""
-    from training.moves import axis_moves
+    from training.policies.moves import axis_moves
 
     return torch.from_numpy(axis_moves(probs.numpy(), none_threshold).astype(np.int64) + 1)
 

@@ -1,6 +1,6 @@
 """The torchvision backbones a HydraNet can stand on, registered by name (torchvision loads on first build).
 
-    from training.backbones import BACKBONES, INPUT_SIZE
+    from training.net.backbones import BACKBONES, INPUT_SIZE
     body, channels = BACKBONES["resnet18"].build(weights=None)   # feature extractor to the last conv map
     BACKBONES["resnet18"].weights                                  # torchvision weights enum name
 

@@ -73,7 +73,7 @@ def check_state(state, path: Path, keys: tuple[str, ...]) -> None:
     """Refuse a file whose contents are not what the trainer writes (a foreign or hand-made checkpoint)."""
     import torch
 
-    from training.model import ModelArgs
+    from training.net.model import ModelArgs
 
     foreign = f"{path}: not a checkpoint of activeface-train"
     if not isinstance(state, dict):
@@ -97,7 +97,7 @@ def check_state(state, path: Path, keys: tuple[str, ...]) -> None:
 
 def load_policy_model(path: str | Path, device: str = "cpu"):
     """(HydraNet in eval mode, its state) of a checkpoint; a model that does not fit its state dict is refused."""
-    from training.model import HydraNet, ModelArgs
+    from training.net.model import HydraNet, ModelArgs
 
     state = load_checkpoint(path)
     try:

@@ -1,6 +1,6 @@
 """Replay results as numbers, a table and Markdown: per policy and start set, detected starts apart.
 
-    from training.replay_report import summarise, results_markdown, replay_table
+    from training.offline.report import summarise, results_markdown, replay_table
 """
 
 
@@ -10,7 +10,7 @@ import numpy as np
 import pyarrow as pa
 
 from schemas.tables import REPLAY
-from training.walks import Grids
+from training.offline.walks import Grids
 
 
 def _stats(walks: dict[str, np.ndarray], mask: np.ndarray) -> dict:

@@ -1,6 +1,6 @@
 """The parallax rule: a non-learned policy that reads only the depth crop.
 
-    from training.parallax import ParallaxRule
+    from training.policies.parallax import ParallaxRule
     rule = ParallaxRule()
     dh, dv = rule.moves(depth_mm)          # depth_mm: (N, H, W) uint16 millimetres -> (N,), (N,) in {-1, 0, +1}
 

@@ -1,7 +1,7 @@
 """The live closed loop behind evaluate.py: episodes set up from a checkpoint and its dataset,
 flown on a local or Ray engine, written as tables.
 
-    from training.live import evaluate
+    from training.live.evaluator import evaluate
     evaluate(args)     # args as evaluate.py parses them; writes <out>/episodes.parquet, summary.json, results.md
 """
 
@@ -19,11 +19,11 @@ from core.errors import ArgumentError
 from core.files import json_text, write_text_atomic
 from schemas.info import check_output, open_version
 from schemas.tables import EPISODES, write_table
-from training.checkpoint import load_checkpoint, load_policy_model
-from training.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
-from training.eval_report import summarise, write_results
-from training.moves import none_threshold_of
-from training.policies import POLICIES, is_policy_name, make_policy
+from training.live.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
+from training.live.report import summarise, write_results
+from training.net.checkpoint import load_checkpoint, load_policy_model
+from training.policies.moves import none_threshold_of
+from training.policies.registry import POLICIES, is_policy_name, make_policy
 
 
 def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:

@@ -1,0 +1,1 @@
+"""Fitting: the indexed-shard data, the training loop, its report figures."""

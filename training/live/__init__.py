@@ -1,0 +1,1 @@
+"""The live closed loop: episodes in the simulator, the evaluator, its report."""

@@ -1,0 +1,1 @@
+"""The network: torchvision backbones, HydraNet, checkpoints."""

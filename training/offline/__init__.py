@@ -1,0 +1,1 @@
+"""Replay on recorded grids: the vectorised walks and their report."""
