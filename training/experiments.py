@@ -81,12 +81,11 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
     name = f"{labels}-{'depth' if depth else 'nodepth'}"
     run_dir = out / name
     config = replace(recipe, labels=labels, depth=depth, epochs=10**6)  # the step budget ends each run
-    argv = [*config.train_args(), "--data", args.data, "--max-steps", str(args.max_steps), "--seed", str(args.seed),
-            "--device", args.device, "--out", str(out), "--name", name, "--no-progress"]
-    if (run_dir / "last.pt").exists():
-        argv.append("--resume")  # a rerun continues (or confirms) each configuration
+    settings = config.train_settings(data=args.data, max_steps=args.max_steps, seed=args.seed, device=args.device, out=str(out),
+                                     name=name, no_progress=True,
+                                     resume=(run_dir / "last.pt").exists())  # a rerun continues (or confirms) each configuration
     print(f"== {name}", flush=True)
-    must(stage(train, argv), f"training {name}")
+    must(train.execute(settings), f"training {name}")
     checkpoint = str(run_dir / "best.pt")
     row = final_row(run_dir)
     if "val_replay_gain" in row:  # the trainer's selection replay: the same walks as `replay.py --policies stay,model`

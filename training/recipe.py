@@ -24,6 +24,7 @@ from core.cli import ArgumentParser, run
 from core.errors import UserError
 from core.files import check_name, json_text, write_text_atomic
 from schemas.info import INFO_FILE
+from training.fit.settings import TrainSettings
 
 
 @dataclass(frozen=True)
@@ -44,12 +45,11 @@ class Recipe:
     eval_workers: int = 2
     policies: str = "model,stay,random,oracle,parallax"
 
-    def train_args(self) -> list[str]:
-        args = ["--labels", self.labels, "--backbone", self.backbone, "--input-size", *map(str, self.input_size),
-                "--batch-size", str(self.batch_size), "--lr", str(self.lr), "--schedule", self.schedule,
-                "--epochs", str(self.epochs), "--patience", str(self.patience), "--select", self.select,
-                "--workers", str(self.workers)]
-        return args + ([] if self.depth else ["--no-depth"])
+    def train_settings(self, **run) -> TrainSettings:
+        """The trainer's settings for this recipe; `run` adds the run's own (data, out, name, resume, ...)."""
+        return TrainSettings(labels=self.labels, backbone=self.backbone, no_depth=not self.depth, input_size=list(self.input_size),
+                             batch_size=self.batch_size, lr=self.lr, schedule=self.schedule, epochs=self.epochs,
+                             patience=self.patience, select=self.select, workers=self.workers, **run)
 
 
 RECIPES = {
@@ -132,10 +132,9 @@ def execute(args: argparse.Namespace) -> int:
         run_stage("labels", cost, lambda: stage(labels, ["--data", str(version_dir), "--method", "all"]))
     from training import evaluate, replay, train
 
-    train_argv = [*recipe.train_args(), "--data", str(version_dir), "--out", args.runs, "--name", args.name, "--no-progress"]
-    if (run_dir / "last.pt").is_file():
-        train_argv.append("--resume")
-    run_stage("train", cost, lambda: stage(train, train_argv))
+    settings = recipe.train_settings(data=str(version_dir), out=args.runs, name=args.name, no_progress=True,
+                                     resume=(run_dir / "last.pt").is_file())
+    run_stage("train", cost, lambda: train.execute(settings))  # typed settings, checked by the trainer's own rules
     checkpoint = str(run_dir / "best.pt")
     run_stage("replay", cost, lambda: stage(replay, ["--checkpoint", checkpoint, "--out", str(run_dir / "replay"),
                                                   "--workers", str(recipe.workers), "--no-progress"]))

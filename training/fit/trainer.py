@@ -1,7 +1,7 @@
 """The training loop behind `train.py`: data, model, optimiser, epochs, checkpoints, selection.
 
     from training.fit.trainer import fit
-    fit(args)        # args as train.py parses them; writes runs/<name>/
+    fit(settings)    # a training.fit.settings.TrainSettings; writes runs/<name>/
 
 Reads top to bottom: build data -> build model -> loop -> checkpoint.
 """
@@ -9,7 +9,6 @@ Reads top to bottom: build data -> build model -> loop -> checkpoint.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -24,6 +23,7 @@ from core.files import json_text, write_text_atomic
 from schemas.info import open_version
 from training.fit.data import DataError, DataSpec, batches, label_index
 from training.fit.report import confusion, decisions, write_confusions, write_curves
+from training.fit.settings import TrainSettings
 from training.net.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
 from training.net.model import HydraNet, ModelArgs, hydra_loss
 from training.policies.moves import axis_moves, none_threshold_of
@@ -109,7 +109,7 @@ def evaluate(model, spec, device, args, none_threshold: float = 0.0) -> tuple[di
     return metrics, confusions
 
 
-def fit(args: argparse.Namespace) -> int:
+def fit(args: TrainSettings) -> int:
     """Train into runs/<name>/; a run refused or stopped before its first checkpoint leaves no folder behind."""
     run_dir = Path(args.out) / run_name(args)
     fresh = not run_dir.exists()
@@ -121,11 +121,11 @@ def fit(args: argparse.Namespace) -> int:
         raise
 
 
-def run_name(args: argparse.Namespace) -> str:
+def run_name(args: TrainSettings) -> str:
     return args.name or f"{args.labels}-{args.backbone}-{'nodepth' if args.no_depth else 'depth'}"
 
 
-def _fit(args: argparse.Namespace, run_dir: Path) -> int:
+def _fit(args: TrainSettings, run_dir: Path) -> int:
     device = pick_device(args.device)
     version = open_version(args.data)
     index = label_index(version, args.labels)
@@ -163,7 +163,7 @@ def _fit(args: argparse.Namespace, run_dir: Path) -> int:
     spec = version.info.label_spec(args.labels)
     none_threshold = none_threshold_of(spec)
     selection = ReplaySelection(version, args.labels, args.replay_steps, args.workers) if args.select == "replay" else None
-    config = {k: v for k, v in vars(args).items() if k != "resume"}
+    config = args.run_config()
     if saved is not None:
         try:
             model.load_state_dict(saved["model"])
