@@ -91,8 +91,8 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
     if "val_replay_gain" in row:  # the trainer's selection replay: the same walks as `replay.py --policies stay,model`
         model_gain = row["val_replay_gain"]
     else:
-        must(stage(replay, ["--checkpoint", checkpoint, "--policies", "stay,model", "--steps", str(args.steps),
-                         "--out", str(run_dir / "replay"), "--no-progress"]), f"replay of {name}")
+        must(stage(replay, checkpoint=checkpoint, policies="stay,model", steps=args.steps, out=str(run_dir / "replay"),
+                   no_progress=True), f"replay of {name}")
         model_gain = detected(run_dir / "replay" / "summary.json")["model"]["gain_over_stay"]
     result = {"labels": labels, "depth_head": depth, "steps": row["step"], "train_seconds": round(row_seconds(run_dir), 1),
               "val_loss": round(row["val_total"], 4), "val_agree_h": round(row["val_agree_h"], 4),
@@ -101,9 +101,9 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
     result["parallax_agree_h"], result["parallax_agree_v"] = replayed["agreement"][labels]["h"], replayed["agreement"][labels]["v"]
     result["replay_fraction_of_labels"] = result["replay_model_gain"] / result["replay_labels_gain"] if result["replay_labels_gain"] > 0 else None
     if args.episodes and baselines is not None:
-        must(stage(evaluate, ["--checkpoint", checkpoint, "--episodes", str(args.episodes), "--steps", str(args.steps),
-                           "--policies", "model,stay", "--seed", str(args.seed), "--workers", str(args.eval_workers),
-                           "--out", str(run_dir / "eval"), "--no-progress"]), f"live evaluation of {name}")
+        must(stage(evaluate, checkpoint=checkpoint, episodes=args.episodes, steps=args.steps, policies="model,stay",
+                   seed=args.seed, workers=args.eval_workers, out=str(run_dir / "eval"), no_progress=True),
+             f"live evaluation of {name}")
         live = live_final(run_dir / "eval" / "summary.json")
         stay, oracle = live["stay"]["score_mean"], baselines["oracle"]["score_mean"]
         result.update(live_final_score=live["model"]["score_mean"], live_final_std=live["model"]["score_std"],
@@ -186,13 +186,12 @@ def execute(args: argparse.Namespace) -> int:
     baselines = None
     if args.episodes:
         if not (out / "baselines" / "summary.json").is_file():
-            must(stage(evaluate, ["--data", args.data, "--episodes", str(args.episodes), "--steps", str(args.steps),
-                               "--policies", "stay,random,oracle,parallax", "--seed", str(args.seed),
-                               "--workers", str(args.eval_workers), "--out", str(out / "baselines"), "--no-progress"]),
+            must(stage(evaluate, data=args.data, episodes=args.episodes, steps=args.steps, policies="stay,random,oracle,parallax",
+                       seed=args.seed, workers=args.eval_workers, out=str(out / "baselines"), no_progress=True),
                  "live baselines")
         baselines = live_final(out / "baselines" / "summary.json")
     if not (out / "replay-baselines" / "summary.json").is_file():  # the label columns and parallax: the same for every run
-        must(stage(replay, ["--data", args.data, "--steps", str(args.steps), "--out", str(out / "replay-baselines"), "--no-progress"]),
+        must(stage(replay, data=args.data, steps=args.steps, out=str(out / "replay-baselines"), no_progress=True),
              "replay of the baselines")
     replayed = detected(out / "replay-baselines" / "summary.json")
     replayed["agreement"] = json.loads((out / "replay-baselines" / "summary.json").read_text())["agreement"]["parallax"]

@@ -80,9 +80,15 @@ def get_args_parser() -> argparse.ArgumentParser:
     return p
 
 
-def stage(module, argv: list[str]) -> int:
-    """A training command run in this process; its user errors propagate (one `error:` line in all)."""
-    return module.execute(module.get_args_parser().parse_args(argv))
+def stage(module, **values) -> int:
+    """A command run in this process with its arguments as values (its parser's defaults, then `values`),
+    never as a command line; its user errors propagate (one `error:` line in all)."""
+    args = module.get_args_parser().parse_args([])
+    unknown = sorted(set(values) - set(vars(args)))
+    if unknown:
+        raise TypeError(f"{module.__name__} takes no argument {unknown[0]!r}")
+    vars(args).update(values)
+    return module.execute(args)
 
 
 def run_stage(name: str, cost: dict, call) -> None:
@@ -129,20 +135,19 @@ def execute(args: argparse.Namespace) -> int:
 
     version = open_version(version_dir)
     if recipe.labels not in version.info.labels or check_labels(version):
-        run_stage("labels", cost, lambda: stage(labels, ["--data", str(version_dir), "--method", "all"]))
+        run_stage("labels", cost, lambda: stage(labels, data=str(version_dir), method="all"))
     from training import evaluate, replay, train
 
     settings = recipe.train_settings(data=str(version_dir), out=args.runs, name=args.name, no_progress=True,
                                      resume=(run_dir / "last.pt").is_file())
     run_stage("train", cost, lambda: train.execute(settings))  # typed settings, checked by the trainer's own rules
     checkpoint = str(run_dir / "best.pt")
-    run_stage("replay", cost, lambda: stage(replay, ["--checkpoint", checkpoint, "--out", str(run_dir / "replay"),
-                                                  "--workers", str(recipe.workers), "--no-progress"]))
+    run_stage("replay", cost, lambda: stage(replay, checkpoint=checkpoint, out=str(run_dir / "replay"), workers=recipe.workers,
+                                            no_progress=True))
     if not args.no_live:
-        run_stage("live", cost, lambda: stage(evaluate, ["--checkpoint", checkpoint, "--episodes", str(recipe.episodes),
-                                                      "--steps", str(recipe.steps), "--policies", recipe.policies,
-                                                      "--workers", str(recipe.eval_workers), "--out", str(run_dir / "eval"),
-                                                      "--no-progress"]))
+        run_stage("live", cost, lambda: stage(evaluate, checkpoint=checkpoint, episodes=recipe.episodes, steps=recipe.steps,
+                                              policies=recipe.policies, workers=recipe.eval_workers, out=str(run_dir / "eval"),
+                                              no_progress=True))
     previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
     stages = {**previous.get("stages", {}), **cost}
     write_text_atomic(run_dir / "cost.json", json_text({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
