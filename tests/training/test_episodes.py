@@ -52,3 +52,11 @@ def test_start_any_never_redraws():
 def test_redraw_seeds_are_distinct_and_the_first_is_the_episode_seed():
     seeds = [redraw_seed(7, a) for a in range(10)]
     assert seeds[0] == 7 and len(set(seeds)) == 10
+
+
+def test_episode_rows_hold_exactly_the_columns_of_the_episodes_table():
+    from schemas.tables import EPISODES
+
+    w, _ = worker("center", max_redraws=2, detected_from_attempt=0)
+    rows = w.run(EpisodePlan(0, 100))
+    assert all(set(row) == set(EPISODES.names) for row in rows), sorted(set(rows[0]) ^ set(EPISODES.names))
