@@ -5,7 +5,7 @@
         torch.save(state, tmp)
     write_text_atomic(Path("info.json"), text)
     text = json_text(value)                            # JSON with finite numbers only (allow_nan=False)
-    text = read_text(Path("x.toml"), FileError_or_subclass)  # UTF-8 text, or one clear error
+    text = read_text(Path("x.toml"), ConfigError, "config file")  # UTF-8 text, or one error naming the file
 
 A temporary file is a hidden sibling `.<name>.tmp-<pid><suffix>` of its target: a
 crash leaves no file under a final name, and `.*tmp-*` finds what a killed run left.
@@ -19,6 +19,8 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
+
+from core.errors import ArgumentError
 
 
 @contextmanager
@@ -67,8 +69,6 @@ def read_text(path: str | os.PathLike, error: type[Exception], what: str) -> str
 
 def check_name(name: str | None, flag: str) -> None:
     """A run or folder name is one path component: it cannot lead outside the folder it names a child of."""
-    from core.errors import ArgumentError
-
     if name is not None and (not name or name in (".", "..") or any(c in name for c in "/\\\0")):
         raise ArgumentError(f"{flag} {name!r} must be a single folder name (no '/', not '.' or '..')")
 
@@ -76,8 +76,6 @@ def check_name(name: str | None, flag: str) -> None:
 def check_writable(folder: str | os.PathLike, flag: str) -> None:
     """ArgumentError, before any work, when `folder` cannot be made or written: its nearest existing
     ancestor is a file, read-only, or not writable by this user."""
-    from core.errors import ArgumentError
-
     path = Path(folder).expanduser().absolute()
     existing = next(p for p in (path, *path.parents) if p.exists() or p == p.parent)
     if not existing.is_dir():

@@ -24,6 +24,7 @@ from core.errors import UserError
 from core.tomlfile import Override, build_dataclass, parse_override, read_toml
 from pipelines.assets.scenarios import ScenarioError, load_scenario, scenario_objects
 from pipelines.face.backends import BACKENDS, RUNTIMES
+from pipelines.face.gallery import GallerySettings
 from pipelines.face.observe import FACE_BOX_SIZE
 from pipelines.sections import (
     AssetSection,
@@ -38,6 +39,7 @@ from pipelines.sections import (
     SplitSection,
     out_of_bounds,
 )
+from pipelines.sim.staging import StageSettings
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 OPT_IN = (("face", "undetected_crops"),)  # (section, key) of options that are off by default and left out of the recipe
@@ -87,14 +89,10 @@ class SweepConfig:
         """The occluders this config's scenario pack draws from."""
         return scenario_objects(self.scenario_pack(), self.objects_dir(), self.dataset.seed)
 
-    def stage_settings(self):
-        from pipelines.sim.staging import StageSettings
-
+    def stage_settings(self) -> StageSettings:
         return StageSettings(self.scenario_pack(), self.humans_dir(), self.grid, self.camera, self.scene)
 
-    def gallery_settings(self):
-        from pipelines.face.gallery import GallerySettings
-
+    def gallery_settings(self) -> GallerySettings:
         return GallerySettings(self.camera, self.face, self.gallery, self.splits, self.cache_dir())
 
     # resolved paths

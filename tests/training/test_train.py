@@ -44,7 +44,7 @@ def test_a_short_run_writes_every_run_file(smoke_labelled, tmp_path):
     folder = tmp_path / "r"
     for name in ("best.pt", "last.pt", "metrics.jsonl", "curves.png", "confusion.png", "config.json"):
         assert (folder / name).is_file(), name
-    state = torch.load(folder / "last.pt", weights_only=False)
+    state = torch.load(folder / "last.pt", weights_only=True)
     assert state["dataset_version"] == open_version(smoke_labelled).info.version
     assert state["label_column"] == "ec" and state["label_hash"] == open_version(smoke_labelled).info.labels["ec"]["hash"]
     assert state["state"]["step"] == 4 and {"optimizer", "scheduler", "model_args", "config", "rng"} <= set(state)
@@ -56,8 +56,8 @@ def test_resume_equals_an_uninterrupted_run(smoke_labelled, tmp_path):
     assert run(smoke_labelled, tmp_path, "--max-steps", "5", "--name", "straight") == 0
     assert run(smoke_labelled, tmp_path, "--max-steps", "2", "--name", "split") == 0  # stops inside epoch 0
     assert run(smoke_labelled, tmp_path, "--max-steps", "5", "--name", "split", "--resume") == 0
-    a = torch.load(tmp_path / "straight" / "last.pt", weights_only=False)
-    b = torch.load(tmp_path / "split" / "last.pt", weights_only=False)
+    a = torch.load(tmp_path / "straight" / "last.pt", weights_only=True)
+    b = torch.load(tmp_path / "split" / "last.pt", weights_only=True)
     assert a["state"] == b["state"]
     for key in a["model"]:
         torch.testing.assert_close(a["model"][key], b["model"][key], rtol=0, atol=1e-6)

@@ -44,11 +44,11 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
         check_output(args.out, "--out")
     if not 0 <= args.redraws <= 1000:
         raise ArgumentError(f"--redraws {args.redraws} is out of range; must be between 0 and 1000")
-    state = load_checkpoint(Path(args.checkpoint)) if args.checkpoint else None
-    if "model" in policies and state is None:
+    if "model" in policies and not args.checkpoint:
         raise ArgumentError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
-    if "model" in policies:
-        load_policy_model(args.checkpoint)  # weights that do not fit are refused here, not in a worker
+    state = None
+    if args.checkpoint:  # read once; with the model policy its weights are fitted here, not first in a worker
+        state = load_policy_model(args.checkpoint)[1] if "model" in policies else load_checkpoint(Path(args.checkpoint))
     data = args.data or (state["config"]["data"] if state else None)
     if data is None:
         raise ArgumentError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
@@ -71,7 +71,8 @@ def evaluate(args: argparse.Namespace) -> int:
     scenario = setup.config.scenario_pack().name
     run = Path(args.checkpoint).parent.name if args.checkpoint else "baselines"
     out = Path(args.out or f"runs/eval/{scenario}-{run}")
-    check_output(out, "--out")
+    if args.out is None:  # a given --out was checked before any work (build_setup)
+        check_output(out, "--out")
     out.mkdir(parents=True, exist_ok=True)
     plans = [EpisodePlan(i, episode_seed(args.seed, i)) for i in range(args.episodes)]
     rows: list[dict] = []
