@@ -37,6 +37,7 @@ RECIPE ?=
 EPOCHS_OVERRIDE ?=
 REPLAY_CHECKPOINT ?=
 PUSH ?=
+RESEARCH_ONLY ?=
 
 .PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
 
@@ -50,7 +51,8 @@ $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
-	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, ray, stable_baselines3; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__)"
+	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, ray, stable_baselines3, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
+	$(PY) -m pipelines.assets.generated --warm
 	touch $@
 
 assets: setup $(ASSETS_STAMP)
@@ -83,7 +85,7 @@ diff: setup
 	$(PY) -m datacards.cli diff $(A) $(B)
 
 publish: setup
-	$(PY) -m datacards.cli publish --data $(DATA) --dist $(DIST) $(if $(PUSH),--push $(PUSH))
+	$(PY) -m datacards.cli publish --data $(DATA) --dist $(DIST) $(if $(PUSH),--push $(PUSH)) $(if $(RESEARCH_ONLY),--research-only)
 
 train: setup
 	$(PY) -m training.train --labels $(LABELS) --data $(DATA) $(if $(EPOCHS),--epochs $(EPOCHS)) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))

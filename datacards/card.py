@@ -76,13 +76,27 @@ def configs_and_info(version: DatasetVersion) -> tuple[list[dict], list[dict]]:
     return configs, infos
 
 
+def research_only(info) -> bool:
+    """True unless the humans' source says it may be published (versions made before it said so: the pack)."""
+    return not info.assets["humans"].get("publishable", False)
+
+
+def licence_note(info) -> str:
+    humans = info.assets["humans"]
+    if research_only(info):
+        return (humans["license"].removeprefix("research-only: ").capitalize()
+                + ". `make publish` pushes it only with `RESEARCH_ONLY=1`.")
+    return ("Humans: " + humans["license"].removeprefix("open: ") + ". Occluders: the licence of each source "
+            "(table under Assets). Keep those notices when you redistribute.")
+
+
 def front_matter(version: DatasetVersion) -> dict:
     info = version.info
     configs, infos = configs_and_info(version)
     return {
         "pretty_name": f"activeface {info.name} {info.version}",
         "license": "other",
-        "license_name": "research-only",
+        "license_name": "research-only" if research_only(info) else "open-mixed",
         "license_details": info.assets["humans"]["license"],
         "task_categories": TASKS,
         "tags": TAGS,
@@ -102,7 +116,8 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
         "summary": (f"{info.counts['scenes']} simulated scenes, {info.counts['cells']:,} grid cells "
                     f"({info.counts['detected']:,} with a detected face, one WebDataset sample each)."
                     + no_train_warning(info)),
-        "license_note": info.assets["humans"]["license"].removeprefix("research-only: ").capitalize(),
+        "license_title": "research-only" if research_only(info) else "open (per source below; publishable)",
+        "license_note": licence_note(info),
         "grid_desc": f"{grid['cols']}x{grid['rows']} ({grid['spacing'] * 100:g} cm spacing, {grid['distance']:g} m from the face, aim: {grid['aim']})",
         "made_table": made_table(info),
         "config_yaml": yaml.safe_dump(info.config, sort_keys=True, default_flow_style=None, width=100).strip(),

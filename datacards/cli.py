@@ -38,6 +38,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     publish.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     publish.add_argument("--dist", default="dist", help="export root (default: %(default)s)")
     publish.add_argument("--push", metavar="REPO_ID", help="upload to this hub dataset repo (needs network and a token)")
+    publish.add_argument("--research-only", action="store_true",
+                         help="push a version whose humans are research-only (the thesis pack) anyway")
     return parser
 
 
@@ -76,10 +78,14 @@ def execute(args: argparse.Namespace) -> int:
 
         print(format_diff(diff_versions(Path(args.a), Path(args.b))))
         return 0
-    from datacards.publish import export_version, push_folder, push_preflight
+    from datacards.publish import PublishError, export_version, push_folder, push_preflight
 
     version = open_version(args.data)
     check_output(args.dist, "--dist")
+    if args.push and not version.info.assets["humans"].get("publishable", False) and not args.research_only:
+        raise PublishError(f"{version.path}: its humans are research-only ({version.info.assets['humans']['license']}); "
+                           "pushing it needs --research-only (make publish RESEARCH_ONLY=1), or build it with "
+                           "assets.humans = \"anny\"")
     token = push_preflight(args.push) if args.push else None  # refuse before writing anything
     folder = export_version(version, Path(args.dist))
     print(f"exported {folder}")

@@ -53,8 +53,9 @@ def made_table(info: DatasetInfo) -> str:
 def assets_section(info: DatasetInfo) -> str:
     humans, objects = info.assets["humans"], info.assets["objects"]
     parts = [
-        f"**Humans**: {humans['count']} MakeHuman characters (pack sha256 `{humans['hash'][:16]}…`). "
-        f"Licence: {humans['license']}.",
+        f"**Humans**: {humans['count']} {'generated identities (anny)' if humans.get('source') == 'anny' else 'MakeHuman characters'} "
+        f"(sha256 `{humans['hash'][:16]}…`). Licence: {humans['license']}."
+        + (f" Left out (a gallery view without a detection): {humans['skipped']}." if humans.get("skipped") else ""),
         "",
         f"**Occluders**: {objects['count']} objects (pool sha256 `{objects['hash'][:16]}…`), "
         "meshes extracted from registry wheels plus procedural shapes, each rescaled to a plausible size.",

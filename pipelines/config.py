@@ -22,6 +22,8 @@ from core.engines import ENGINES
 from core.env import REPO_ROOT
 from core.errors import UserError
 from core.tomlfile import Override, build_dataclass, parse_override, read_toml
+from pipelines.assets.generated import GeneratedHumans
+from pipelines.assets.humans import HumanPack
 from pipelines.assets.scenarios import ScenarioError, load_scenario, scenario_objects
 from pipelines.face.backends import BACKENDS, RUNTIMES
 from pipelines.face.gallery import GallerySettings
@@ -34,6 +36,7 @@ from pipelines.sections import (
     FaceSection,
     GallerySection,
     GridSection,
+    HumanSection,
     OutputSection,
     SceneSection,
     SplitSection,
@@ -42,6 +45,7 @@ from pipelines.sections import (
 from pipelines.sim.staging import StageSettings
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
+GENERATED, PACK = "anny", "pack"  # assets.humans: generated identities, or the thesis pack at its usual places
 OPT_IN = (("face", "undetected_crops"),)  # (section, key) of options that are off by default and left out of the recipe
 CACHE_ENV = "ACTIVEFACE_CACHE"
 
@@ -64,6 +68,7 @@ class SweepConfig:
     face: FaceSection = field(default_factory=FaceSection)
     gallery: GallerySection = field(default_factory=GallerySection)
     assets: AssetSection = field(default_factory=AssetSection)
+    humans: HumanSection = field(default_factory=HumanSection)
     output: OutputSection = field(default_factory=OutputSection)
     engine: EngineSection = field(default_factory=EngineSection)
 
@@ -78,6 +83,10 @@ class SweepConfig:
         for section, key in OPT_IN:  # options added later count only when switched on: older ids stay valid
             if recipe[section][key] is False:
                 recipe[section].pop(key)
+        if self.generated_humans():  # pack duplicates do not apply to generated identities
+            recipe["splits"].pop("known_duplicates")
+        else:  # a pack's versions keep the ids they had before generated humans existed
+            recipe.pop("humans")
         recipe["scene"]["pack"] = self.scenario_pack().to_dict()
         return recipe
 
@@ -89,15 +98,28 @@ class SweepConfig:
         """The occluders this config's scenario pack draws from."""
         return scenario_objects(self.scenario_pack(), self.objects_dir(), self.dataset.seed)
 
-    def stage_settings(self) -> StageSettings:
-        return StageSettings(self.scenario_pack(), self.humans_dir(), self.grid, self.camera, self.scene)
+    def stage_settings(self, humans: HumanPack | None = None) -> StageSettings:
+        return StageSettings(self.scenario_pack(), humans or self.human_pack(), self.grid, self.camera, self.scene)
 
     def gallery_settings(self) -> GallerySettings:
-        return GallerySettings(self.camera, self.face, self.gallery, self.splits, self.cache_dir())
+        splits = dataclasses.replace(self.splits, known_duplicates=()) if self.generated_humans() else self.splits
+        return GallerySettings(self.camera, self.face, self.gallery, splits, self.cache_dir())
+
+    def generated_humans(self) -> bool:
+        return self.assets.humans == GENERATED
+
+    def human_pack(self, progress=None) -> HumanPack:
+        """The humans, ready to load: generated ones are made first where the cache lacks them."""
+        if self.generated_humans():
+            return GeneratedHumans(self.cache_dir() / "humans", self.humans).ensure(progress)
+        return HumanPack(self.humans_dir())
 
     # resolved paths
     def humans_dir(self) -> Path:
-        if self.assets.humans:
+        """The folder of a human pack (generated humans: their cache folder)."""
+        if self.generated_humans():
+            return GeneratedHumans(self.cache_dir() / "humans", self.humans).root
+        if self.assets.humans not in ("", PACK):  # "": how versions made before generated humans say "pack"
             return _resolve(self.assets.humans)
         if os.environ.get(HUMANS_ENV):
             return Path(os.environ[HUMANS_ENV]).expanduser()

@@ -55,9 +55,6 @@ from schemas.info import (
 from schemas.samples import sample_count
 from schemas.tables import SCENES, SCORES, read_table
 
-HUMAN_LICENSE = ("research-only: MakeHuman characters from the thesis author's public repository (no licence file); "
-                 "most assets CC0, some community assets unverifiable (see the human pack README)")
-
 
 @dataclass(frozen=True)
 class Inputs:
@@ -74,9 +71,10 @@ class Inputs:
         return {"humans": self.pack.pack_hash, "objects": self.objects_hash, "face_models": model_hashes()}
 
 
-def resolve_inputs(config: SweepConfig) -> Inputs:
-    """Check every input exists before anything renders; derive the version id."""
-    pack = HumanPack(config.humans_dir())
+def resolve_inputs(config: SweepConfig, progress: bool = False) -> Inputs:
+    """Check every input exists before anything renders (generated humans are made here); derive the version id."""
+    with tqdm(total=config.humans.count, unit="human", desc="humans", disable=not (progress and config.generated_humans())) as bar:
+        pack = config.human_pack(bar)
     source = config.scenario_pack().source
     objects_dir = config.objects_dir()
     sources: dict = {}
@@ -113,7 +111,7 @@ def update_latest(version_dir: Path) -> None:
 
 
 def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path:
-    inputs = resolve_inputs(config)
+    inputs = resolve_inputs(config, progress)
     version_dir = config.output_root() / config.dataset.name / inputs.version_id
     if (version_dir / INFO_FILE).is_file() and not (version_dir / IN_PROGRESS_FILE).exists():
         open_version(version_dir)  # validates info.json
@@ -173,7 +171,9 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
         codebase_version=CODEBASE_VERSION, name=config.dataset.name, version=inputs.version_id,
         config=config.to_dict(), seed=config.dataset.seed,
         assets={
-            "humans": {"path": str(inputs.pack.root), "hash": inputs.pack.pack_hash, "count": len(inputs.pack.ids), "license": HUMAN_LICENSE},
+            "humans": {"path": str(inputs.pack.root), "hash": inputs.pack.pack_hash, "count": len(inputs.pack.ids),
+                       "source": inputs.pack.source, "license": inputs.pack.license, "publishable": inputs.pack.publishable,
+                       "skipped": list(gallery.skipped)},
             "objects": {"path": str(inputs.objects_dir), "hash": inputs.objects_hash, "count": len(inputs.object_ids), "sources": inputs.object_sources,
                         "items": inputs.object_items},
         },

@@ -114,8 +114,19 @@ class GallerySection:
 
 
 @dataclass(frozen=True)
+class HumanSection:
+    """Generated identities (assets.humans = "anny"): pipelines/assets/generated.py, docs/humans.md."""
+    count: int = bounded(40, 2, 100_000, 'between 2 and 100000')  # identities 1..count; train and val split them
+    seed: int = bounded(0, 0, 4294967295, 'an integer in [0, 2**32)')  # identity i draws from stream [seed, 7, i]
+    face_changes: float = bounded(0.35, 0, 1, 'in [0, 1]')  # sd of each of the 119 local face changes (clipped to [-1, 1])
+    texture_size: int = bounded(512, 128, 2048, 'between 128 and 2048 pixels')
+
+
+@dataclass(frozen=True)
 class AssetSection:
-    humans: str = ""  # empty: $ACTIVEFACE_HUMANS, else ../shared/assets/humans next to the repo
+    # "anny": identities generated from [humans] (open: Apache-2.0 code, CC0 data); "pack": the thesis pack
+    # at $ACTIVEFACE_HUMANS or ../shared/assets/humans (research-only); any other value: a pack folder.
+    humans: str = "anny"
     objects: str = ""  # empty: <cache>/objects (built by `make assets`)
     cache: str = ""  # empty: $ACTIVEFACE_CACHE, else <repo>/.cache
 

@@ -71,3 +71,16 @@ def relist(version: Path, relative: str) -> None:
             entry["bytes"] = (version / relative).stat().st_size
             entry["sha256"] = hashlib.sha256((version / relative).read_bytes()).hexdigest()
     info.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+
+
+@pytest.fixture(scope="session")
+def converted_pack(tmp_path_factory):
+    """A pack in the thesis's format (parts with textures, alpha brows), made by activeface-humans from
+    PROTO files of generated humans: pack-format tests need no ../shared folder."""
+    from pipelines import humans_cli
+    from tests.protos import make_thesis_checkout
+
+    root, _ = make_thesis_checkout(tmp_path_factory.mktemp("thesis"))
+    out = tmp_path_factory.mktemp("converted") / "humans"
+    assert humans_cli.main(["--from", str(root), "--out", str(out), "--quiet"]) == 0
+    return out

@@ -339,14 +339,11 @@ def test_a_damaged_toml_input_is_named_and_nothing_is_written(reader, fault, smo
 
 # ---------------------------------------------------------------- the human pack
 
-BODY = "0_body_lightskinmalematerial.npz"
+BODY = "0_body_skin.npz"  # the body part of the converted pack (tests/conftest.py)
 
 
-def pack_copy(tmp_path: Path) -> Path:
-    """A pack whose human_01 files can be changed: links to the shared pack elsewhere."""
-    from pipelines.config import SweepConfig
-
-    source = SweepConfig().humans_dir()
+def pack_copy(tmp_path: Path, source: Path) -> Path:
+    """A pack whose human_01 files can be changed: links to the converted pack elsewhere."""
     pack = tmp_path / "humans"
     pack.mkdir()
     for entry in source.iterdir():
@@ -402,8 +399,9 @@ HUMAN_FAULTS = [
 
 
 @pytest.mark.parametrize("fault, plant, named, problem", HUMAN_FAULTS)
-def test_a_damaged_human_pack_is_named_and_nothing_is_written(fault, plant, named, problem, smoke_run, tmp_path, capsys):
-    pack = pack_copy(tmp_path)
+def test_a_damaged_human_pack_is_named_and_nothing_is_written(fault, plant, named, problem, smoke_run, tmp_path, capsys,
+                                                             converted_pack):
+    pack = pack_copy(tmp_path, converted_pack)
     plant(pack)
     out = tmp_path / "out"
     code, stdout, err = invoke(["dataset", "--config", str(SMOKE), "--set", f'assets.humans="{pack}"', "--out", str(out), "--no-progress"], capsys)

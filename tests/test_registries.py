@@ -56,7 +56,6 @@ def test_every_engine_runs_init_once_per_worker_and_keeps_the_input_order(name):
 
 @pytest.mark.parametrize("name", list(BACKENDS))
 def test_every_face_backend_detects_and_embeds_a_rendered_face_the_same_way_twice(name):
-    from pipelines.assets.humans import HumanPack
     from pipelines.config import load_config
     from pipelines.face.observe import Observer
     from pipelines.sim.grid import camera_position
@@ -64,7 +63,7 @@ def test_every_face_backend_detects_and_embeds_a_rendered_face_the_same_way_twic
     from pipelines.sim.scene import build_scene
 
     config = load_config(SMOKE)
-    pack = HumanPack(config.humans_dir())
+    pack = config.human_pack()
     human = pack.load(pack.ids[0])
     renderer = Renderer(config.camera.width, config.camera.height)
     try:

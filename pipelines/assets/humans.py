@@ -59,11 +59,24 @@ class Human:
 
 def as_occluder(human: Human):
     """The human as an occluder (over-the-shoulder scenario): its textured parts in its own frame."""
-    return Occluder(f"human_{human.human_id:02d}", "person", "human pack", "research-only (human pack)",
+    return Occluder(f"human_{human.human_id:02d}", "person", "human pack", "see the humans' licence",
                     f"human_{human.human_id:02d}", 0.5, human.parts)
 
 
+PACK_LICENSE = ("research-only: MakeHuman characters from the thesis author's public repository (no licence file); "
+                "most assets CC0, some community assets unverifiable (docs/humans.md)")
+
+
 class HumanPack:
+    source = "pack"
+    license = PACK_LICENSE
+    publishable = False
+    skip_undetected = False  # a pack's human without a detected gallery view is an error, not left out
+
+    def ensure(self, progress=None) -> "HumanPack":
+        """Nothing to make: a pack is read as it is (generated humans make theirs here)."""
+        return self
+
     def __init__(self, root: str | Path):
         self.root = Path(root)
         self._hashes: dict[int, str] = {}
@@ -128,9 +141,8 @@ class HumanPack:
         raw = []
         for shape in meta["shapes"]:
             try:
-                arrays = np.load(folder / shape["file"])
-                vert, normal, uv, face = (arrays[k] for k in ("vert", "normal", "uv", "face"))
-            except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+                vert, normal, uv, face = self._part_arrays(folder, shape)
+            except (OSError, KeyError, ValueError, IndexError, zipfile.BadZipFile) as exc:
                 raise HumanPackError(f"{folder / shape['file']}: unreadable mesh part ({exc}); restore the human pack") from exc
             problem = _mesh_problem(vert, normal, uv, face)
             if problem:
@@ -155,6 +167,39 @@ class HumanPack:
         lo, hi = mask.vert.min(axis=0), mask.vert.max(axis=0)
         center = np.array([hi[0], (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2], dtype=np.float32)
         return Human(human_id, tuple(parts), math.degrees(-yaw), center, mask, height)
+
+
+    def _part_arrays(self, folder: Path, shape: dict) -> tuple[np.ndarray, ...]:
+        """vert, normal, uv, face of a part; a part naming a shared `topology` file holds positions only
+        (generated humans: one topology for all, normals computed here)."""
+        arrays = np.load(folder / shape["file"])
+        if "topology" not in shape:
+            return tuple(arrays[k] for k in ("vert", "normal", "uv", "face"))
+        topology = self._topology(folder / shape["topology"])
+        positions, index = arrays["vert"], topology["position_index"]
+        if index.max(initial=-1) >= len(positions):
+            raise ValueError(f"topology indexes {index.max() + 1} positions, the part has {len(positions)}")
+        normals = smooth_normals(positions.astype(np.float64), index[topology["face"]])
+        return positions[index], normals[index].astype(np.float32), topology["uv"], topology["face"]
+
+    def _topology(self, path: Path) -> dict[str, np.ndarray]:
+        cache = self.__dict__.setdefault("_topologies", {})
+        key = str(path.resolve())
+        if key not in cache:
+            with np.load(path) as arrays:
+                cache[key] = {k: arrays[k] for k in ("position_index", "uv", "face")}
+        return cache[key]
+
+
+def smooth_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals of `points` (P, 3) for triangles (F, 3) indexing them."""
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    cross = np.cross(b - a, c - a)
+    normals = np.zeros_like(points, dtype=np.float64)
+    for k in range(3):
+        np.add.at(normals, triangles[:, k], cross)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.where(length > 0, normals / np.maximum(length, 1e-12), [0.0, 0.0, 1.0])
 
 
 def _mesh_problem(vert: np.ndarray, normal: np.ndarray, uv: np.ndarray, face: np.ndarray) -> str | None:

@@ -65,6 +65,7 @@ class Gallery:
     human_ids: np.ndarray  # (M,) human id of each embedding
     embeddings: np.ndarray  # (M, D)
     identity: dict[int, int]  # human id -> identity group id (smallest member)
+    skipped: tuple[int, ...] = ()  # generated humans left out: a gallery view without a detection
 
     def match(self, vector: np.ndarray, true_human: int) -> Match:
         distances = np.linalg.norm(self.embeddings - vector[None, :], axis=1)
@@ -133,25 +134,36 @@ def build_gallery(pack: HumanPack, observer: Observer, config: GallerySettings, 
     folder = config.cache_dir / "gallery"
     folder.mkdir(parents=True, exist_ok=True)
     info = observer.backend.describe()
-    ids, vectors = [], []
+    ids, vectors, skipped = [], [], []
     for human_id in pack.ids:
         path = folder / f"human_{human_id:02d}-{cache_key(pack, human_id, config, info)}.npy"
         try:
             emb = np.load(path)
-            if emb.shape[0] != len(VIEWS):
+            if emb.shape[0] not in (len(VIEWS), 0):
                 raise ValueError(f"{path}: {emb.shape[0]} views")
         except (OSError, ValueError, EOFError):  # missing or corrupt cache entry: render it again
-            emb = render_views(pack, human_id, observer, config)
+            try:
+                emb = render_views(pack, human_id, observer, config)
+            except GalleryError:
+                if not pack.skip_undetected:
+                    raise
+                emb = np.zeros((0, 0), np.float32)  # remembered: this identity has a view no detector finds
             with atomic_path(path, suffix=".npy") as tmp:
                 np.save(tmp, emb)
-        ids.extend([human_id] * len(VIEWS))
-        vectors.append(emb)
         if progress is not None:
             progress.update(1)
+        if emb.shape[0] == 0:
+            skipped.append(human_id)
+            continue
+        ids.extend([human_id] * len(VIEWS))
+        vectors.append(emb)
+    if len(vectors) < 2:
+        raise GalleryError(f"only {len(vectors)} of {len(pack.ids)} humans have all {len(VIEWS)} gallery views detected; "
+                           "check camera.fovy and the gallery angles")
     embeddings = np.concatenate(vectors).astype(np.float32)
     human_ids = np.array(ids, dtype=np.int16)
     groups = identity_groups(human_ids, embeddings, config.splits.duplicate_distance, config.splits.known_duplicates)
-    return Gallery(human_ids, embeddings, groups)
+    return Gallery(human_ids, embeddings, groups, tuple(skipped))
 
 
 def render_gallery(pack: HumanPack, config: GallerySettings, progress=None, backend=None) -> Gallery:

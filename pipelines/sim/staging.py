@@ -13,7 +13,6 @@ scene's own draws (the evaluator draws its random start from it).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -33,7 +32,7 @@ class StageSettings:
     """What staging reads of a sweep's config (`SweepConfig.stage_settings()` builds it)."""
 
     scenario: ScenarioPack
-    humans_dir: Path
+    humans: HumanPack  # a pack, or generated identities already made
     grid: GridSection
     camera: CameraSection
     scene: SceneSection
@@ -57,7 +56,7 @@ class SceneStager:
         self.scenario = settings.scenario
         self.pools = pools
         self.objects = objects
-        self.pack = HumanPack(settings.humans_dir)
+        self.pack = settings.humans
         self.renderer = renderer
 
     def stage(self, seed: int, split: str) -> "StagedScene":

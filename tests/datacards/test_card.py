@@ -1,5 +1,6 @@
 """Cards on the real smoke dataset: generation, rules, `datasets` loading, publishing."""
 
+import json
 import shutil
 
 import pytest
@@ -32,14 +33,15 @@ def carded(smoke_run, tmp_path_factory):
 def test_card_front_matter_and_sections(carded):
     text = (carded / CARD_FILE).read_text()
     meta, body = split_front_matter(text)
-    assert meta["license"] == "other" and meta["license_name"] == "research-only"
+    assert meta["license"] == "other" and meta["license_name"] == "open-mixed"  # generated humans: publishable
+    assert "anny" in meta["license_details"] and "CC0" in meta["license_details"]
     assert {c["config_name"] for c in meta["configs"]} == {"scores", "scenes", "labels", "images"}
     scores_info = next(i for i in meta["dataset_info"] if i["config_name"] == "scores")
     assert [f["name"] for f in scores_info["features"]] == SCORES.names  # generated from schemas/
     for heading in ("## How it was made", "## Assets and licences", "## Schema", "## Statistics", "## Figures",
                     "## Limitations and biases", "## How to load it", "## Citation"):
         assert heading in body
-    assert "pybullet==3.2.7" in body and "research-only" in body.lower()
+    assert "pybullet==3.2.7" in body and "**Licence: open" in body and "generated identities (anny)" in body
     assert "| render path | face window: 2.5 projected face heights wide" in body  # provenance of the render path
     assert "figures/samples.png" in body and (carded / "figures" / "samples.png").is_file()
     assert check_card(open_version(carded)) == []
@@ -131,3 +133,20 @@ def test_render_path_row_reads_old_and_full_frame_configs():
     assert render_path(old).startswith("full frame")
     full = {"camera": {"window": "full", "window_scale": 2.5}, "face": {"roi_scale": 1.8}}
     assert render_path(full) == "full frame; detection in a window 1.8 face heights wide"
+
+
+def test_a_research_only_version_says_so_and_is_not_pushed_without_the_flag(smoke_copy, tmp_path, capsys):
+    """A version built from the thesis pack: its card says research-only, and `publish --push` refuses it."""
+    from core.files import json_text
+    from datacards.card import front_matter
+    from pipelines.assets.humans import PACK_LICENSE
+    from schemas.info import INFO_FILE
+
+    info = json.loads((smoke_copy / INFO_FILE).read_text())
+    info["assets"]["humans"].update(source="pack", license=PACK_LICENSE, publishable=False)
+    (smoke_copy / INFO_FILE).write_text(json_text(info, indent=2))
+    assert front_matter(open_version(smoke_copy))["license_name"] == "research-only"
+    assert main(["publish", "--data", str(smoke_copy), "--dist", str(tmp_path / "dist"), "--push", "org/x"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and "research-only" in err and "--research-only" in err
+    assert not (tmp_path / "dist").exists()

@@ -96,12 +96,11 @@ def test_window_renders_the_full_frame_pixels(smoke_config):
     """Low level: an off-centre window equals the same box of the full frame, RGB and depth."""
     import numpy as np
 
-    from pipelines.assets.humans import HumanPack
     from pipelines.sim.grid import camera_position
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import build_scene
 
-    pack = HumanPack(smoke_config.humans_dir())
+    pack = smoke_config.human_pack()
     human = pack.load(pack.ids[0])
     scene = build_scene(human, [], smoke_config.camera)
     renderer = Renderer(smoke_config.camera.width, smoke_config.camera.height)
@@ -123,11 +122,10 @@ def test_window_renders_the_full_frame_pixels(smoke_config):
 
 
 def test_read_depth_refuses_a_stale_buffer(smoke_config):
-    from pipelines.assets.humans import HumanPack
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import build_scene
 
-    pack = HumanPack(smoke_config.humans_dir())
+    pack = smoke_config.human_pack()
     human = pack.load(pack.ids[0])
     renderer = Renderer(smoke_config.camera.width, smoke_config.camera.height)
     try:
@@ -164,7 +162,6 @@ def test_render_path_is_part_of_the_version_id():
 
 def test_occlusion_in_a_tight_box_equals_the_full_frame(smoke_config):
     """The segmentation passes may run in a small box; a box that cuts the face mask falls back."""
-    from pipelines.assets.humans import HumanPack
     from pipelines.assets.pool import load_pool
     from pipelines.face.observe import MASK_SCALE, Observer
     from pipelines.sim.grid import camera_position
@@ -172,7 +169,7 @@ def test_occlusion_in_a_tight_box_equals_the_full_frame(smoke_config):
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import Placement, build_scene
 
-    pack = HumanPack(smoke_config.humans_dir())
+    pack = smoke_config.human_pack()
     human = pack.load(pack.ids[0])
     occluder = load_pool(smoke_config.objects_dir())[0]
     rng = np.random.default_rng(3)

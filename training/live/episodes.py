@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipelines.assets.humans import HumanPack
 from pipelines.assets.splits import AssetPools, split_assets
 from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.backends import backend_for
@@ -81,7 +80,7 @@ def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, 
     """(config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a pack
     name or file, instead of its own), its gallery, and its held-out humans and objects."""
     config = config_from_dict(info.config, [("scene.scenario", scenario)] if scenario else [])  # a value, never TOML text
-    gallery = render_gallery(HumanPack(config.humans_dir()), config.gallery_settings())
+    gallery = render_gallery(config.human_pack(), config.gallery_settings())
     humans = info.splits["humans"]
     if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
         objects = info.splits["objects"]

@@ -2,19 +2,18 @@ import numpy as np
 import pytest
 
 from pipelines.assets.humans import HumanPack, HumanPackError, facing_yaw
-from pipelines.config import SweepConfig
 
 
 @pytest.fixture(scope="module")
-def pack():
-    return HumanPack(SweepConfig().humans_dir())
+def pack(converted_pack):
+    return HumanPack(converted_pack)
 
 
 def test_pack_lists_the_available_characters(pack):
-    assert len(pack.ids) == 33 and 18 not in pack.ids
+    assert pack.ids == [1, 2, 3, 4]
 
 
-@pytest.mark.parametrize("human_id", [1, 15, 34])
+@pytest.mark.parametrize("human_id", [1, 2, 4])
 def test_loaded_human_faces_plus_x(pack, human_id):
     human = pack.load(human_id)
     body = next(p for p in human.parts if p.kind == "body")
@@ -22,7 +21,7 @@ def test_loaded_human_faces_plus_x(pack, human_id):
     rot = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
     eye = rot @ np.asarray(pack.meta(human_id)["eye_center"])
     assert abs(np.degrees(facing_yaw(body.vert, eye))) < 0.5
-    assert 1.3 < human.face_center[2] < 1.8
+    assert 1.1 < human.face_center[2] < 1.9
     assert human.face_center[0] > eye[0]  # the face centre is taken on the face surface, in front of the eyes
 
 
@@ -36,7 +35,7 @@ def test_face_mask_covers_the_face_only(pack):
 
 def test_parts_are_in_draw_order_with_alpha_for_transparent_textures(pack):
     kinds = [p.kind for p in pack.load(1).parts]
-    assert kinds.index("body") < kinds.index("eyebrows") < kinds.index("hair")
+    assert kinds.index("body") < kinds.index("eye") < kinds.index("eyebrows")
     brows = next(p for p in pack.load(1).parts if p.kind == "eyebrows")
     assert brows.alpha and brows.rgba[3] < 0.995
 
@@ -53,10 +52,10 @@ def test_pack_hash_is_stable(pack):
     assert pack.pack_hash == HumanPack(pack.root).pack_hash
 
 
-def test_truncated_mesh_and_broken_metadata_are_named(tmp_path):
+def test_truncated_mesh_and_broken_metadata_are_named(tmp_path, converted_pack):
     import shutil
 
-    source = SweepConfig().humans_dir()
+    source = converted_pack
     shutil.copytree(source / "human_01", tmp_path / "human_01")
     shutil.copytree(source / "textures", tmp_path / "textures")
     pack = HumanPack(tmp_path)

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from core.errors import UserError
-from pipelines.assets.humans import HumanPack
-from pipelines.config import SweepConfig
+from pipelines.config import load_config
 from pipelines.face.backends import DlibBackend, model_dir
 from pipelines.face.dlib_resnet import ModelFileError, load_dlib_resnet, read_records
 from pipelines.face.gallery import view_directions
@@ -20,8 +19,8 @@ MODEL = "dlib_face_recognition_resnet_model_v1.dat"
 @pytest.fixture(scope="module")
 def faces():
     """Aligned chips of real rendered faces (3 humans x 5 gallery views) with dlib's own descriptors."""
-    config = SweepConfig()
-    pack = HumanPack(config.humans_dir())
+    config = load_config("configs/smoke.toml")
+    pack = config.human_pack()
     renderer = Renderer(config.camera.width, config.camera.height)
     dlib_backend = DlibBackend(runtime="dlib")
     observer = Observer(renderer, dlib_backend, config.camera, config.face)

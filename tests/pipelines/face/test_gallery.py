@@ -55,8 +55,8 @@ class FakeObserver:
     backend = FakeBackend()
 
 
-def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch):
-    config = load_config(None, [f'assets.cache="{tmp_path}"'])
+def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch, converted_pack):
+    config = load_config(None, [f'assets.cache="{tmp_path}"', ("assets.humans", str(converted_pack))])
     pack = HumanPack(config.humans_dir())
     observer = FakeObserver()
     calls = []

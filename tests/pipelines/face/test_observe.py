@@ -67,7 +67,6 @@ def test_crop_resize_fills_outside_the_image_with_zeros_as_pil_does():
 def test_a_fully_covered_face_is_not_detected_and_is_cropped_where_it_projects(smoke_config):
     import trimesh
 
-    from pipelines.assets.humans import HumanPack
     from pipelines.assets.occluder import make_occluder
     from pipelines.face.backends import backend_for
     from pipelines.face.observe import Observer, projected_crops
@@ -76,7 +75,7 @@ def test_a_fully_covered_face_is_not_detected_and_is_cropped_where_it_projects(s
     from pipelines.sim.scene import Placement, build_scene
 
     config = smoke_config
-    pack = HumanPack(config.humans_dir())
+    pack = config.human_pack()
     human = pack.load(pack.ids[0])
     box = trimesh.creation.box((0.4, 0.4, 0.4))
     wall = make_occluder("test-wall", "box", "test", "MIT", "test", 0.4, [(box.vertices, box.faces, (0.2, 0.4, 0.8, 1.0))])

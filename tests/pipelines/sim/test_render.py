@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from pipelines.assets.humans import HumanPack
-from pipelines.config import CameraSection, SweepConfig
+from pipelines.config import CameraSection, load_config
 from pipelines.sim.render import Renderer
 from pipelines.sim.scene import Placement, build_scene, project
 
@@ -22,7 +21,7 @@ def box_occluder(size):
 
 @pytest.fixture(scope="module")
 def human():
-    return HumanPack(SweepConfig().humans_dir()).load(1)
+    return load_config("configs/smoke.toml").human_pack().load(1)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,72 @@
+"""`activeface-humans`: rebuild the thesis's human pack from its public repository.
+
+    git clone https://github.com/Loufakis/active-perception-face-recognition thesis
+    activeface-humans --from thesis --out ~/humans      # then assets.humans = "~/humans" (or ACTIVEFACE_HUMANS)
+
+The result is research-only: the source repository carries no licence (docs/humans.md).
+The default human source needs none of this: identities generated with anny (`humans.source`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from core.cli import ArgumentParser, run
+from core.errors import ArgumentError
+from pipelines.assets.humans import HumanPack
+from pipelines.assets.proto import convert_protos
+from schemas.info import check_output
+
+
+def protos_folder(source: Path) -> Path:
+    """The folder holding human_XX_standing.proto: the checkout, its Webots_Files or the protos folder itself."""
+    for folder in (source / "Webots_Files" / "protos", source / "protos", source):
+        if any(folder.glob("human_*_standing.proto")):
+            return folder
+    raise ArgumentError(f"--from {str(source)!r} holds no human_XX_standing.proto (looked in Webots_Files/protos, protos and "
+                        "the folder itself); pass a checkout of github.com/Loufakis/active-perception-face-recognition")
+
+
+def get_args_parser() -> argparse.ArgumentParser:
+    parser = ArgumentParser(
+        prog="activeface-humans",
+        description="Convert the thesis's Webots PROTO humans (Webots_Files/protos of "
+                    "github.com/Loufakis/active-perception-face-recognition) into the human pack format the "
+                    "sweep reads (assets.humans = OUT). Research-only: the source carries no licence.")
+    parser.add_argument("--from", dest="source", type=Path, required=True,
+                        help="a checkout of the thesis repository (or its Webots_Files/protos folder)")
+    parser.add_argument("--out", type=Path, required=True, help="pack folder to write (must not exist or be empty)")
+    parser.add_argument("--quiet", action="store_true", help="do not print one line per character")
+    return parser
+
+
+def execute(args: argparse.Namespace) -> int:
+    if not args.source.is_dir():
+        raise ArgumentError(f"--from {str(args.source)!r} is not a folder; pass a checkout of the thesis repository")
+    protos = protos_folder(args.source)
+    out = args.out.expanduser()
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ArgumentError(f"--out {str(args.out)!r} exists and is not an empty folder; pass a new folder")
+    check_output(out, "--out")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".humans-", dir=out.parent) as tmp:  # the pack appears whole or not at all
+        staged = Path(tmp) / "pack"
+        metas = convert_protos(protos, staged, log=(lambda m: None) if args.quiet else print)
+        HumanPack(staged).load(metas[0]["human"])  # the sweep's own reader accepts the result
+        if out.exists():
+            out.rmdir()
+        shutil.move(str(staged), out)
+    print(f"wrote {len(metas)} humans to {out} (research-only: see docs/humans.md); use it with assets.humans = {str(out)!r}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run(lambda argv: execute(get_args_parser().parse_args(argv)), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
