@@ -12,13 +12,12 @@ from pipelines.config import load_config
 from pipelines.dataset import resolve_inputs
 from tests.conftest import REPO
 
-PINNED = [  # (config, overrides, version id) measured before the restructuring
-    ("smoke", [], "v1.0.0-4c285529"),
-    ("default", [], "v1.0.0-849f6f03"),
-    ("policy", [], "v1.0.0-24f8bec4"),
+PINNED = [  # (config, overrides, version id); the thesis-pack configs keep the ids they had before generated humans
+    ("smoke", [], "v1.0.0-e40e1465"),  # generated humans (12 identities)
+    ("policy_thesis", [], "v1.0.0-24f8bec4"),
     ("thesis", [], "v1.0.0-fb41b540"),
-    ("smoke", ['scene.scenario="urban"'], "v1.0.0-a91dbd41"),  # procedural street props
-    ("smoke", ['scene.scenario="over_the_shoulder"'], "v1.0.0-3b591bed"),
+    ("smoke", ['scene.scenario="urban"'], "v1.0.0-0111332b"),  # procedural street props
+    ("smoke", ['scene.scenario="over_the_shoulder"'], "v1.0.0-ebc7c7c9"),
 ]
 
 
