@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import io
 import json
 import math
 import os
@@ -35,8 +34,9 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import UserError
-from core.files import json_text
+from core.files import json_text, write_bytes_atomic
 from pipelines.assets.humans import HumanPack
+from pipelines.assets.pool import npz_bytes
 from pipelines.sections import HumanSection
 
 GENERATOR_VERSION = 1  # bump when a change here changes the meshes or textures
@@ -114,14 +114,8 @@ def identity_parameters(section: HumanSection, human_id: int, face_labels: list[
 
 
 def write_npz(path: Path, **arrays: np.ndarray) -> None:
-    """np.savez_compressed with fixed zip timestamps: the same arrays give the same bytes."""
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:
-        for name, array in arrays.items():
-            buffer = io.BytesIO()
-            np.lib.format.write_array(buffer, np.ascontiguousarray(array), allow_pickle=False)
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            archive.writestr(info, buffer.getvalue())
+    """The arrays as an .npz with fixed timestamps, written aside and renamed: the same arrays give the same bytes."""
+    write_bytes_atomic(path, npz_bytes(arrays))
 
 
 def _to_pack_frame(points: np.ndarray) -> np.ndarray:
@@ -155,8 +149,9 @@ class AnnyGenerator:
             lower[side][0, :3, :3] = roma.rotvec_to_rotmat(torch.tensor([0.0, sign * arm, 0.0], dtype=torch.float64))
         self.pose = {f"upperarm01.{side}": lower[side] for side in lower}
         template = self.positions([{"phenotypes": {}, "face_changes": {}}])[0]
-        self.eyes = {side: template[self.position_index[np.unique(self.face[segments[f"eye_{side}"]])]].mean(axis=0)
-                     for side in ("L", "R")}
+        # anny vertices of both eyeballs: meta.json's eye_center and eye_span are taken over them
+        self.eye_vertices = {side: self.position_index[np.unique(self.face[segments[f"eye_{side}"]])] for side in ("L", "R")}
+        self.eyes = {side: template[index].mean(axis=0) for side, index in self.eye_vertices.items()}
         self.regions, position = self._regions(anny, template, segments, texture_size)
         self.head_texels = head_texels(self.regions, position, self.eyes)
         self.region_texels = {name: np.flatnonzero(self.regions.ravel() == k) for k, name in enumerate(REGIONS)}
@@ -170,13 +165,9 @@ class AnnyGenerator:
             with np.load(path) as cached:
                 return cached["regions"], cached["position"]
         except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-            regions, position = paint_regions(template, self.uv, self.face, self.position_index, segments, size)
+            regions, position = paint_regions(template, self.uv, self.face, self.position_index, segments, self.eyes, size)
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as tmp:
-                pass
-            write_npz(Path(tmp.name), regions=regions, position=position)
-            os.replace(tmp.name, path)
+            write_npz(path, regions=regions, position=position)
         except OSError:  # a read-only cache: paint again next time
             pass
         return regions, position
@@ -237,7 +228,7 @@ def rasterise(px: np.ndarray, face: np.ndarray, size: int) -> tuple[np.ndarray, 
 
 
 def paint_regions(template: np.ndarray, uv: np.ndarray, face: np.ndarray, position_index: np.ndarray,
-                  segments: dict[str, np.ndarray], size: int) -> tuple[np.ndarray, np.ndarray]:
+                  segments: dict[str, np.ndarray], eyes: dict[str, np.ndarray], size: int) -> tuple[np.ndarray, np.ndarray]:
     """(regions (size, size) uint8 of REGIONS, 3-D position of each texel on the template body).
 
     The regions that do not vary between identities are painted here: skin, clothes, cavities, lips,
@@ -258,7 +249,6 @@ def paint_regions(template: np.ndarray, uv: np.ndarray, face: np.ndarray, positi
     regions[body & (z < neck - 0.02) & (z > hips)] = REGIONS.index("shirt")
     regions[body & (z <= hips) & (z > 0.09)] = REGIONS.index("trousers")
     regions[covered & segments["cavity"][tri]] = REGIONS.index("cavity")
-    eyes = {side: template[position_index[np.unique(face[segments[f"eye_{side}"]])]].mean(axis=0) for side in ("L", "R")}
     sclera = covered & (segments["eye_back"][tri] | segments["eye_front"][tri])
     regions[sclera] = REGIONS.index("sclera")
     for eye in eyes.values():
@@ -319,10 +309,7 @@ class GeneratedHumans(HumanPack):
         generator = AnnyGenerator(self.section.texture_size)
         topology = self.root / "topology.npz"
         if not topology.is_file():
-            with tempfile.NamedTemporaryFile(dir=self.root, suffix=".npz", delete=False) as tmp:
-                pass
-            write_npz(Path(tmp.name), position_index=generator.position_index, uv=generator.uv, face=generator.face)
-            os.replace(tmp.name, topology)
+            write_npz(topology, position_index=generator.position_index, uv=generator.uv, face=generator.face)
         for start in range(0, len(todo), BATCH):
             batch = todo[start:start + BATCH]
             identities = [identity_parameters(self.section, h, generator.face_labels) for h in batch]
@@ -341,8 +328,7 @@ class GeneratedHumans(HumanPack):
             write_npz(staged / "0_body.npz", vert=points)
             texture = paint_texture(generator, identity)
             Image.fromarray(texture).save(staged / "skin.jpg", quality=92)
-            eyes = np.concatenate([points[generator.position_index[np.unique(generator.face[mask])]]
-                                   for mask in (generator.segments["eye_L"], generator.segments["eye_R"])])
+            eyes = points[np.concatenate(list(generator.eye_vertices.values()))]
             lo, hi = points.min(axis=0), points.max(axis=0)
             meta = {
                 "human": human_id, "source": "anny", "recipe": section_recipe(self.section), "identity": identity,

@@ -26,19 +26,25 @@ POOL_VERSION = 1
 CATALOG = "catalog.json"
 
 
-def _npz_bytes(occluder: Occluder) -> bytes:
-    """Parts as an .npz archive with fixed timestamps, so equal objects give equal bytes."""
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """An .npz archive with fixed timestamps, so equal arrays give equal bytes (np.savez stamps the time)."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for i, part in enumerate(occluder.parts):
-            arrays = {"vert": part.vert, "face": part.face, "rgba": np.array(part.rgba, dtype=np.float64)}
-            for key, array in arrays.items():
-                item = io.BytesIO()
-                np.lib.format.write_array(item, np.ascontiguousarray(array), allow_pickle=False)
-                info = zipfile.ZipInfo(f"{key}_{i}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                archive.writestr(info, item.getvalue())
+        for key, array in arrays.items():
+            item = io.BytesIO()
+            np.lib.format.write_array(item, np.ascontiguousarray(array), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            archive.writestr(info, item.getvalue())
     return buffer.getvalue()
+
+
+def _npz_bytes(occluder: Occluder) -> bytes:
+    """An occluder's parts as one .npz (vert_i, face_i, rgba_i)."""
+    arrays = {}
+    for i, part in enumerate(occluder.parts):
+        arrays |= {f"vert_{i}": part.vert, f"face_{i}": part.face, f"rgba_{i}": np.array(part.rgba, dtype=np.float64)}
+    return npz_bytes(arrays)
 
 
 def write_pool(objects: list[Occluder], pool_dir: Path, sources: dict, *, seed: int = 0,
