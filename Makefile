@@ -52,7 +52,7 @@ $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
 	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, ray, stable_baselines3, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
-	$(PY) -m pipelines.assets.generated --warm
+	$(PY) -m pipelines.humans_cli --warm
 	touch $@
 
 assets: setup $(ASSETS_STAMP)
@@ -120,6 +120,7 @@ bench: setup assets
 	$(PY) -m benchmarks.cli
 	$(PY) -m benchmarks.analytics --data $(DATA)
 	$(PY) -m benchmarks.images --data $(DATA)
+	$(PY) -m benchmarks.humans
 
 clean:
 	rm -rf $(VENV) .pytest_cache

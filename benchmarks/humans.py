@@ -1,7 +1,7 @@
 """Human sources side by side: generation and gallery cost, detection, identity separation.
 
     python -m benchmarks.humans                              # 40 generated identities (+ the thesis pack if present)
-    python -m benchmarks.humans --count 1000 --cache /tmp/h  # the scale check: 1,000 identities
+    python -m benchmarks.humans --count 1000 --cache /tmp/h --no-pack --out benchmarks/results/humans_1000.json
 
 For each source: seconds per identity to generate (anny) and to build its 5-view gallery;
 HOG detection of the unoccluded gallery views; same-identity distances (the 10 pairs of one
@@ -24,7 +24,11 @@ import numpy as np  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.face.gallery import VIEWS, render_gallery  # noqa: E402
+from pipelines.face.backends import backend_for  # noqa: E402
+from pipelines.face.gallery import VIEWS, render_gallery, view_directions  # noqa: E402
+from pipelines.face.observe import Observer  # noqa: E402
+from pipelines.sim.render import Renderer  # noqa: E402
+from pipelines.sim.scene import build_scene  # noqa: E402
 
 
 def separation(gallery) -> dict:
@@ -64,6 +68,26 @@ def separation(gallery) -> dict:
     }
 
 
+def views_detected(pack, config, human_ids) -> dict[int, int]:
+    """How many of its gallery views the detector finds, for each of `human_ids`."""
+    settings = config.gallery_settings()
+    renderer = Renderer(settings.camera.width, settings.camera.height)
+    observer = Observer(renderer, backend_for(config.face), settings.camera, config.face)
+    found = {}
+    try:
+        for human_id in human_ids:
+            human = pack.load(human_id)
+            scene = build_scene(human, [], settings.camera)
+            renderer.bind(scene)
+            found[human_id] = 0
+            for direction in view_directions(settings.gallery).values():
+                scene.set_camera(human.face_center + settings.gallery.distance * direction, forward=-direction)
+                found[human_id] += observer.look(scene, human, embed=False, occlusion=False, depth=False).detection is not None
+    finally:
+        renderer.close()
+    return found
+
+
 def measure(config, label: str) -> dict:
     start = time.perf_counter()
     pack = config.human_pack()
@@ -72,12 +96,12 @@ def measure(config, label: str) -> dict:
     gallery = render_gallery(pack, config.gallery_settings())
     gallery_s = time.perf_counter() - start
     total = len(pack.ids)
-    detected_views = (total - len(gallery.skipped)) * len(VIEWS)  # a skipped identity missed at least one view
+    detected_views = (total - len(gallery.skipped)) * len(VIEWS) + sum(views_detected(pack, config, gallery.skipped).values())
     result = {
         "source": label, "count": total, "generate_s": round(generated_s, 1), "gallery_s": round(gallery_s, 1),
         "generate_s_per_identity": round(generated_s / total, 3), "gallery_s_per_identity": round(gallery_s / total, 3),
         "identities_with_all_views_detected": total - len(gallery.skipped),
-        "views_detected_at_least": f"{detected_views}/{total * len(VIEWS)} ({100 * detected_views / (total * len(VIEWS)):.1f} %)",
+        "views_detected": detected_views, "views": total * len(VIEWS), "view_detection_rate": detected_views / (total * len(VIEWS)),
         "skipped": list(gallery.skipped),
         **separation(gallery),
     }

@@ -90,6 +90,33 @@ def licence_note(info) -> str:
             "(table under Assets). Keep those notices when you redistribute.")
 
 
+def humans_limitations(info, duplicates: str) -> str:
+    """The card's limitation bullets on the people in the scenes, for the source they come from."""
+    humans = info.assets["humans"]
+    if humans.get("source") == "anny":
+        return (f"- **Synthetic faces.** {humans['count']} generated anny identities (MakeHuman mesh) with painted skin,\n"
+                "  eyes, brows, lips and hair and baked shading, rendered with one lighting set-up and a plain backdrop;\n"
+                "  they have no hair volume, beards, glasses or expressions, and real faces, skin and lighting vary far\n"
+                "  more. Scores do not transfer one to one to real cameras.\n"
+                "- **Identities.** Faces are drawn from one shape model: different identities lie closer together\n"
+                "  in descriptor space than the thesis pack's (docs/humans.md), so rank-1 accuracy here says little\n"
+                "  about open-set recognition.")
+    return ("- **Synthetic faces.** 33 MakeHuman characters rendered without shadows, with one\n"
+            "  lighting set-up and a plain backdrop; real faces, skin, make-up, expressions and\n"
+            "  lighting vary far more. Scores do not transfer one to one to real cameras.\n"
+            f"- **Few identities, near-duplicates.** Characters {duplicates} share one face and\n"
+            "  are treated as one identity; the identity pool is small, so rank-1 accuracy is\n"
+            "  optimistic compared with open-set recognition.")
+
+
+def licence_limitation(info) -> str:
+    if research_only(info):
+        return ("- **Research-only assets.** See *Assets and licences*: the human pack carries no\n"
+                "  licence file, so the data may not be redistributed for other purposes.")
+    return ("- **Licences.** Open, but mixed: each occluder source keeps its own licence (*Assets and\n"
+            "  licences*); keep the notices when you redistribute.")
+
+
 def front_matter(version: DatasetVersion) -> dict:
     info = version.info
     configs, infos = configs_and_info(version)
@@ -126,7 +153,8 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
         "schema": schema_section(version),
         "statistics": statistics_section(version),
         "figures": "\n\n".join(f"![{p.stem}]({FIGURES_DIR}/{p.name})" for p in figures) or "(no figures)",
-        "duplicates": ", ".join("/".join(str(h) for h in g) for g in groups) or "(none found)",
+        "humans_limitations": humans_limitations(info, ", ".join("/".join(str(h) for h in g) for g in groups) or "(none found)"),
+        "licence_limitation": licence_limitation(info),
         "load_path": str(version.path),
         "code_version": info.code_version,
         "codebase_version": info.codebase_version,

@@ -2,6 +2,7 @@
 
     git clone https://github.com/Loufakis/active-perception-face-recognition thesis
     activeface-humans --from thesis --out ~/humans      # then assets.humans = "~/humans" (or ACTIVEFACE_HUMANS)
+    activeface-humans --warm                            # build anny's model cache once (make setup does)
 
 The result is research-only: the source repository carries no licence (docs/humans.md).
 The default human source needs none of this: identities generated with anny (`humans.source`).
@@ -37,14 +38,25 @@ def get_args_parser() -> argparse.ArgumentParser:
         description="Convert the thesis's Webots PROTO humans (Webots_Files/protos of "
                     "github.com/Loufakis/active-perception-face-recognition) into the human pack format the "
                     "sweep reads (assets.humans = OUT). Research-only: the source carries no licence.")
-    parser.add_argument("--from", dest="source", type=Path, required=True,
+    parser.add_argument("--from", dest="source", type=Path,
                         help="a checkout of the thesis repository (or its Webots_Files/protos folder)")
-    parser.add_argument("--out", type=Path, required=True, help="pack folder to write (must not exist or be empty)")
+    parser.add_argument("--out", type=Path, help="pack folder to write (must not exist or be empty)")
+    parser.add_argument("--warm", action="store_true",
+                        help="instead: build anny's model cache for generated identities (minutes once, then ~/.cache/anny)")
     parser.add_argument("--quiet", action="store_true", help="do not print one line per character")
     return parser
 
 
 def execute(args: argparse.Namespace) -> int:
+    if args.warm:
+        if args.source or args.out:
+            raise ArgumentError("--warm takes no --from or --out")
+        from pipelines.assets.generated import warm
+
+        print(f"anny model ready ({warm():.0f} s)")
+        return 0
+    if args.source is None or args.out is None:
+        raise ArgumentError("pass --from <thesis checkout> and --out <new folder> (or --warm)")
     if not args.source.is_dir():
         raise ArgumentError(f"--from {str(args.source)!r} is not a folder; pass a checkout of the thesis repository")
     protos = protos_folder(args.source)

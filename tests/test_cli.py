@@ -96,6 +96,9 @@ def test_errors_of_the_layers_behind_a_version(smoke_copy, tmp_path, capsys, mon
     one_error(capsys, entry("activeface-train")(["--labels", "zz", "--data", data, "--out", str(tmp_path)]), "labels")  # training data
     one_error(capsys, entry("activeface-eval")(["--data", data, "--policies", "stay", "--scenario", "mars",
                                                 "--out", str(tmp_path)]), "unknown scenario")  # assets: scenario
-    monkeypatch.setenv("ACTIVEFACE_HUMANS", str(tmp_path / "nobody"))
+    info = smoke_copy / "info.json"  # as if swept on a pack folder that is gone (generated humans are made again)
+    edited = json.loads(info.read_text())
+    edited["config"]["assets"]["humans"] = str(tmp_path / "nobody")
+    info.write_text(json.dumps(edited))
     one_error(capsys, entry("activeface-eval")(["--data", data, "--policies", "stay", "--episodes", "1", "--workers", "1",
                                                 "--out", str(tmp_path)]), "human pack")  # assets: the human pack

@@ -10,8 +10,9 @@ gives the body: 6 phenotype parameters and 119 local face changes (nose, mouth, 
 brows, chin, cheeks, forehead, ears), drawn from `humans.seed` and the identity number
 with the distributions below (docs/humans.md). The arms are lowered from anny's A-pose.
 The texture is painted in anny's UV layout: a skin tone with low-frequency blotches,
-lips, brows, hair (or none), sclera, iris and pupil on the eyeballs, a shirt and trousers.
-Regions are found once on the mean body (which UV texel lies where in 3-D) and cached.
+lips, brows, hair (or none), sclera, iris and pupil on the eyeballs, lash lines, a shirt and
+trousers, then shaded by the hollows of the face and a key light (MuJoCo draws neither).
+Regions and shading are found once on the mean body (which UV texel lies where in 3-D) and cached.
 
 Everything an identity depends on is in `recipe()`: the version id covers it, and the
 cache folder is named by its hash. The count is not in the folder name, so a larger
@@ -39,7 +40,7 @@ from pipelines.assets.humans import HumanPack
 from pipelines.assets.pool import npz_bytes
 from pipelines.sections import HumanSection
 
-GENERATOR_VERSION = 1  # bump when a change here changes the meshes or textures
+GENERATOR_VERSION = 2  # bump when a change here changes the meshes or textures
 ANNY_VERSION = "0.6.2"
 FACE_CHANGE_PREFIXES = ("nose", "mouth", "l-eye", "r-eye", "eyebrows", "chin", "l-cheek", "r-cheek", "forehead", "l-ear", "r-ear")
 # Phenotypes (anny's [0, 1] scales): uniform in these ranges. Age 0.36-0.85 is about 18-70 years
@@ -57,7 +58,15 @@ BALD_PROBABILITY = 0.15
 CLOTH_COLOURS = ((0.15, 0.2, 0.35), (0.5, 0.1, 0.1), (0.2, 0.35, 0.2), (0.75, 0.75, 0.72), (0.1, 0.1, 0.1), (0.55, 0.45, 0.3),
                  (0.3, 0.3, 0.45), (0.7, 0.55, 0.2))
 # Texel regions of the painted texture
-REGIONS = ("none", "skin", "lips", "brow", "hair", "sclera", "iris", "pupil", "cavity", "shirt", "trousers")
+REGIONS = ("none", "skin", "lips", "brow", "hair", "sclera", "iris", "pupil", "cavity", "shirt", "trousers", "lash", "lid")
+# Baked shading: skin in a hollow (eye sockets, beside the nose, under the lip) is darkened by its
+# depth below the mean of the surface around it, at these radii (metres); MuJoCo draws no ambient occlusion.
+SHADE_RADII = (0.005, 0.012, 0.025)
+SHADE_STRENGTH, SHADE_FLOOR = 2.0, 0.45
+# and lit by a key light from the front and above (pack frame: x forward, z up): the skin keeps
+# KEY_AMBIENT of its colour where it faces away, all of it where it faces the light
+KEY_LIGHT, KEY_AMBIENT = (1.0, 0.0, 1.0), 0.55
+LASH_MM, LID_MM = 2.5, 1.5  # painted bands along the upper and lower rims of the eye openings
 SEGMENT_LABELS = {"eye_front": ("eye_front.L", "eye_front.R"), "eye_back": ("eye_back.L", "eye_back.R"),
                   "cavity": ("eye_cavity.L", "eye_cavity.R", "mouth_cavity", "tongue"), "head": ("head",),
                   "bare": ("hand.L", "hand.R", "foot.L", "foot.R")}
@@ -152,25 +161,25 @@ class AnnyGenerator:
         # anny vertices of both eyeballs: meta.json's eye_center and eye_span are taken over them
         self.eye_vertices = {side: self.position_index[np.unique(self.face[segments[f"eye_{side}"]])] for side in ("L", "R")}
         self.eyes = {side: template[index].mean(axis=0) for side, index in self.eye_vertices.items()}
-        self.regions, position = self._regions(anny, template, segments, texture_size)
+        self.regions, position, self.shade = self._regions(anny, template, segments, texture_size)
         self.head_texels = head_texels(self.regions, position, self.eyes)
         self.region_texels = {name: np.flatnonzero(self.regions.ravel() == k) for k, name in enumerate(REGIONS)}
 
-    def _regions(self, anny, template, segments, size: int) -> tuple[np.ndarray, np.ndarray]:
+    def _regions(self, anny, template, segments, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """paint_regions, cached beside anny's model cache (it depends on nothing an identity draws)."""
         from anny.paths import get_anny_cache_path
 
         path = Path(get_anny_cache_path()) / f"activeface-regions-{ANNY_VERSION}-v{GENERATOR_VERSION}-{size}.npz"
         try:
             with np.load(path) as cached:
-                return cached["regions"], cached["position"]
+                return cached["regions"], cached["position"], cached["shade"]
         except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-            regions, position = paint_regions(template, self.uv, self.face, self.position_index, segments, self.eyes, size)
+            regions, position, shade = paint_regions(template, self.uv, self.face, self.position_index, segments, self.eyes, size)
         try:
-            write_npz(path, regions=regions, position=position)
+            write_npz(path, regions=regions, position=position, shade=shade)
         except OSError:  # a read-only cache: paint again next time
             pass
-        return regions, position
+        return regions, position, shade
 
     def _segments(self) -> dict[str, np.ndarray]:
         from anny.face_segmentation import get_face_segmentation_mask
@@ -227,12 +236,68 @@ def rasterise(px: np.ndarray, face: np.ndarray, size: int) -> tuple[np.ndarray, 
     return texel, weights
 
 
+def skin_surface(position_index: np.ndarray, face: np.ndarray, segments: dict[str, np.ndarray]) -> np.ndarray:
+    """anny-vertex triangles of the skin: without eyeballs, mouth cavity and tongue."""
+    return position_index[face][~(segments["eye_L"] | segments["eye_R"] | segments["cavity"])]
+
+
+def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    normals = np.zeros_like(points, dtype=np.float64)
+    a, b, c = (points[triangles[:, k]].astype(np.float64) for k in range(3))
+    for k in range(3):
+        np.add.at(normals, triangles[:, k], np.cross(b - a, c - a))
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+
+
+def vertex_shade(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Per vertex: the baked shade of the skin (1 = as painted), from its hollows and the key light."""
+    light = np.array(KEY_LIGHT) / np.linalg.norm(KEY_LIGHT)
+    lit = KEY_AMBIENT + (1 - KEY_AMBIENT) * np.clip(vertex_normals(points, triangles) @ light, 0, 1)
+    return np.clip(1 - SHADE_STRENGTH * vertex_cavity(points, triangles), SHADE_FLOOR, 1) * lit
+
+
+def vertex_cavity(points: np.ndarray, triangles: np.ndarray, radii: tuple[float, ...] = SHADE_RADII) -> np.ndarray:
+    """Per vertex of the head's skin: how far it lies below the mean of the skin within each radius, along
+    its outward normal, over the radius, clipped at 0 and averaged over the radii (0 elsewhere)."""
+    from scipy.spatial import cKDTree
+
+    points = points.astype(np.float64)
+    normals = vertex_normals(points, triangles)
+    skin = np.unique(triangles)
+    head = skin[points[skin, 2] > np.percentile(points[:, 2], 88)]  # above the shoulders
+    tree = cKDTree(points[head])
+    cavity = np.zeros(len(points))
+    for radius in radii:
+        around = np.array([points[head[i]].mean(axis=0) for i in tree.query_ball_point(points[head], radius)])
+        depth = np.einsum("ij,ij->i", around - points[head], normals[head]) / radius
+        cavity[head] += np.clip(depth, 0, None) / len(radii)
+    return cavity
+
+
+def eye_rims(points: np.ndarray, triangles: np.ndarray, eyes: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(upper, lower) rim points of the eye openings: the skin's open edges within 2 cm of an eyeball."""
+    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]), axis=1)
+    unique, count = np.unique(edges, axis=0, return_counts=True)
+    open_vertices = np.unique(unique[count == 1])
+    upper, lower = [], []
+    for eye in eyes.values():
+        rim = points[open_vertices[np.linalg.norm(points[open_vertices] - eye, axis=1) < 0.02]]
+        if len(rim):
+            above = rim[:, 2] > rim[:, 2].mean()
+            upper.append(rim[above])
+            lower.append(rim[~above])
+    empty = np.zeros((0, 3))
+    return (np.concatenate(upper) if upper else empty), (np.concatenate(lower) if lower else empty)
+
+
 def paint_regions(template: np.ndarray, uv: np.ndarray, face: np.ndarray, position_index: np.ndarray,
-                  segments: dict[str, np.ndarray], eyes: dict[str, np.ndarray], size: int) -> tuple[np.ndarray, np.ndarray]:
-    """(regions (size, size) uint8 of REGIONS, 3-D position of each texel on the template body).
+                  segments: dict[str, np.ndarray], eyes: dict[str, np.ndarray],
+                  size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(regions (size, size) uint8 of REGIONS, 3-D position of each texel on the template body, shade
+    (size, size) float32: the baked darkening of hollows, 1 = none).
 
     The regions that do not vary between identities are painted here: skin, clothes, cavities, lips,
-    sclera, iris and pupil (by the angle from each eyeball's forward axis)."""
+    sclera, iris and pupil (by the angle from each eyeball's forward axis), lashes and lower lids."""
     points = template[position_index]
     px = np.stack([uv[:, 0] * size - 0.5, (1.0 - uv[:, 1]) * size - 0.5], axis=1)
     texel, weights = rasterise(px, face, size)
@@ -240,6 +305,9 @@ def paint_regions(template: np.ndarray, uv: np.ndarray, face: np.ndarray, positi
     tri = np.where(covered, texel, 0)
     position = np.einsum("hwk,hwkd->hwd", weights, points[face[tri]]).astype(np.float32)
     position[~covered] = 0
+    skin_triangles = skin_surface(position_index, face, segments)
+    vertex = vertex_shade(template, skin_triangles)[position_index]
+    shade = np.where(covered, np.einsum("hwk,hwk->hw", weights, vertex[face[tri]]), 1).astype(np.float32)
     regions = np.zeros((size, size), np.uint8)
     regions[covered] = REGIONS.index("skin")
     z = position[..., 2]
@@ -267,7 +335,14 @@ def paint_regions(template: np.ndarray, uv: np.ndarray, face: np.ndarray, positi
         y, x = position[..., 1], position[..., 0]
         lips = (regions == REGIONS.index("skin")) & (((y - m[1]) / 0.022) ** 2 + ((z - m[2]) / 0.009) ** 2 < 1) & (x > m[0] - 0.008)
         regions[lips] = REGIONS.index("lips")
-    return regions, position
+    from scipy.spatial import cKDTree
+
+    skin = np.flatnonzero(regions.ravel() == REGIONS.index("skin"))
+    for rim, band, name in zip(eye_rims(template, skin_triangles, eyes), (LASH_MM, LID_MM), ("lash", "lid")):
+        if len(rim):
+            gap, _ = cKDTree(rim).query(position.reshape(-1, 3)[skin])
+            regions.ravel()[skin[gap < band / 1000]] = REGIONS.index(name)
+    return regions, position, shade
 
 
 GENERATED_LICENSE = (f"open: bodies from anny {ANNY_VERSION} (code Apache-2.0, MakeHuman data CC0), textures painted "
@@ -374,6 +449,9 @@ def paint_texture(generator: AnnyGenerator, identity: dict) -> np.ndarray:
     flat[where["iris"]] = np.array(identity["iris"]) * (0.8 + 0.4 * rng.uniform(size=(len(where["iris"]), 1)))
     flat[where["pupil"]] = (0.03, 0.03, 0.03)
     flat[where["cavity"]] = (0.30, 0.10, 0.10)
+    flat[where["lash"]] = hair * 0.35 + 0.02
+    flat[where["lid"]] *= 0.7
+    flat *= generator.shade.reshape(-1, 1)
     flat[where["shirt"]] = identity["shirt"]
     flat[where["trousers"]] = identity["trousers"]
     flat[where["none"]] = skin
@@ -403,10 +481,3 @@ def warm() -> float:
     _anny().Anny(local_changes="all")
     return time.perf_counter() - start
 
-
-if __name__ == "__main__":
-    import sys
-
-    if sys.argv[1:] != ["--warm"]:
-        sys.exit("usage: python -m pipelines.assets.generated --warm   (builds anny's model cache)")
-    print(f"anny model ready ({warm():.0f} s)")

@@ -6,7 +6,8 @@
 
 `make assets` builds the pool (pipelines/make_assets.py). Each `.npz` holds arrays
 `vert_i`, `face_i`, `rgba_i` per part; the catalog records each file's sha256, and the
-sha256 of the catalog is the pool hash that dataset version ids include.
+sha256 of the catalog's content (less the wheels' file hashes) is the pool hash that
+dataset version ids include.
 """
 
 from __future__ import annotations
@@ -118,8 +119,12 @@ def load_pool(pool_dir: Path) -> list[Occluder]:
 
 
 def pool_hash(pool_dir: Path) -> str:
-    """sha256 (hex) of the pool's catalog.json bytes."""
-    path = Path(pool_dir) / CATALOG
-    if not path.is_file():
-        raise OccluderPoolError(f"occluder pool catalog {path} is missing; run `make assets` to build it")
-    return sha256_file(path)
+    """sha256 (hex) of what the pool holds: catalog.json without the wheels' own file hashes.
+
+    Each object entry carries its file's sha256, so equal meshes give an equal hash even where
+    the index served another build of the same wheel (a wheel's bytes are provenance, not data).
+    """
+    catalog = _read_catalog(Path(pool_dir))
+    content = dict(catalog, sources={name: {k: v for k, v in source.items() if k != "wheel_sha256"}
+                                     for name, source in catalog.get("sources", {}).items()})
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()

@@ -42,6 +42,8 @@ def test_card_front_matter_and_sections(carded):
                     "## Limitations and biases", "## How to load it", "## Citation"):
         assert heading in body
     assert "pybullet==3.2.7" in body and "**Licence: open" in body and "generated identities (anny)" in body
+    limits = body.split("## Limitations and biases")[1].split("## How to load it")[0]
+    assert "12 generated anny identities" in limits and "Research-only" not in limits and "33 MakeHuman" not in limits
     assert "| render path | face window: 2.5 projected face heights wide" in body  # provenance of the render path
     assert "figures/samples.png" in body and (carded / "figures" / "samples.png").is_file()
     assert check_card(open_version(carded)) == []
@@ -146,6 +148,10 @@ def test_a_research_only_version_says_so_and_is_not_pushed_without_the_flag(smok
     info["assets"]["humans"].update(source="pack", license=PACK_LICENSE, publishable=False)
     (smoke_copy / INFO_FILE).write_text(json_text(info, indent=2))
     assert front_matter(open_version(smoke_copy))["license_name"] == "research-only"
+    from datacards.card import render_card
+
+    limits = render_card(open_version(smoke_copy), []).split("## Limitations and biases")[1]
+    assert "**Research-only assets.**" in limits and "33 MakeHuman characters" in limits
     assert main(["publish", "--data", str(smoke_copy), "--dist", str(tmp_path / "dist"), "--push", "org/x"]) == 2
     err = capsys.readouterr().err
     assert err.count("error:") == 1 and "research-only" in err and "--research-only" in err

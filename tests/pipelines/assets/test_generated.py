@@ -12,7 +12,7 @@ from pipelines.config import load_config
 from pipelines.sections import HumanSection
 
 # sha256 of the recipes of configs/policy.toml and configs/thesis.toml before generated humans existed:
-# the thesis-pack configs keep them, so their versions keep their ids (policy: v1.0.0-24f8bec4).
+# the thesis-pack configs keep them (tests/test_version_ids.py pins the ids).
 OLD_RECIPES = {"configs/policy_thesis.toml": "e0f11bede82146d78018ab97ec21525d589a0e8fa57ceb32266cd5919cb712af",
                "configs/thesis.toml": "37b9770767d1496f96694ffe565678475c23315c200487ed22ba136841b6a7ff"}
 

@@ -118,7 +118,6 @@ def test_write_load_round_trip(procedural, tmp_path):
     assert set(entry) >= {"object_id", "kind", "source", "license", "source_path", "size_m",
                           "file", "sha256", "n_parts", "n_tri"}
     assert hashlib.sha256((tmp_path / entry["file"]).read_bytes()).hexdigest() == entry["sha256"]
-    assert pool_hash(tmp_path) == hashlib.sha256(catalog_path.read_bytes()).hexdigest()
     assert not list(tmp_path.glob(".*tmp*"))   # no temp files left behind
 
 
@@ -126,6 +125,15 @@ def test_same_objects_give_the_same_pool_hash(procedural, tmp_path):
     write_pool(procedural, tmp_path / "a", SOURCES)
     write_pool(list(reversed(procedural)), tmp_path / "b", SOURCES)
     assert pool_hash(tmp_path / "a") == pool_hash(tmp_path / "b")
+
+
+def test_the_pool_hash_follows_the_objects_not_the_wheel_file(procedural, tmp_path):
+    """Another build of the same wheel (other bytes, same meshes) keeps every version id; other meshes change it."""
+    rebuilt = {name: dict(source, wheel_sha256="f" * 64) for name, source in SOURCES.items()}
+    write_pool(procedural, tmp_path / "a", SOURCES)
+    write_pool(procedural, tmp_path / "b", rebuilt)
+    write_pool(procedural[:-1], tmp_path / "c", SOURCES)
+    assert pool_hash(tmp_path / "a") == pool_hash(tmp_path / "b") != pool_hash(tmp_path / "c")
 
 
 def test_load_pool_missing_dir_says_make_assets(tmp_path):

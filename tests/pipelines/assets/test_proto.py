@@ -54,6 +54,15 @@ def test_refusals_leave_nothing(thesis_checkout, tmp_path):
     assert [p.name for p in busy.iterdir()] == ["keep.txt"]
 
 
+def test_warm_builds_anny_s_model_and_takes_no_paths(tmp_path, capsys):
+    assert humans_cli.main(["--warm", "--out", str(tmp_path / "x")]) == 2
+    assert humans_cli.main([]) == 2  # neither a conversion nor --warm
+    err = capsys.readouterr().err
+    assert "--warm takes no --from or --out" in err and "pass --from" in err and not (tmp_path / "x").exists()
+    assert humans_cli.main(["--warm"]) == 0  # anny's cache is built by make setup: seconds
+    assert "anny model ready" in capsys.readouterr().out
+
+
 def test_a_truncated_proto_names_the_file(tmp_path):
     path = tmp_path / "human_03_standing.proto"
     path.write_text("PROTO human_03_standing [ ] { Transform { children [ Shape { appearance DEF _BODY PBRAppearance { } "
