@@ -3,6 +3,7 @@
     python training/evaluate.py --checkpoint runs/ec-efficientnet_b0-depth/best.pt --episodes 500 --steps 10
     python training/evaluate.py --checkpoint … --scenario urban --start random --policies model,stay,oracle
     python training/evaluate.py --data data/default/latest --policies stay,random,oracle --episodes 20
+    python training/evaluate.py --checkpoint runs/policy/best.pt --data data/policy_thesis/latest --transfer
 
 Episodes use the dataset's validation humans and objects only (never seen in training),
 with fresh placements; every policy flies the same episodes from the same start.
@@ -25,6 +26,9 @@ def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", help="a train.py checkpoint (best.pt); needed for the 'model' policy")
     p.add_argument("--data", help="dataset version (default: the one the checkpoint was trained on)")
+    p.add_argument("--transfer", action="store_true",
+                   help="fly the checkpoint in the val world of another version (--data) whose humans come from another "
+                        "source than its training version's, e.g. a policy trained on generated identities on the thesis pack")
     p.add_argument("--episodes", type=int, default=500, help="(default: %(default)s)")
     p.add_argument("--steps", type=int, default=10, help="moves per episode (default: %(default)s)")
     p.add_argument("--scenario", default=None, help="scenario pack name or *.toml (default: the dataset's)")

@@ -99,3 +99,28 @@ def test_bad_requests(checkpoint, capsys, tmp_path):
 def test_ray_engine_gives_the_local_engine_s_episodes(checkpoint, indoor, tmp_path):
     assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--engine", "ray", "--out", str(tmp_path)]) == 0
     assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))
+
+
+def test_transfer_flies_a_checkpoint_among_another_source_s_val_humans(checkpoint, smoke_labelled, tmp_path, capsys):
+    """--transfer: another version's val world, only where its humans are not the checkpoint's training version's."""
+    import json
+
+    from core.errors import ArgumentError
+    from pipelines.cli import main as sweep
+    from schemas.info import open_version
+    from tests.conftest import SMOKE
+    from training.live.evaluator import transfer_source
+    from training.net.checkpoint import load_checkpoint
+
+    assert sweep(["--config", str(SMOKE), "--set", "humans.seed=1", "--out", str(tmp_path / "data"), "--no-progress"]) == 0
+    other = (tmp_path / "data" / "smoke" / "latest").resolve()  # 12 other generated identities
+    flags = ["--checkpoint", str(checkpoint), *ARGS, "--workers", "1"]
+    assert evaluate.main([*flags, "--data", str(other), "--out", str(tmp_path / "refused")]) == 2
+    assert "--transfer" in capsys.readouterr().err  # another version is refused unless asked for
+    assert evaluate.main([*flags, "--transfer", "--out", str(tmp_path / "own")]) == 2
+    assert "--transfer needs a --data other than" in capsys.readouterr().err
+    assert evaluate.main([*flags, "--data", str(other), "--transfer", "--out", str(tmp_path / "eval")]) == 0
+    summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
+    assert summary["dataset"] == other.name and summary["trained_on"] == smoke_labelled.name
+    with pytest.raises(ArgumentError, match="same humans"):  # a version of the same humans may hold the training identities
+        transfer_source(load_checkpoint(checkpoint), open_version(smoke_labelled))

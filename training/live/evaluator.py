@@ -15,7 +15,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from core.engines import ENGINES
-from core.errors import ArgumentError
+from core.errors import ArgumentError, UserError
 from core.files import json_text, write_text_atomic
 from schemas.info import check_output, open_version
 from schemas.tables import EPISODES, write_table
@@ -53,17 +53,40 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     if data is None:
         raise ArgumentError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
     version = open_version(data)
+    trained = version  # the version the checkpoint learned from: its label spec says how the model acts
     if state and state["dataset_version"] != version.info.version:
-        raise ArgumentError(f"the checkpoint was trained on {state['dataset_version']}, not {version.info.version}; pass its --data")
+        if not args.transfer:
+            raise ArgumentError(f"the checkpoint was trained on {state['dataset_version']}, not {version.info.version}; pass its "
+                                "--data (or --transfer to fly it among another human source's val humans)")
+        trained = transfer_source(state, version)
+    elif args.transfer:
+        raise ArgumentError(f"--transfer needs a --data other than the checkpoint's own version {state['dataset_version'] if state else ''}".strip())
     info = version.info
     config, gallery, pools = val_world(info, args.scenario)
-    spec = info.label_spec(state["label_column"]) if state else {}
+    spec = trained.info.label_spec(state["label_column"]) if state else {}
     threshold = none_threshold_of(spec)
     setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
                          step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,
                          soft=threshold > 0, none_threshold=threshold, max_redraws=args.redraws,
                          projected_crops=bool(spec.get("label_undetected")))  # a model trained on lost faces acts on them
-    return setup, {"dataset": info.version, "data": str(version.path), "label_column": state["label_column"] if state else None}
+    return setup, {"dataset": info.version, "data": str(version.path), "label_column": state["label_column"] if state else None,
+                   "trained_on": state["dataset_version"] if state else None}
+
+
+def transfer_source(state: dict, version):
+    """The checkpoint's training version, checked to share no humans with `version` (another source)."""
+    try:
+        trained = open_version(state["config"]["data"])
+    except UserError as error:
+        raise ArgumentError(f"--transfer: the checkpoint's training version {state['config']['data']} cannot be read ({error}); "
+                            "it is needed to check that the val humans are new to the model") from None
+    if trained.info.version != state["dataset_version"]:
+        raise ArgumentError(f"--transfer: {state['config']['data']} is now {trained.info.version}, not the checkpoint's "
+                            f"{state['dataset_version']}")
+    if trained.info.assets["humans"]["hash"] == version.info.assets["humans"]["hash"]:
+        raise ArgumentError(f"--transfer: {version.info.version} has the same humans as the checkpoint's training version "
+                            f"{trained.info.version}, so its val humans may be ones the model trained on; pass its own --data")
+    return trained
 
 
 def evaluate(args: argparse.Namespace) -> int:
