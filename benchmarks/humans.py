@@ -25,10 +25,9 @@ import numpy as np  # noqa: E402
 from benchmarks.results import RESULTS, write_result  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.face.backends import backend_for  # noqa: E402
-from pipelines.face.gallery import VIEWS, render_gallery, view_directions  # noqa: E402
+from pipelines.face.gallery import VIEWS, gallery_views, render_gallery  # noqa: E402
 from pipelines.face.observe import Observer  # noqa: E402
 from pipelines.sim.render import Renderer  # noqa: E402
-from pipelines.sim.scene import build_scene  # noqa: E402
 
 
 def separation(gallery) -> dict:
@@ -73,19 +72,11 @@ def views_detected(pack, config, human_ids) -> dict[int, int]:
     settings = config.gallery_settings()
     renderer = Renderer(settings.camera.width, settings.camera.height)
     observer = Observer(renderer, backend_for(config.face), settings.camera, config.face)
-    found = {}
     try:
-        for human_id in human_ids:
-            human = pack.load(human_id)
-            scene = build_scene(human, [], settings.camera)
-            renderer.bind(scene)
-            found[human_id] = 0
-            for direction in view_directions(settings.gallery).values():
-                scene.set_camera(human.face_center + settings.gallery.distance * direction, forward=-direction)
-                found[human_id] += observer.look(scene, human, embed=False, occlusion=False, depth=False).detection is not None
+        return {human_id: sum(view.detection is not None for _, view in gallery_views(pack, human_id, observer, settings, embed=False))
+                for human_id in human_ids}
     finally:
         renderer.close()
-    return found
 
 
 def measure(config, label: str) -> dict:

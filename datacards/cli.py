@@ -78,11 +78,12 @@ def execute(args: argparse.Namespace) -> int:
 
         print(format_diff(diff_versions(Path(args.a), Path(args.b))))
         return 0
+    from datacards.card import research_only
     from datacards.publish import PublishError, export_version, push_folder, push_preflight
 
     version = open_version(args.data)
     check_output(args.dist, "--dist")
-    if args.push and not version.info.assets["humans"].get("publishable", False) and not args.research_only:
+    if args.push and research_only(version.info) and not args.research_only:
         raise PublishError(f"{version.path}: its humans are research-only ({version.info.assets['humans']['license']}); "
                            "pushing it needs --research-only (make publish RESEARCH_ONLY=1), or build it with "
                            "assets.humans = \"anny\"")

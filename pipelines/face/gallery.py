@@ -16,6 +16,7 @@ import dataclasses
 import hashlib
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -26,7 +27,7 @@ from core.errors import UserError
 from core.files import atomic_path
 from pipelines.assets.humans import HumanPack
 from pipelines.face.backends import backend_for
-from pipelines.face.observe import Observer
+from pipelines.face.observe import Observer, View
 from pipelines.sections import CameraSection, FaceSection, GallerySection, SplitSection
 from pipelines.sim.render import Renderer
 from pipelines.sim.scene import build_scene
@@ -115,14 +116,20 @@ def cache_key(pack: HumanPack, human_id: int, config: GallerySettings, backend_i
     return hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()[:20]
 
 
-def render_views(pack: HumanPack, human_id: int, observer: Observer, config: GallerySettings) -> np.ndarray:
+def gallery_views(pack: HumanPack, human_id: int, observer: Observer, config: GallerySettings,
+                  embed: bool = True) -> Iterator[tuple[str, View]]:
+    """(name, View) of each of a human's unoccluded gallery views, each rendered when it is asked for."""
     human = pack.load(human_id)
     scene = build_scene(human, [], config.camera)
     observer.renderer.bind(scene)
-    vectors = []
     for name, direction in view_directions(config.gallery).items():
         scene.set_camera(human.face_center + config.gallery.distance * direction, forward=-direction)
-        view = observer.look(scene, human, occlusion=False)
+        yield name, observer.look(scene, human, embed=embed, occlusion=False)
+
+
+def render_views(pack: HumanPack, human_id: int, observer: Observer, config: GallerySettings) -> np.ndarray:
+    vectors = []
+    for name, view in gallery_views(pack, human_id, observer, config):  # stops at the first view without a face
         if view.embedding is None:
             raise GalleryError(f"gallery view {name!r} of human {human_id}: no face detected; check camera.fovy/gallery angles")
         vectors.append(view.embedding)
