@@ -42,7 +42,7 @@ RESEARCH_ONLY ?=
 .PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO=] | replay [DATA= REPLAY_CHECKPOINT=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO=] | replay [DATA= REPLAY_CHECKPOINT=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 

@@ -1,11 +1,13 @@
-"""Replay benchmark: vectorised walks vs a per-walk Python loop, same starts, same answers.
+"""Replay benchmark: vectorised walks vs a per-walk Python loop, same starts, same answers; the exact optimum.
 
     python -m benchmarks.replay --data /tmp/policy-data/policy/latest    # its val grids and ec labels
     python -m benchmarks.replay                                           # synthetic 150-scene grids
 
 Times `training.replay.walk` for every interior and centre start of the val grids with
 the grid oracle and a table policy (the labels), and the same table walks done one walk
-and one step at a time in Python; checks both give the same cells.
+and one step at a time in Python; checks both give the same cells. Then the exact optimum:
+`grid-optimal` walked from every start (dynamic programming, labelers/plan.py), against
+enumerating every one of the 9**4 walks of 4 steps from the first 100 starts (same values).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.results import RESULTS, write_result
-from training.replay import GridOracle, Grids, TablePolicy, label_policy, load_grids, starts, walk
+from labelers.reference import best_final
+from training.replay import GridOptimal, GridOracle, Grids, TablePolicy, label_policy, load_grids, optimum, starts, walk
 
 
 def synthetic_grids(scenes: int = 150, size: int = 20, seed: int = 0) -> tuple[Grids, TablePolicy]:
@@ -78,11 +81,19 @@ def main(argv: list[str] | None = None) -> int:
     table_s, walks = timed(lambda: walk(grids, start, table, args.steps))
     loop_s, loop = timed(lambda: python_walks(grids, start, table, args.steps), repeats=1)
     same = bool((loop[:, :, 0] == walks["gx"]).all() and (loop[:, :, 1] == walks["gy"]).all())
+    optimal_s, optimal = timed(lambda: walk(grids, start, GridOptimal(), args.steps))
+    reaches = bool(np.allclose(optimal["score"][:, -1], optimum(grids, start, args.steps)))
+    few = start[:100]
+    dp_s, dp = timed(lambda: optimum(grids, few, 4))
+    brute_s, brute = timed(lambda: np.array([best_final(grids.score[s].tolist(), y, x, 4) for s, y, x in few.tolist()]), repeats=1)
+    exact = bool(np.array_equal(dp, brute))
     write_result({"benchmark": "replay", "grids": source, "walks": int(len(start)), "steps": args.steps,
                   "grid_oracle_seconds": round(oracle_s, 4), "table_policy_seconds": round(table_s, 4),
                   "python_loop_seconds": round(loop_s, 3), "speedup_over_python_loop": round(loop_s / table_s, 1),
-                  "same_cells": same}, args.out)
-    return 0 if same else 1
+                  "same_cells": same, "grid_optimal_seconds": round(optimal_s, 4), "grid_optimal_reaches_optimum": reaches,
+                  "optimum_dp_4_steps_100_starts_seconds": round(dp_s, 5), "brute_force_4_steps_100_starts_seconds": round(brute_s, 2),
+                  "brute_force_equals_dp": exact}, args.out)
+    return 0 if same and reaches and exact else 1
 
 
 if __name__ == "__main__":

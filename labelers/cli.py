@@ -24,7 +24,7 @@ from schemas.tables import check_version_tables
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-labels", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
-    parser.add_argument("--method", default=None, help="'all' or a comma list of built-in methods: ds, ir, ss, ec (default: all unless --spec is given)")
+    parser.add_argument("--method", default=None, help="'all' or a comma list of built-in methods: ds, ir, ss, ec, plan (default: all unless --spec is given)")
     parser.add_argument("--spec", action="append", default=[], metavar="TOML", help="a user-defined label spec file; adds a column named by its `name` (repeatable)")
     parser.add_argument("--check", action="store_true", help="only report stale or missing columns; exit 1 if any")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

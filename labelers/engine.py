@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 
 from core.errors import UserError
+from labelers.plan import plan_labels
 from labelers.rules import RULES, smooth
 from labelers.spec import LabelSpec
 from schemas.samples import sample_key
@@ -58,9 +59,12 @@ def label_grids(scores: np.ndarray, spec: LabelSpec, cache: dict | None = None) 
     Pass the same `cache` dict for several specs over the same `scores` to smooth once."""
     cache = {} if cache is None else cache
     detected = ~np.isnan(scores)
-    grids = np.where(detected, scores, 0.0) if spec.missing == "zero" else scores
-    horizontal = _axis_labels(grids, spec, "h", cache)
-    vertical = _axis_labels(grids.transpose(0, 2, 1), spec, "v", cache).transpose(0, 2, 1, 3)
+    if spec.rule == "plan":  # a rule over the whole grid, not along one axis
+        horizontal, vertical = plan_labels(scores, spec)
+    else:
+        grids = np.where(detected, scores, 0.0) if spec.missing == "zero" else scores
+        horizontal = _axis_labels(grids, spec, "h", cache)
+        vertical = _axis_labels(grids.transpose(0, 2, 1), spec, "v", cache).transpose(0, 2, 1, 3)
     rows, cols = scores.shape[1:]
     b = spec.border
     inside = np.zeros((rows, cols), dtype=bool)

@@ -10,6 +10,7 @@ main path: it is ~1000x slower.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 from labelers.rules import correction, normal_pdf
@@ -116,3 +117,85 @@ def labelled(grid, spec, gy: int, gx: int) -> bool:
     value = grid[gy][gx]
     detected = value is not None and not (isinstance(value, float) and math.isnan(value))
     return detected and b <= gx < cols - b and b <= gy < rows - b
+
+
+# ---- the plan rule, by brute force over every walk (labelers.plan computes it by dynamic programming)
+
+PLAN_MOVES = [(dh, dv) for dv in (0, -1, 1) for dh in (0, -1, 1)]
+
+
+def _plan_grid(grid, spec) -> list[list[float]]:
+    """The smoothed grid the walker plans on: a width x width mean over available cells, missing -> 0."""
+    rows, cols, half = len(grid), len(grid[0]), spec.smoothing // 2
+
+    def available(y, x):
+        value = grid[y][x]
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return 0.0 if spec.missing == "zero" else None
+        return float(value)
+
+    out = []
+    for y in range(rows):
+        line = []
+        for x in range(cols):
+            total, count = 0.0, 0
+            for dy in range(-half, half + 1):
+                for dx in range(-half, half + 1):
+                    if 0 <= y + dy < rows and 0 <= x + dx < cols and available(y + dy, x + dx) is not None:
+                        total += available(y + dy, x + dx)
+                        count += 1
+            line.append(total / count if count else 0.0)
+        out.append(line)
+    return out
+
+
+def _step(y: int, x: int, move, rows: int, cols: int) -> tuple[int, int]:
+    return min(max(y + move[1], 0), rows - 1), min(max(x + move[0], 0), cols - 1)
+
+
+def best_final(plan, y: int, x: int, moves: int) -> float:
+    """The best final value of every one of the 9**moves walks from (y, x), enumerated one by one."""
+    rows, cols = len(plan), len(plan[0])
+    best = -math.inf
+    for walk in itertools.product(PLAN_MOVES, repeat=moves):
+        cy, cx = y, x
+        for move in walk:
+            cy, cx = _step(cy, cx, move, rows, cols)
+        best = max(best, plan[cy][cx])
+    return best
+
+
+def _plan_axis(keys: list[tuple[float, float]], margin: float) -> list[float]:
+    """Keys (final, soon) of the moves -1, 0, +1 -> [negative, none, positive]."""
+    top = max(k[0] for k in keys)
+    soon = [k[1] if k[0] >= top - margin else -math.inf for k in keys]
+    best = max(soon)
+    weight = []
+    for i, value in enumerate(soon):
+        short = best - value
+        weight.append(0.0 if i == 1 else (max(0.0, 1.0 - short / margin) if margin > 0 else float(short <= 0)))
+    total = weight[0] + weight[2]
+    if best - soon[1] <= margin or total <= 0:
+        return [0.0, 1.0, 0.0]
+    return [weight[0] / total, 0.0, weight[2] / total]
+
+
+def reference_plan(grid, spec, gy: int, gx: int) -> tuple[list[float], list[float]]:
+    """(horizontal, vertical) `plan` labels of one cell, from every walk of spec.horizon moves."""
+    plan = _plan_grid(grid, spec)
+    rows, cols = len(plan), len(plan[0])
+    keys = {}
+    for move in PLAN_MOVES:
+        y, x = _step(gy, gx, move, rows, cols)
+        finals = [best_final(plan, y, x, k) for k in range(spec.horizon)]
+        keys[move] = (finals[-1], sum(finals))
+
+    def axis(which: int) -> list[float]:
+        out = []
+        for d in (-1, 0, 1):
+            mine = [keys[m] for m in PLAN_MOVES if m[which] == d]
+            top = max(k[0] for k in mine)
+            out.append((top, max(k[1] for k in mine if k[0] == top)))
+        return _plan_axis(out, spec.margin)
+
+    return axis(0), axis(1)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from core.errors import UserError
 from core.tomlfile import read_toml
-from labelers.rules import RULES, SOFT_RULES
+from labelers.rules import SOFT_RULES
 from schemas.tables import LABEL_KEYS
 
 SPEC_DIR = Path(__file__).resolve().parent / "specs"
@@ -32,7 +32,9 @@ RULE_PARAMS = {
     "integral_ratio": ("window", "threshold"),
     "symmetric": ("window", "sigma", "none_threshold"),
     "estimation_correction": ("window", "sigma", "none_threshold"),
+    "plan": ("horizon", "margin"),
 }
+RULE_KEYS = ("threshold", "window", "sigma", "none_threshold", "horizon", "margin")
 
 
 class SpecError(UserError, ValueError):
@@ -50,6 +52,8 @@ class LabelSpec:
     window: int | None = None  # ir: steps each side; ss/ec: maximum steps each side
     sigma: float | None = None  # ss/ec: Gaussian width in steps
     none_threshold: float | None = None  # ss/ec: |before - after| < t -> none
+    horizon: int | None = None  # plan: moves of the walk whose first move is the label
+    margin: float | None = None  # plan: value margin (score units) within which moves tie and staying wins
     # True: label undetected cells too (needs missing = "zero" and a version swept with face.undetected_crops);
     # None (off) is left out of the hash, so specs without it keep theirs
     label_undetected: bool | None = None
@@ -78,10 +82,10 @@ def make_spec(data: dict, source: str) -> LabelSpec:
     name, rule = data["name"], data["rule"]
     if not isinstance(name, str) or not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", name) or name in LABEL_KEYS:
         raise SpecError(f"{source}: name {name!r} must be lower-case letters, digits and '_' (a column name), not a key column")
-    if rule not in RULES:
-        raise SpecError(f"{source}: rule {rule!r} is unknown; choose one of {list(RULES)}")
+    if rule not in RULE_PARAMS:
+        raise SpecError(f"{source}: rule {rule!r} is unknown; choose one of {list(RULE_PARAMS)}")
     needed = RULE_PARAMS[rule]
-    extra = [k for k in ("threshold", "window", "sigma", "none_threshold") if k in data and k not in needed]
+    extra = [k for k in RULE_KEYS if k in data and k not in needed]
     if extra:
         raise SpecError(f"{source}: key {extra[0]!r} is not used by rule {rule!r} (it reads {list(needed)})")
     missing = [k for k in needed if k not in data and k != "none_threshold"]
@@ -102,7 +106,11 @@ def make_spec(data: dict, source: str) -> LabelSpec:
         _check(source, "sigma", values["sigma"], float, lambda v: 0 < v <= 100, "a finite number in (0, 100]")
     if "none_threshold" in values:
         _check(source, "none_threshold", values["none_threshold"], float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
-    for key in ("threshold", "sigma", "none_threshold"):
+    if "horizon" in values:
+        _check(source, "horizon", values["horizon"], int, lambda v: 1 <= v <= 50, "an integer in [1, 50]")
+    if "margin" in values:
+        _check(source, "margin", values["margin"], float, lambda v: 0 <= v <= 1, "a number in [0, 1]")
+    for key in ("threshold", "sigma", "none_threshold", "margin"):
         if key in values:
             values[key] = float(values[key])
     if "label_undetected" in values:
@@ -131,6 +139,9 @@ def load_spec(path: str | Path) -> LabelSpec:
     return make_spec(read_toml(path, SpecError, "label spec", "labelers/specs/ec.toml"), str(path))
 
 
+BUILTIN = ("ds", "ir", "ss", "ec", "plan")  # the four thesis methods in their documented order, then the exact plan
+
+
 def builtin_specs() -> dict[str, LabelSpec]:
-    """The four thesis methods, in their documented order."""
-    return {name: load_spec(SPEC_DIR / f"{name}.toml") for name in ("ds", "ir", "ss", "ec")}
+    """The built-in methods, in their documented order."""
+    return {name: load_spec(SPEC_DIR / f"{name}.toml") for name in BUILTIN}

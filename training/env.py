@@ -19,6 +19,9 @@
 **Observation:**
 - With a detected face: the face crop and depth crop the sweep would store for that view.
 - Without one: the crops at the projected face box, with `detected` 0 (zeros when the face is out of view).
+- With `views=2` (for two-view policies): also `previous_face`, `previous_depth` and `previous_detected` (the
+  view before the last move; at the first step, the current view with `previous_detected` 0) and `last_move`
+  ((dh, dv) in {-1, 0, 1}, (0, 0) at the first step).
 
 **Reward:** `reward="delta"` (the default) is the change in true-identity score (exp(-d) to the person's own gallery, 0 without a detection). `reward="score"` is the new score itself.
 
@@ -51,11 +54,14 @@ class ActiveFaceEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
     def __init__(self, data: str, steps: int = 10, scenario: str | None = None, actions: str = "discrete", reward: str = "delta",
-                 start: str = "center", max_redraws: int = 20, step_size: float | None = None, render_mode: str | None = None):
+                 start: str = "center", max_redraws: int = 20, step_size: float | None = None, render_mode: str | None = None,
+                 views: int = 1):
         for name, value, allowed in (("actions", actions, ACTIONS), ("reward", reward, REWARDS), ("start", start, STARTS),
                                      ("render_mode", render_mode, (None, *self.metadata["render_modes"]))):
             if value not in allowed:
                 raise ArgumentError(f"ActiveFaceEnv {name}={value!r}; choose one of {list(allowed)}")
+        if views not in (1, 2) or isinstance(views, bool):
+            raise ArgumentError(f"ActiveFaceEnv views={views!r}; choose 1 (the current view) or 2 (also the previous one)")
         if not (_is_int(steps) and 1 <= steps <= 1000 and _is_int(max_redraws) and 0 <= max_redraws <= 1000):
             raise ArgumentError(f"ActiveFaceEnv steps={steps!r}, max_redraws={max_redraws!r}: need integers, "
                                 "1 <= steps <= 1000 and 0 <= max_redraws <= 1000")
@@ -70,15 +76,20 @@ class ActiveFaceEnv(gym.Env):
         self.worker = EpisodeWorker(self.setup)
         self.steps, self.reward_kind, self.actions, self.render_mode = steps, reward, actions, render_mode
         height, width = config.face.crop_height, config.face.crop_width
-        self.observation_space = spaces.Dict({
+        view_space = {
             "face": spaces.Box(0, 255, (height, width, 3), np.uint8),
             "depth": spaces.Box(0, np.iinfo(np.uint16).max, (height, width), np.uint16),
             "detected": spaces.Discrete(2),
-        })
+        }
+        if views == 2:
+            view_space |= {f"previous_{k}": v for k, v in view_space.items()} | {"last_move": spaces.Box(-1, 1, (2,), np.int8)}
+        self.observation_space = spaces.Dict(view_space)
+        self.views = views
         self.action_space = spaces.Discrete(len(MOVES)) if actions == "discrete" else spaces.MultiDiscrete([3, 3])
         self._view = self._staged = None
         self._position = (0, 0)
         self._step = self._redraws = 0
+        self._previous: tuple[LiveView, tuple[int, int]] | None = None  # the view before the last move, and that move
 
     # ---- the Gymnasium API
 
@@ -91,6 +102,7 @@ class ActiveFaceEnv(gym.Env):
             if self._view(0, 0).detected:
                 break
         self._position, self._step, self._redraws = (0, 0), 0, attempt
+        self._previous = None
         row = self._view(0, 0)
         return self._observation(row), self._info(row)
 
@@ -104,7 +116,8 @@ class ActiveFaceEnv(gym.Env):
                 array if self.actions == "multi" else action):
             raise ArgumentError(f"action {action!r} is not in {self.action_space} (integer actions only)")
         dh, dv = self.move(action)
-        before = self._view(*self._position).true_score
+        self._previous = (self._view(*self._position), (dh, dv))
+        before = self._previous[0].true_score
         self._position = (self._position[0] + dh, self._position[1] + dv)
         self._step += 1
         row = self._view(*self._position)
@@ -129,6 +142,16 @@ class ActiveFaceEnv(gym.Env):
         return a_h - 1, a_v - 1
 
     def _observation(self, row: LiveView) -> dict:
+        obs = self._view_observation(row)
+        if self.views == 2:
+            before, move = self._previous or (row, (0, 0))
+            previous = self._view_observation(before)
+            if self._previous is None:
+                previous["detected"] = 0
+            obs |= {f"previous_{k}": v for k, v in previous.items()} | {"last_move": np.array(move, np.int8)}
+        return obs
+
+    def _view_observation(self, row: LiveView) -> dict:
         crops = row.crops or row.projected
         face_space = self.observation_space["face"]
         if crops is None:  # the face is behind the camera or off the frame

@@ -1,4 +1,5 @@
-"""`make experiments`: the thesis's 8 trainings (4 label methods x with/without depth head), one table.
+"""`make experiments`: the thesis's 8 trainings (4 label methods x with/without depth head), the exact plan's 2,
+and two-view rows (the previous crop and move as input), one table.
 
     python -m training.experiments --data /tmp/policy-data/policy/latest --max-steps 600 --episodes 100
     python -m training.experiments --data data/smoke/latest --max-steps 2 --episodes 2 --backbone resnet18
@@ -7,8 +8,10 @@ Each configuration trains with the chosen recipe (training/recipe.py; default th
 on the same fixed budget of optimiser steps, into <out>/<labels>-<depth|nodepth>/; its
 replay gain on the recorded val grids is the trainer's selection replay (or a replay run
 when the recipe selects by loss), then it is flown live. The live baselines (stay, oracle,
-parallax, random) fly the same episodes once. The comparison goes to <out>/results.md
-(beside the thesis's table) and <out>/results.json.
+parallax, random) fly the same episodes once, so each row's live score is compared with them
+paired (mean difference and 95 % bootstrap interval over episodes). Two-view rows
+(`--two-view`, default ec and plan) train without the depth head. The comparison goes to
+<out>/results.md (beside the thesis's table) and <out>/results.json.
 """
 
 from __future__ import annotations
@@ -23,9 +26,11 @@ from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from core.files import json_text, write_text_atomic
 from training import evaluate, replay, train
+from training.compare import merge
 from training.recipe import RECIPES, stage
+from training.stats import interval_text, paired_rows
 
-METHODS = ("ds", "ir", "ss", "ec")
+METHODS = ("ds", "ir", "ss", "ec", "plan")
 THESIS = {  # docs/method.md §6: final verification score (%) after 10 steps, ref's filtered episodes
     ("ds", False): "94.04 ± 3.96", ("ds", True): "94.06 ± 4.10", ("ir", False): "92.41 ± 5.20", ("ir", True): "91.84 ± 5.63",
     ("ss", False): "93.32 ± 4.72", ("ss", True): "92.40 ± 5.31", ("ec", False): "93.68 ± 4.57", ("ec", True): "94.87 ± 3.96",
@@ -36,6 +41,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-experiments", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     p.add_argument("--labels", default=",".join(METHODS), help="comma list of label columns (default: %(default)s)")
+    p.add_argument("--two-view", default="ec,plan", help="comma list of label columns also trained with two views, no depth "
+                   "head ('' for none; default: %(default)s)")
     p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="training recipe (default: %(default)s)")
     p.add_argument("--backbone", default=None, help="override the recipe's backbone")
     p.add_argument("--max-steps", type=int, default=600, help="optimiser steps per configuration (default: %(default)s)")
@@ -77,10 +84,10 @@ def live_final(summary_path: Path) -> dict[str, dict]:
     return {name: p["unfiltered"][-1] for name, p in summary["policies"].items()}
 
 
-def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dict | None, replayed: dict) -> dict:
-    name = f"{labels}-{'depth' if depth else 'nodepth'}"
+def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dict | None, replayed: dict, views: int = 1) -> dict:
+    name = f"{labels}-{'depth' if depth else 'nodepth'}" + ("-2view" if views == 2 else "")
     run_dir = out / name
-    config = replace(recipe, labels=labels, depth=depth, epochs=10**6)  # the step budget ends each run
+    config = replace(recipe, labels=labels, depth=depth, epochs=10**6, views=views)  # the step budget ends each run
     settings = config.train_settings(data=args.data, max_steps=args.max_steps, seed=args.seed, device=args.device, out=str(out),
                                      name=name, no_progress=True,
                                      resume=(run_dir / "last.pt").exists())  # a rerun continues (or confirms) each configuration
@@ -94,7 +101,7 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
         must(stage(replay, checkpoint=checkpoint, policies="stay,model", steps=args.steps, out=str(run_dir / "replay"),
                    no_progress=True), f"replay of {name}")
         model_gain = detected(run_dir / "replay" / "summary.json")["model"]["gain_over_stay"]
-    result = {"labels": labels, "depth_head": depth, "steps": row["step"], "train_seconds": round(row_seconds(run_dir), 1),
+    result = {"labels": labels, "depth_head": depth, "views": views, "steps": row["step"], "train_seconds": round(row_seconds(run_dir), 1),
               "val_loss": round(row["val_total"], 4), "val_agree_h": round(row["val_agree_h"], 4),
               "val_agree_v": round(row["val_agree_v"], 4), "replay_model_gain": model_gain,
               "replay_labels_gain": replayed[f"labels:{labels}"]["gain_over_stay"], "replay_parallax_gain": replayed["parallax"]["gain_over_stay"]}
@@ -110,6 +117,9 @@ def run_config(args, recipe, labels: str, depth: bool, out: Path, baselines: dic
                       live_gain=live["model"]["score_mean"] - stay, live_face_lost=live["model"]["face_lost_rate"],
                       live_stay_face_lost=live["stay"]["face_lost_rate"],
                       live_fraction_of_oracle=(live["model"]["score_mean"] - stay) / (oracle - stay) if oracle > stay else None)
+        finals, _ = merge([str(out / "baselines"), f"model={run_dir / 'eval'}:model"])  # refuses other episodes
+        paired = paired_rows(finals, seed=args.seed)["model"]
+        result.update(live_vs_parallax=paired.get("parallax"), live_vs_oracle=paired.get("oracle"))
     return result
 
 
@@ -118,25 +128,26 @@ def fmt(value, pattern: str, scale: float = 1.0) -> str:
 
 
 def write_results(args, recipe, results: list[dict], baselines: dict | None, out: Path) -> None:
-    lines = [f"# Experiment matrix: 4 label methods x depth head, {args.recipe} recipe", "",
+    lines = [f"# Experiment matrix: label methods x depth head, and two views, {args.recipe} recipe", "",
              f"Data `{args.data}`; {recipe.backbone} at {recipe.input_size[0]}x{recipe.input_size[1]}, batch {recipe.batch_size}, "
              f"lr {recipe.lr} ({recipe.schedule}), **{args.max_steps} optimiser steps per configuration** "
              f"({args.max_steps * recipe.batch_size} samples), best.pt by {recipe.select}. Replay: detected interior starts of the "
              f"val grids, {args.steps} steps. Live: {args.episodes} episodes x {args.steps} steps, centre starts with a detected face, "
              "val humans and objects, unfiltered.", "",
-             "| labels | depth head | val agreement h / v (parallax) | replay gain (pts) | of labels' gain | live final score (%) | live gain (pts) "
-             "| of oracle's gain | face lost (model / stay) | thesis final score (%) | train s |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| labels | depth head | views | val agreement h / v (parallax) | replay gain (pts) | of labels' gain | live final score (%) | live gain (pts) "
+             "| of oracle's gain | live − parallax (pts, 95 % CI) | live − oracle (pts, 95 % CI) | face lost (model / stay) | thesis final score (%) | train s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(
-            f"| {r['labels']} | {'yes' if r['depth_head'] else 'no'} | {r['val_agree_h']:.3f} / {r['val_agree_v']:.3f} "
+            f"| {r['labels']} | {'yes' if r['depth_head'] else 'no'} | {r.get('views', 1)} | {r['val_agree_h']:.3f} / {r['val_agree_v']:.3f} "
             f"({fmt(r['parallax_agree_h'], '{:.3f}')} / {fmt(r['parallax_agree_v'], '{:.3f}')}) | "
             f"{100 * r['replay_model_gain']:+.2f} (labels {100 * r['replay_labels_gain']:+.2f}, parallax {100 * r['replay_parallax_gain']:+.2f}) | "
             f"{fmt(r['replay_fraction_of_labels'], '{:.2f}')} | "
             f"{fmt(r.get('live_final_score'), '{:.2f}', 100)}{fmt(r.get('live_final_std'), ' ± {:.2f}', 100) if r.get('live_final_std') is not None else ''} | "
             f"{fmt(r.get('live_gain'), '{:+.2f}', 100)} | {fmt(r.get('live_fraction_of_oracle'), '{:.2f}')} | "
+            f"{interval_text(r.get('live_vs_parallax'))} | {interval_text(r.get('live_vs_oracle'))} | "
             f"{fmt(r.get('live_face_lost'), '{:.1f}', 100)} / {fmt(r.get('live_stay_face_lost'), '{:.1f} %', 100)} | "
-            f"{THESIS.get((r['labels'], r['depth_head']), '-')} | {r['train_seconds']:.0f} |")
+            f"{THESIS.get((r['labels'], r['depth_head']), '-') if r.get('views', 1) == 1 else '-'} | {r['train_seconds']:.0f} |")
     if baselines:
         lines += ["", "Live baselines on the same episodes (final score %, unfiltered): " +
                   ", ".join(f"{n} {100 * b['score_mean']:.2f} ± {100 * b['score_std']:.2f} (face lost {100 * b['face_lost_rate']:.1f} %)"
@@ -166,21 +177,22 @@ def check_args(args) -> list[str]:
         if not ok:
             raise ArgumentError(f"{flag} {value!r} is out of range; must be {allowed}")
     columns = [m.strip() for m in args.labels.split(",") if m.strip()]
+    two_view = [m.strip() for m in args.two_view.split(",") if m.strip()]
     if not columns:
         raise ArgumentError(f"--labels {args.labels!r} names no label column; e.g. --labels {','.join(METHODS)}")
     check_output(args.out, "--out")
     version = open_version(args.data)
-    unknown = [c for c in columns if c not in version.info.labels]
+    unknown = [c for c in columns + two_view if c not in version.info.labels]
     if unknown:
         raise ArgumentError(f"--labels: {version.path} has no label column {unknown[0]!r} (it has {sorted(version.info.labels)}); "
                             "run `make labels METHOD=all` or pick another")
-    return columns
+    return columns, two_view
 
 
 def execute(args: argparse.Namespace) -> int:
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v is not None})
-    columns = check_args(args)
+    columns, two_view = check_args(args)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     baselines = None
@@ -197,6 +209,7 @@ def execute(args: argparse.Namespace) -> int:
     replayed["agreement"] = json.loads((out / "replay-baselines" / "summary.json").read_text())["agreement"]["parallax"]
     results = [run_config(args, recipe, labels, depth, out, baselines, replayed)
                for labels in columns for depth in (True, False)]
+    results += [run_config(args, recipe, labels, False, out, baselines, replayed, views=2) for labels in two_view]
     write_results(args, recipe, results, baselines, out)
     print((out / "results.md").read_text())
     print(f"wrote {out / 'results.md'}")

@@ -40,6 +40,7 @@ class Recipe:
     select: str
     workers: int  # DataLoader workers (and replay decoders)
     labels: str = "ec"
+    views: int = 1  # 2: the previous crop and move as well
     episodes: int = 300
     steps: int = 10
     eval_workers: int = 2
@@ -49,7 +50,7 @@ class Recipe:
         """The trainer's settings for this recipe; `run` adds the run's own (data, out, name, resume, ...)."""
         return TrainSettings(labels=self.labels, backbone=self.backbone, no_depth=not self.depth, input_size=list(self.input_size),
                              batch_size=self.batch_size, lr=self.lr, schedule=self.schedule, epochs=self.epochs,
-                             patience=self.patience, select=self.select, workers=self.workers, **run)
+                             patience=self.patience, select=self.select, workers=self.workers, views=self.views, **run)
 
 
 RECIPES = {
@@ -74,6 +75,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", default="runs", help="runs root (default: %(default)s)")
     p.add_argument("--name", default="policy", help="run folder name (default: %(default)s)")
     p.add_argument("--labels", default=None, help="label column (default: the recipe's, ec)")
+    p.add_argument("--views", type=int, choices=(1, 2), default=None, help="override the recipe's input views")
+    p.add_argument("--seed", type=int, default=None, help="training seed (default: 0)")
     p.add_argument("--epochs", type=int, default=None, help="override the recipe's epochs")
     p.add_argument("--episodes", type=int, default=None, help="override the recipe's live episodes (300)")
     p.add_argument("--no-live", action="store_true", help="stop after replay (no live evaluation)")
@@ -107,7 +110,8 @@ def check_args(args) -> None:
     check_name(args.name, "--name")
     if args.labels is not None and not re.fullmatch(r"[a-z][a-z0-9_]{0,31}", args.labels):
         raise RecipeError(f"--labels {args.labels!r} is not a label column name (e.g. ec)")
-    for flag, value, low, high in (("--epochs", args.epochs, 1, 10**5), ("--episodes", args.episodes, 1, 10**6)):
+    for flag, value, low, high in (("--epochs", args.epochs, 1, 10**5), ("--episodes", args.episodes, 1, 10**6),
+                                   ("--seed", args.seed, 0, 2**63 - 1)):
         if value is not None and not low <= value <= high:
             raise RecipeError(f"{flag} {value} is out of range; must be between {low} and {high}")
     check_output(args.runs, "--runs")
@@ -116,8 +120,8 @@ def check_args(args) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     recipe = RECIPES[args.recipe]
-    recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes))
-                                if v is not None})
+    recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes),
+                                                  ("views", args.views)) if v is not None})
     check_args(args)
     from pipelines.config import load_config
 
@@ -139,7 +143,7 @@ def execute(args: argparse.Namespace) -> int:
     from training import evaluate, replay, train
 
     settings = recipe.train_settings(data=str(version_dir), out=args.runs, name=args.name, no_progress=True,
-                                     resume=(run_dir / "last.pt").is_file())
+                                     resume=(run_dir / "last.pt").is_file(), seed=args.seed or 0)
     run_stage("train", cost, lambda: train.execute(settings))  # typed settings, checked by the trainer's own rules
     checkpoint = str(run_dir / "best.pt")
     run_stage("replay", cost, lambda: stage(replay, checkpoint=checkpoint, out=str(run_dir / "replay"), workers=recipe.workers,

@@ -8,10 +8,14 @@ A walk starts at a cell; each step the policy picks a move per axis and the walk
 one cell (a move off the grid is blocked: the walker stays on that axis). The step's
 score is the recorded true-identity score, 0 where no face was detected. Walks start
 from every interior cell (outside the label border) and from the 4 centre cells;
-results are reported separately for starts with and without a detected face.
+results are reported separately for starts with and without a detected face. Every table has
+each policy's regret against the optimum (the best final score a walk of as many steps can
+reach, by dynamic programming) and against the grid oracle, and its paired difference with
+stay, parallax and the grid oracle (mean and 95 % bootstrap interval over scenes).
 
 Policies, all vectorised over walks:
   stay, random, grid-oracle    (the best of the 9 recorded neighbours; stay wins ties)
+  grid-optimal                 the first move of the best walk for the steps left (exact, labelers/plan.py)
   labels:<column>              the label column used as a perfect model (labels:all = every column)
   parallax                     the depth rule of training/policies/parallax.py on the recorded depth crops
   model                        a checkpoint run once over the recorded face crops (needs --checkpoint)
@@ -36,10 +40,12 @@ from core.cli import ArgumentParser, run
 from core.files import json_text, write_text_atomic
 from core.registry import Registry
 from schemas.info import SPLITS, DatasetVersion, check_output, open_version
+from schemas.samples import parse_key
 from schemas.tables import REPLAY, write_table
 from training.offline.report import replay_table, results_markdown, summarise
 from training.offline.walks import (
     START_SETS,
+    GridOptimal,
     GridOracle,
     Grids,
     RandomReplay,
@@ -51,6 +57,7 @@ from training.offline.walks import (
     label_moves,
     label_policy,
     load_grids,
+    optimum,
     starts,
     walk,
 )
@@ -94,7 +101,70 @@ def model_moves(version: DatasetVersion, grids: Grids, policy, workers: int = 0,
                       undetected=getattr(policy, "acts_when_lost", False))
 
 
-def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers: int = 0, progress: bool = True) -> TablePolicy:
+class TwoViewReplay:
+    """A two-view ModelPolicy over the recorded grids: each step it reads the crop of the walk's cell and of
+    the cell it came from (none at the first step, or where that cell has no crop) and the move between
+    them. Decisions are cached per (cell, previous cell); crops are decoded once. Face lost, without
+    a crop to act on: undo the last move, as the one-view table policy does."""
+
+    def __init__(self, version: DatasetVersion, grids: Grids, policy, workers: int = 0):
+        from training.fit.data import shard_index
+
+        self.policy, self.workers = policy, workers
+        self.shards = shard_index([str(p) for p in version.shard_files(grids.split)])
+        acts = getattr(policy, "acts_when_lost", False)
+        self.readable = (grids.keys != "") & (True if acts else grids.detected)  # cells whose crop it acts on
+        self.seen = (grids.keys != "") & grids.detected  # previous views it reads (live: the last detected crop)
+        self.images: dict[str, object] = {}
+        self.decided: dict[tuple[str, str], tuple[int, int]] = {}
+
+    def _decode(self, keys: list[str]) -> None:
+        import torch
+
+        from training.fit.data import crop_batches
+
+        wanted = sorted(set(k for k in keys if k not in self.images))
+        for names, images, _ in crop_batches(self.shards, wanted, self.policy.input_size, workers=self.workers):
+            self.images.update(zip(names, torch.unbind(images)))
+
+    def moves_at(self, grids, s, y, x, last, rng, step, steps):
+        import torch
+
+        from training.net.model import two_view_input
+
+        py, px = y - last[:, 1], x - last[:, 0]
+        here = self.readable[s, y, x]
+        before = here & (step > 0) & self.seen[s, py, px]
+        current = np.where(here, grids.keys[s, y, x], "")
+        previous = np.where(before, grids.keys[s, py, px], "")
+        pairs = [(c, p) for c, p in zip(current.tolist(), previous.tolist()) if c]
+        todo = sorted(set(p for p in pairs if p not in self.decided))
+        if todo:
+            self._decode([k for pair in todo for k in pair if k])
+            for first in range(0, len(todo), 256):
+                chunk = todo[first:first + 256]
+                now = torch.stack([self.images[c] for c, _ in chunk])
+                then = torch.stack([self.images[p or c] for c, p in chunk])
+                moves = torch.tensor([move_between(c, p) for c, p in chunk])
+                has = torch.tensor([bool(p) for _, p in chunk])
+                dh, dv = self.policy.moves(two_view_input(now, then, moves, has))
+                self.decided.update(zip(chunk, zip(dh.tolist(), dv.tolist())))
+        out = -last.copy()  # face lost (no crop to read): undo
+        for i in np.flatnonzero(here):
+            out[i] = self.decided[(current[i], previous[i])]
+        return out
+
+
+
+def move_between(key: str, previous: str) -> tuple[int, int]:
+    """(dh, dv) from the cell of `previous` to that of `key`; (0, 0) without a previous view ("")."""
+    if not previous:
+        return 0, 0
+    (_, gy, gx), (_, py, px) = parse_key(key), parse_key(previous)
+    return gx - px, gy - py
+
+
+def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers: int = 0, progress: bool = True):
     from training.net.checkpoint import load_checkpoint
     from training.policies.crop import ModelPolicy
     from training.policies.moves import none_threshold_of
@@ -103,6 +173,8 @@ def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers
     spec = version.info.label_spec(column)
     threshold = none_threshold_of(spec)
     policy = ModelPolicy(checkpoint, soft=threshold > 0, none_threshold=threshold, acts_when_lost=bool(spec.get("label_undetected")))
+    if policy.views == 2:
+        return TwoViewReplay(version, grids, policy, workers)
     return TablePolicy(*grids.table(model_moves(version, grids, policy, workers, progress)))
 
 
@@ -121,8 +193,11 @@ class ReplaySelection:
 
         policy = ModelPolicy.wrap(model, input_size, none_threshold, device)
         policy.acts_when_lost = self.acts_when_lost
-        moves = model_moves(self.version, self.grids, policy, self.workers, progress=False)
-        gain = detected_gain(self.grids, TablePolicy(*self.grids.table(moves)), self.steps)
+        if policy.views == 2:
+            replayed = TwoViewReplay(self.version, self.grids, policy, self.workers)
+        else:
+            replayed = TablePolicy(*self.grids.table(model_moves(self.version, self.grids, policy, self.workers, progress=False)))
+        gain = detected_gain(self.grids, replayed, self.steps)
         return {"replay_gain": gain, "replay_label_gain": self.label_gain,
                 "replay_fraction": gain / self.label_gain if self.label_gain > 0 else 0.0}
 
@@ -149,6 +224,7 @@ REPLAY_POLICIES: Registry[Callable[[ReplaySetup, str], object]] = Registry("repl
     "stay": lambda setup, _: StayReplay(),
     "random": lambda setup, _: RandomReplay(),
     "grid-oracle": lambda setup, _: GridOracle(),
+    "grid-optimal": lambda setup, _: GridOptimal(),
     "labels": lambda setup, column: label_policy(setup.version, setup.grids, column),
     "parallax": lambda setup, _: parallax_policy(setup.version, setup.grids, setup.workers, setup.progress),
     "model": _model,
@@ -167,11 +243,13 @@ def build_policies(names: list[str], version: DatasetVersion, grids: Grids, chec
     for name in expanded:
         base, _, argument = name.partition(":")
         if base not in REPLAY_POLICIES or bool(argument) != (base in TAKES_ARGUMENT):
-            raise ReplayError(f"unknown replay policy {name!r}; choose from stay, random, grid-oracle, labels:<column>, "
+            raise ReplayError(f"unknown replay policy {name!r}; choose from stay, random, grid-oracle, grid-optimal, labels:<column>, "
                               f"labels:all, parallax, model (label columns here: {label_columns})")
         policies[name] = REPLAY_POLICIES[base](setup, argument)
     if "stay" not in policies:
         policies = {"stay": StayReplay(), **policies}  # gains are measured against it
+    if "grid-oracle" not in policies:
+        policies = {**policies, "grid-oracle": GridOracle()}  # regrets are measured against it (and the optimum)
     return policies
 
 
@@ -184,12 +262,14 @@ def replay(version: DatasetVersion, names: list[str], steps: int = 10, checkpoin
     results = {which: {name: walk(grids, start, policy, steps, seed) for name, policy in policies.items()}
                for which, start in start_cells.items()}
     start_detected = {which: grids.detected[c[:, 0], c[:, 1], c[:, 2]] for which, c in start_cells.items()}
+    optima = {which: optimum(grids, c, steps) for which, c in start_cells.items()}
+    scenes = {which: grids.scene_ids[c[:, 0]] for which, c in start_cells.items()}
     meta = {"dataset": version.info.version, "data": str(version.path), "split": split, "scenes": int(len(grids.scene_ids)),
             "steps": steps, "seed": seed, "checkpoint": checkpoint, "border": grids.border}
     columns = {c: label_moves(version, grids, c) for c in version.info.labels}
     meta["agreement"] = {name: {c: agreement(p, grids, moves) for c, moves in columns.items()}
-                         for name, p in policies.items() if name in ("parallax", "model")}
-    return summarise(results, start_detected), replay_table(results, grids, start_cells), meta
+                         for name, p in policies.items() if name in ("parallax", "model") and isinstance(p, TablePolicy)}
+    return summarise(results, start_detected, optima, scenes, seed), replay_table(results, grids, start_cells), meta
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -197,7 +277,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", help="dataset version (default: the checkpoint's)")
     p.add_argument("--checkpoint", help="a train.py checkpoint for the 'model' policy")
     p.add_argument("--policies", default=None,
-                   help="comma list (default: stay,random,grid-oracle,labels:all,parallax, and model with --checkpoint)")
+                   help="comma list (default: stay,random,grid-oracle,grid-optimal,labels:all,parallax, and model with --checkpoint)")
     p.add_argument("--steps", type=int, default=10, help="moves per walk (default: %(default)s)")
     p.add_argument("--split", default="val", help="scenes to replay (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random policy (default: %(default)s)")
@@ -223,7 +303,7 @@ def execute(args: argparse.Namespace) -> int:
     if data is None:
         raise ReplayError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
     version = open_version(data)
-    names = args.policies.split(",") if args.policies else ["stay", "random", "grid-oracle", "labels:all", "parallax"] + (["model"] if args.checkpoint else [])
+    names = args.policies.split(",") if args.policies else ["stay", "random", "grid-oracle", "grid-optimal", "labels:all", "parallax"] + (["model"] if args.checkpoint else [])
     names = [n.strip() for n in names if n.strip()]
     if not names:
         raise ReplayError(f"--policies {args.policies!r} names no policy; e.g. --policies stay,grid-oracle,parallax")

@@ -28,10 +28,13 @@ DEVICE = re.compile(r"auto|cpu|cuda(:\d{1,2})?|mps")
 def get_args_parser() -> argparse.ArgumentParser:
     D = DEFAULTS  # training.fit.settings: the one place the defaults live
     p = ArgumentParser(prog="activeface-train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--labels", required=True, help="label column of labels.parquet (ds, ir, ss, ec or a variant)")
+    p.add_argument("--labels", required=True, help="label column of labels.parquet (ds, ir, ss, ec, plan or a variant)")
     p.add_argument("--data", default=D.data, help="dataset version folder (default: %(default)s)")
     p.add_argument("--backbone", default=D.backbone, choices=sorted(BACKBONES), help="torchvision backbone (default: %(default)s)")
     p.add_argument("--no-depth", action="store_true", help="drop the depth head (and its loss)")
+    p.add_argument("--views", type=int, choices=(1, 2), default=D.views,
+                   help="1: the current crop; 2: also the previous crop and move (parallax; trained from recorded "
+                        "neighbours) (default: %(default)s)")
     p.add_argument("--pretrained", action="store_true", help="start from torchvision's ImageNet weights (needs them cached or network)")
     p.add_argument("--epochs", type=int, default=D.epochs, help="maximum epochs (default: %(default)s)")
     p.add_argument("--max-steps", type=int, default=D.max_steps, help="stop after this many optimiser steps in total")

@@ -25,11 +25,13 @@ def test_all_methods_label_detected_cells_inside_the_border(version_dir):
     assert main(["--data", str(version_dir), "--method", "all"]) == 0
     version = open_version(version_dir)
     table, lineage = read_labels(version)
-    assert table.column_names == ["scene_id", "gx", "gy", "key", "ds", "ir", "ss", "ec"]
+    assert table.column_names == ["scene_id", "gx", "gy", "key", "ds", "ir", "ss", "ec", "plan"]
     scores = [r for p in version.scores_files() for r in read_table(p, SCORES).to_pylist()]
-    expected = {r["key"] for r in scores if r["detected"] and 3 <= r["gx"] <= 4 and 3 <= r["gy"] <= 4}
-    assert set(table.column("key").to_pylist()) == expected  # the 8x8 grid keeps a 2x2 interior
-    assert set(lineage) == {"ds", "ir", "ss", "ec"}
+    inside = {r["key"] for r in scores if r["detected"] and 3 <= r["gx"] <= 4 and 3 <= r["gy"] <= 4}
+    rows = table.to_pylist()
+    assert {r["key"] for r in rows if r["ec"] is not None} == inside  # the 8x8 grid keeps a 2x2 interior
+    assert {r["key"] for r in rows if r["plan"] is not None} == {r["key"] for r in scores if r["detected"]}  # plan: border 0
+    assert set(lineage) == {"ds", "ir", "ss", "ec", "plan"}
     assert version.info.labels["ec"]["hash"] == builtin_specs()["ec"].hash
     assert any(f["path"] == LABELS_FILE for f in version.info.files)
 

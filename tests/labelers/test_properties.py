@@ -107,7 +107,7 @@ def test_soft_labels_are_distributions(grid):
 @given(grid=grids(min_side=7, max_side=12))
 def test_engine_agrees_exactly_with_the_per_cell_oracle(grid):
     as_lists = [[None if np.isnan(x) else float(x) for x in row] for row in grid[0]]
-    for spec in list(SPECS.values()) + [dataclasses.replace(SPECS["ec"], missing="zero", none_threshold=0.1),
+    for spec in [s for s in SPECS.values() if s.rule != "plan"] + [dataclasses.replace(SPECS["ec"], missing="zero", none_threshold=0.1),
                                         dataclasses.replace(SPECS["ir"], missing="zero", border=1)]:
         h, v, mask = label_grids(grid, spec)
         for gy in range(grid.shape[1]):

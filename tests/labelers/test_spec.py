@@ -5,13 +5,15 @@ from labelers.spec import SpecError, builtin_specs, load_spec, make_spec
 
 def test_builtin_specs_carry_the_thesis_parameters():
     specs = builtin_specs()
-    assert list(specs) == ["ds", "ir", "ss", "ec"]
+    assert list(specs) == ["ds", "ir", "ss", "ec", "plan"]
     assert (specs["ds"].rule, specs["ds"].threshold, specs["ds"].smoothing, specs["ds"].border) == ("derivative", 0.02, 3, 3)
     assert (specs["ir"].window, specs["ir"].threshold) == (3, 0.15)
     for name in ("ss", "ec"):
         assert specs[name].window == 5 and specs[name].sigma == pytest.approx(5 / 3) and specs[name].none_threshold == 0.0
         assert specs[name].soft
-    assert all(s.missing == "skip" for s in specs.values())
+    assert all(specs[name].missing == "skip" for name in ("ds", "ir", "ss", "ec"))
+    plan = specs["plan"]
+    assert (plan.rule, plan.horizon, plan.margin, plan.smoothing, plan.border, plan.missing) == ("plan", 10, 0.01, 3, 0, "zero")
 
 
 @pytest.mark.parametrize(

@@ -101,3 +101,20 @@ def test_the_evaluator_flies_a_policy_named_by_its_module(data, tmp_path):
     mine = [r for r in table if r["policy"] == name]
     assert len(mine) == 3 and mine[-1]["offset_h"] > mine[0]["offset_h"]
     assert evaluate.main(["--data", data, "--policies", "tests.training.test_env:Nothing", "--out", str(tmp_path)]) == 2
+
+
+def test_two_views_show_the_previous_view_and_the_move(data):
+    env = ActiveFaceEnv(data, steps=3, views=2)
+    try:
+        check_env(env, skip_render_check=True)
+        obs, _ = env.reset(seed=2)
+        assert obs["previous_detected"] == 0 and obs["last_move"].tolist() == [0, 0]  # the first step has no previous view
+        assert np.array_equal(obs["previous_face"], obs["face"])
+        first = obs["face"]
+        obs, *_ = env.step(MOVES.index((1, -1)))
+        assert obs["last_move"].tolist() == [1, -1] and np.array_equal(obs["previous_face"], first)
+        assert env.observation_space.contains(obs)
+    finally:
+        env.close()
+    with pytest.raises(ArgumentError, match="views=3"):
+        ActiveFaceEnv(data, views=3)

@@ -85,10 +85,18 @@ def test_summary_gains_and_fractions():
     grids = make_grids(ridge())
     start = starts(grids, "interior")
     results = {"interior": {"stay": walk(grids, start, StayReplay(), 6), "grid-oracle": walk(grids, start, GridOracle(), 6)}}
-    summary = replay_report.summarise(results, {"interior": grids.detected[start[:, 0], start[:, 1], start[:, 2]]})
-    oracle = summary["interior"]["all"]["grid-oracle"]
+    best = walks.optimum(grids, start, 6)
+    summary = replay_report.summarise(results, {"interior": grids.detected[start[:, 0], start[:, 1], start[:, 2]]},
+                                      {"interior": best}, {"interior": grids.scene_ids[start[:, 0]]})
+    oracle, stay = summary["interior"]["all"]["grid-oracle"], summary["interior"]["all"]["stay"]
     assert oracle["fraction_of_oracle_gain"] == pytest.approx(1.0) and oracle["gain_over_stay"] > 0
     assert summary["interior"]["undetected"]["stay"]["walks"] == 0
+    # regrets: against the optimum (>= 0 for every policy) and the oracle (0 for itself)
+    assert stay["regret_optimum"] == pytest.approx(best.mean() - stay["final_score"]) and oracle["regret_oracle"] == 0
+    assert oracle["regret_optimum"] >= 0 and stay["regret_oracle"] == pytest.approx(oracle["gain_over_stay"])
+    paired = stay["paired"]["oracle"]
+    assert paired["mean"] == pytest.approx(-oracle["gain_over_stay"]) and paired["low"] <= paired["mean"] <= paired["high"]
+    assert "oracle" not in oracle["paired"] and oracle["paired"]["stay"]["mean"] == pytest.approx(oracle["gain_over_stay"])
 
 
 @pytest.mark.slow

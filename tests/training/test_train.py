@@ -74,7 +74,7 @@ def test_resume_refuses_another_label_spec_or_model(smoke_labelled, tmp_path, ca
 
 
 @pytest.mark.parametrize("extra,needle", [
-    (["--labels", "zz"], "available: ['ds', 'ir', 'ss', 'ec']"),
+    (["--labels", "zz"], "available: ['ds', 'ir', 'ss', 'ec', 'plan']"),
     (["--batch-size", "0"], "--batch-size 0 is out of range"),
     (["--lr", "5"], "--lr 5.0 is out of range"),
 ])
@@ -105,12 +105,17 @@ def test_corrupt_shard_is_named_and_no_checkpoint_is_half_written(smoke_labelled
         next(batches(DataSpec(open_version(copy), label_index(open_version(copy), "ec"), "train", 2), 0))
 
 
-def test_experiment_matrix_runs_all_eight_configurations(smoke_labelled, tmp_path):
+def test_experiment_matrix_runs_label_depth_and_two_view_configurations(smoke_labelled, tmp_path):
+    assert experiments.get_args_parser().parse_args([]).labels == "ds,ir,ss,ec,plan"  # the thesis's 4 methods and the plan
     out = tmp_path / "exp"
-    assert experiments.main(["--data", str(smoke_labelled), "--backbone", "resnet18", "--max-steps", "1",
-                             "--batch-size", "4", "--episodes", "1", "--steps", "2", "--eval-workers", "1", "--out", str(out)]) == 0
+    assert experiments.main(["--data", str(smoke_labelled), "--labels", "ec,plan", "--two-view", "plan", "--backbone", "resnet18",
+                             "--max-steps", "1", "--batch-size", "4", "--episodes", "1", "--steps", "2", "--eval-workers", "1",
+                             "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())["results"]
-    assert [(r["labels"], r["depth_head"]) for r in results] == [(m, d) for m in ("ds", "ir", "ss", "ec") for d in (True, False)]
+    assert [(r["labels"], r["depth_head"], r["views"]) for r in results] == [
+        ("ec", True, 1), ("ec", False, 1), ("plan", True, 1), ("plan", False, 1), ("plan", False, 2)]
     assert all(r["steps"] == 1 and "replay_model_gain" in r and "live_gain" in r for r in results)
+    assert all(r["live_vs_parallax"]["n"] == 1 and "live_vs_oracle" in r for r in results)  # paired with the baselines' episodes
     text = (out / "results.md").read_text()
-    assert "| ec | yes |" in text and "94.87 ± 3.96" in text and "1 optimiser steps per configuration" in text
+    assert "| ec | yes | 1 |" in text and "94.87 ± 3.96" in text and "1 optimiser steps per configuration" in text
+    assert "| plan | no | 2 |" in text and (out / "plan-nodepth-2view" / "best.pt").is_file()

@@ -27,9 +27,10 @@ import torch
 from core.errors import UserError
 from labelers.store import read_labels
 from schemas.info import LABELS_FILE, DatasetVersion
-from schemas.samples import CROPS, SIGNATURES, ShardError, decode_depth, decode_face, scan_shard
+from schemas.samples import CROPS, SIGNATURES, ShardError, decode_depth, decode_face, parse_key, sample_key, scan_shard
 from schemas.tables import LABEL_KEYS, SCORES, label_vectors, read_table, scene_splits
 from training.net.backbones import INPUT_SIZE as SIZE  # H x W, as the crops are written (the thesis input size)
+from training.net.model import two_view_input
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -155,6 +156,7 @@ class DataSpec:
     max_score: float | None = None
     input_size: tuple[int, int] = SIZE  # network input H x W
     shards: tuple[str, ...] = field(default=())
+    views: int = 1  # 2: each sample also carries a previous view (`previous_cell`)
 
     def shard_urls(self) -> list[str]:
         urls = self.shards or tuple(str(p) for p in self.version.shard_files(self.split))
@@ -230,8 +232,12 @@ def augment(image: np.ndarray, depth: np.ndarray, seed: int) -> tuple[np.ndarray
 def finish(images: torch.Tensor, depths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Network input from stacked integers: (B, H, W, 3) uint8 -> (B, 3, H, W) ImageNet-normalised float;
     (B, H, W) uint16 mm -> (B, 1, H, W) depth target in [0, 1]."""
-    images = images.permute(0, 3, 1, 2).float().mul_(1 / 255.0).sub_(NORMALISE_MEAN).div_(NORMALISE_STD)
-    return images.contiguous(), depths.to(torch.float32).mul_(1 / DEPTH_MAX_MM)[:, None]
+    return normalise(images), depths.to(torch.float32).mul_(1 / DEPTH_MAX_MM)[:, None]
+
+
+def normalise(images: torch.Tensor) -> torch.Tensor:
+    """(B, H, W, 3) uint8 -> (B, 3, H, W) ImageNet-normalised float."""
+    return images.permute(0, 3, 1, 2).float().mul_(1 / 255.0).sub_(NORMALISE_MEAN).div_(NORMALISE_STD).contiguous()
 
 
 def decode_crops(face_jpg: bytes, depth_png: bytes, sample_seed: int | None = None,
@@ -246,6 +252,26 @@ def decode_crops(face_jpg: bytes, depth_png: bytes, sample_seed: int | None = No
     return images[0], depths[0]
 
 
+NO_PREVIOUS_P = 0.1  # two views: the share of samples shown without a previous view (an episode's first step)
+NEIGHBOURS = [(dh, dv) for dv in (-1, 0, 1) for dh in (-1, 0, 1)]
+
+
+def previous_cell(key: str, shards: ShardIndex, rng: np.random.Generator) -> tuple[str | None, tuple[int, int]]:
+    """(previous key or None, move from it to `key`): a random recorded neighbour of the cell (itself included,
+    as after a stay), or none with probability NO_PREVIOUS_P; the move is (0, 0) without one."""
+    if rng.random() < NO_PREVIOUS_P:
+        return None, (0, 0)
+    scene, gy, gx = parse_key(key)
+    candidates = [(dh, dv) for dh, dv in NEIGHBOURS if gy - dv >= 0 and gx - dh >= 0 and sample_key(scene, gy - dv, gx - dh) in shards]
+    dh, dv = candidates[int(rng.integers(len(candidates)))]  # the cell itself is always a candidate
+    return sample_key(scene, gy - dv, gx - dh), (dh, dv)
+
+
+def _view_rng(spec: DataSpec, key: str, seed: int | None) -> np.random.Generator:
+    """The previous-view draw of a sample: from its augmentation seed, or (no augmentation) from the key."""
+    return np.random.default_rng([seed, 7] if seed is not None else [spec.seed, 8, *parse_key(key)])
+
+
 class SampleSet(torch.utils.data.Dataset):
     """Map-style view of a split: item (key, sample seed or None) -> decoded sample."""
 
@@ -255,8 +281,7 @@ class SampleSet(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return self.spec.size()
 
-    def __getitem__(self, item: tuple[str, int | None]) -> dict:
-        key, seed = item
+    def _crops(self, key: str, seed: int | None) -> tuple[np.ndarray, np.ndarray]:
         face, depth = self.shards.read(key)
         try:
             image, depth_mm = load_crops(face, depth, self.spec.input_size)
@@ -264,9 +289,20 @@ class SampleSet(torch.utils.data.Dataset):
                 image, depth_mm = augment(image, depth_mm, seed)
         except Exception as exc:
             raise DataError(f"{self.shards.url_of(key)}: sample {key} does not decode ({exc})") from exc
+        return image, depth_mm
+
+    def __getitem__(self, item: tuple[str, int | None]) -> dict:
+        key, seed = item
+        image, depth_mm = self._crops(key, seed)
         h, v = self.spec.index.targets[key]
-        return {"image": torch.from_numpy(image), "depth": torch.from_numpy(depth_mm.astype(np.int16)),
-                "h": torch.from_numpy(h), "v": torch.from_numpy(v), "key": key}
+        out = {"image": torch.from_numpy(image), "depth": torch.from_numpy(depth_mm.astype(np.int16)),
+               "h": torch.from_numpy(h), "v": torch.from_numpy(v), "key": key}
+        if self.spec.views == 2:  # the previous view augmented like this one: no spurious colour change between them
+            previous, move = previous_cell(key, self.shards, _view_rng(self.spec, key, seed))
+            out["previous"] = torch.from_numpy(self._crops(previous, seed)[0]) if previous else out["image"]
+            out["last_move"] = torch.tensor(move, dtype=torch.int8)
+            out["has_previous"] = torch.tensor(previous is not None)
+        return out
 
 
 class CropSet(torch.utils.data.Dataset):
@@ -350,11 +386,14 @@ def batches(spec: DataSpec, epoch: int, skip_batches: int = 0, workers: int = 0)
     chunks = [items[i:i + spec.batch_size] for i in range(skip_batches * spec.batch_size, len(items), spec.batch_size)]
     for batch in _stream(SampleSet(spec, shards), chunks, collate, workers):
         batch["image"], batch["depth"] = finish(batch["image"], batch["depth"])
+        if spec.views == 2:
+            batch["image"] = two_view_input(batch["image"], normalise(batch.pop("previous")), batch.pop("last_move"), batch.pop("has_previous"))
         yield batch
 
 
 def collate(items: list[dict]) -> dict:
     """Stack decoded samples; still integers (4x less to pass between processes than floats)."""
-    out = {k: torch.stack([item[k] for item in items]) for k in ("image", "depth", "h", "v")}
+    out = {k: torch.stack([item[k] for item in items]) for k in ("image", "depth", "h", "v", "previous", "last_move", "has_previous")
+           if k in items[0]}
     out["key"] = [item["key"] for item in items]
     return out

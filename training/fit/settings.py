@@ -23,6 +23,7 @@ class TrainSettings:
     data: str = "data/default/latest"
     backbone: str = "efficientnet_b0"
     no_depth: bool = False
+    views: int = 1  # 2: the previous crop and move as a second input (training.net.model.two_view_input)
     pretrained: bool = False
     epochs: int = 100
     max_steps: int | None = None

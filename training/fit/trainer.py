@@ -130,7 +130,7 @@ def _fit(args: TrainSettings, run_dir: Path) -> int:
     version = open_version(args.data)
     index = label_index(version, args.labels)
     label_hash = version.info.label_hash(args.labels)
-    model_args = ModelArgs(backbone=args.backbone, depth=not args.no_depth, pretrained=args.pretrained)
+    model_args = ModelArgs(backbone=args.backbone, depth=not args.no_depth, pretrained=args.pretrained, views=args.views)
     saved = None  # the run to continue: read (safely) and checked before any data or model is built
     if args.resume:
         saved = load_checkpoint(run_dir / "last.pt", resume=True)
@@ -141,8 +141,8 @@ def _fit(args: TrainSettings, run_dir: Path) -> int:
     # data
     size = tuple(args.input_size)
     train_spec = DataSpec(version, index, "train", args.batch_size, args.seed, augment=True, shuffle=True,
-                          max_score=args.max_score, input_size=size)
-    val_spec = DataSpec(version, index, "val", args.batch_size, args.seed, input_size=size)
+                          max_score=args.max_score, input_size=size, views=args.views)
+    val_spec = DataSpec(version, index, "val", args.batch_size, args.seed, input_size=size, views=args.views)
     kept, total = train_spec.size(), len(index.keys("train"))
     print(f"data: {version.info.version} labels {args.labels!r}: {kept} train samples "
           f"({total - kept} dropped by --max-score {args.max_score}), {val_spec.size()} val samples")

@@ -152,6 +152,7 @@ class EpisodeWorker:
             policy_rng = np.random.default_rng([plan.seed, 5, index])
             ih = iv = 0
             last = (0, 0)
+            previous = None  # the last view's crops, for two-view policies
             for step in range(setup.steps + 1):
                 current = view(ih, iv)
                 rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": seed, "start_redraws": attempt,
@@ -160,7 +161,9 @@ class EpisodeWorker:
                 if step == setup.steps:
                     break
                 ctx = Context(current.crops, last, policy_rng,
-                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected)
+                              look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
+                              previous=previous)
+                previous = current.crops
                 last = policy.decide(ctx)
                 ih, iv = ih + last[0], iv + last[1]
         return rows

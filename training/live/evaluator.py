@@ -111,7 +111,7 @@ def evaluate(args: argparse.Namespace) -> int:
     table = EPISODES.from_rows(rows)
     write_table(table, out / "episodes.parquet", EPISODES)
     summary = {**meta, "scenario": scenario, "start": args.start, "max_redraws": setup.max_redraws if args.start != "any" else 0,
-               "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table)}
+               "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table, args.seed)}
     write_text_atomic(out / "summary.json", json_text(summary))
     write_results(summary, out, f"closed loop, scenario {scenario}, start {args.start}, {meta['dataset']}")
     print((out / "results.md").read_text())

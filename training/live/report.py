@@ -14,6 +14,7 @@ import pyarrow as pa
 
 from core.figures import pyplot, save_figure
 from core.files import write_text_atomic
+from training.stats import paired_markdown, paired_rows
 
 plt = pyplot()
 
@@ -30,7 +31,15 @@ def _step_stats(keep: pl.Expr) -> dict[str, pl.Expr]:
 STEP_STATS = tuple(_step_stats(pl.lit(True)))  # the names, in order
 
 
-def summarise(table: pa.Table) -> dict:
+def final_scores(table: pa.Table, step: int | None = None) -> dict[str, np.ndarray]:
+    """{policy: (episodes,) final score (or the score at `step`), in episode order} (unfiltered: a lost face scores 0)."""
+    rows = pl.from_arrow(table.select(["episode", "policy", "step", "score"]))
+    last = rows.filter(pl.col("step") == (rows["step"].max() if step is None else step)).sort("episode")
+    return {name: last.filter(pl.col("policy") == name)["score"].to_numpy().astype(np.float64)
+            for name in rows["policy"].unique(maintain_order=True).to_list()}
+
+
+def summarise(table: pa.Table, seed: int = 0) -> dict:
     rows = pl.from_arrow(table.select(["episode", "policy", "step", "score", "true_score", "correct", "face_lost", "start_redraws"]))
     policies = rows["policy"].unique(maintain_order=True).to_list()
     first = rows.filter((pl.col("step") == 0) & (pl.col("policy") == policies[0]))  # one row per episode
@@ -55,6 +64,7 @@ def summarise(table: pa.Table) -> dict:
         summary["final_gain_over_stay"] = {n: v - final["stay"] for n, v in final.items()}
         if "oracle" in final and final["oracle"] - final["stay"] > 0:
             summary["fraction_of_oracle_gain"] = {n: (v - final["stay"]) / (final["oracle"] - final["stay"]) for n, v in final.items()}
+    summary["paired"] = paired_rows(final_scores(table), seed=seed)  # every policy flew the same episodes
     return summary
 
 
@@ -92,6 +102,9 @@ def write_results(summary: dict, out: Path, title: str) -> list[Path]:
         text += ["Final gain over `stay`: " + ", ".join(f"{n} {100 * g:+.2f} pts" for n, g in gain.items()) + "."]
     if frac:
         text += ["Fraction of the oracle's gain reached: " + ", ".join(f"{n} {f:.2f}" for n, f in frac.items()) + "."]
+    paired = paired_markdown(summary.get("paired", {}), {"stay": "stay", "parallax": "parallax", "oracle": "oracle"}, "episodes")
+    if paired:
+        text += ["", "## Paired differences (all episodes, unfiltered)", ""] + paired
     write_text_atomic(out / "results.md", "\n".join(text) + "\n")
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for name, p in summary["policies"].items():

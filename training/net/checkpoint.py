@@ -115,7 +115,7 @@ def check_compatible(state: dict, dataset_version: str, label_column: str, label
         ("dataset version", state["dataset_version"], dataset_version),
         ("label column", state["label_column"], label_column),
         ("label spec hash", state["label_hash"], label_hash),
-        ("model", state["model_args"], model_args),
+        ("model", {"views": 1, **state["model_args"]}, model_args),  # runs from before two views had one
     ]
     for what, saved, now in checks:
         if saved != now:

@@ -3,6 +3,12 @@
     from training.net.model import HydraNet, ModelArgs
     model = HydraNet(ModelArgs(backbone="efficientnet_b0", depth=True))
     out = model(images)          # {"h": (B, 3) logits, "v": (B, 3) logits, "depth": (B, 1, H, W) in [0, 1]}
+    two = HydraNet(ModelArgs(backbone="mobilenet_v3_small", depth=False, views=2))
+    out = two(two_view_input(current, previous, last_move, has_previous))   # (B, 9, H, W) in
+
+Two views (`views=2`): the current crop, the previous crop and the previous move stacked as
+channels into the backbone's first convolution (early fusion: the network sees pixel shifts,
+the parallax of a near occluder, at little extra cost).
 
 docs/method.md §4: heads Linear(features -> 128) -> ReLU -> Linear(128 -> 3) on pooled
 features; the depth decoder stacks ConvTranspose2d(k=4, s=2) + ReLU on the backbone's
@@ -28,6 +34,31 @@ class PretrainedUnavailable(UserError, RuntimeError):
 
 
 DECODER_CHANNELS = (256, 128, 64, 32)  # then 1: five x2 upsamplings undo stride 32
+VIEWS = (1, 2)
+TWO_VIEW_CHANNELS = 9  # current RGB, previous RGB, previous move dh and dv, has-previous flag
+
+
+def two_view_input(current: torch.Tensor, previous: torch.Tensor, last_move: torch.Tensor, has_previous: torch.Tensor) -> torch.Tensor:
+    """(B, 9, H, W) network input of two views: normalised current and previous crops (B, 3, H, W), the move
+    from the previous view to this one (B, 2) in {-1, 0, 1} and whether there is a previous view (B,).
+    Without one (the first step, or a lost face before) the previous crop is the current one and the move 0."""
+    b, _, height, width = current.shape
+    has = has_previous.to(current.dtype).view(b, 1, 1, 1)
+    previous = has * previous + (1 - has) * current
+    planes = torch.cat([last_move.to(current.dtype).view(b, 2, 1, 1) * has, has], dim=1).expand(b, 3, height, width)
+    return torch.cat([current, previous, planes], dim=1)
+
+
+def _widen_first_conv(backbone: nn.Module, channels: int) -> None:
+    """Replace the backbone's first convolution by one with `channels` input channels (freshly initialised)."""
+    for parent in backbone.modules():
+        for name, child in parent.named_children():
+            if isinstance(child, nn.Conv2d):
+                wide = nn.Conv2d(channels, child.out_channels, child.kernel_size, child.stride, child.padding, child.dilation,
+                                 child.groups, child.bias is not None)
+                setattr(parent, name, wide)
+                return
+    raise ValueError("the backbone has no convolution to widen")
 
 
 @dataclass(frozen=True)
@@ -36,6 +67,7 @@ class ModelArgs:
     depth: bool = True
     pretrained: bool = False
     hidden: int = 128
+    views: int = 1  # 2: the previous crop and move as well (two_view_input)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -74,6 +106,10 @@ class HydraNet(nn.Module):
         self.args = args
         build = BACKBONES[args.backbone].build  # an unknown name raises UnknownName, listing the registered ones
         self.backbone, channels = build(_pretrained_weights(args.backbone) if args.pretrained else None)
+        if args.views not in VIEWS:
+            raise ValueError(f"views={args.views!r}; choose one of {VIEWS}")
+        if args.views == 2:
+            _widen_first_conv(self.backbone, TWO_VIEW_CHANNELS)
         self.pool = nn.AdaptiveAvgPool2d(1)
         self.horizontal = _head(channels, args.hidden)
         self.vertical = _head(channels, args.hidden)

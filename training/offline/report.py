@@ -11,6 +11,9 @@ import pyarrow as pa
 
 from schemas.tables import REPLAY
 from training.offline.walks import Grids
+from training.stats import paired_markdown, paired_rows
+
+REFERENCES = {"stay": "stay", "parallax": "parallax", "oracle": "grid-oracle"}  # paired comparisons: label -> policy
 
 
 def _stats(walks: dict[str, np.ndarray], mask: np.ndarray) -> dict:
@@ -35,36 +38,65 @@ def add_gains(stats: dict[str, dict]) -> dict[str, dict]:
     return stats
 
 
-def summarise(results: dict[str, dict[str, dict]], start_detected: dict[str, np.ndarray]) -> dict:
+def add_regrets(stats: dict[str, dict], optimum: float) -> dict[str, dict]:
+    """Each policy's regret against the exact optimum (the best walk's mean final score) and the grid oracle."""
+    oracle = stats.get("grid-oracle", {}).get("final_score")
+    for s in stats.values():
+        if s["walks"]:
+            s["optimum_final_score"] = optimum
+            s["regret_optimum"] = optimum - s["final_score"]
+            if oracle is not None:
+                s["regret_oracle"] = oracle - s["final_score"]
+    return stats
+
+
+def summarise(results: dict[str, dict[str, dict]], start_detected: dict[str, np.ndarray], optimum: dict[str, np.ndarray],
+              scenes: dict[str, np.ndarray], seed: int = 0) -> dict:
     """Per start set and start group (all / detected / undetected): each policy's stats, its gain over
-    stay and the fraction of the grid-oracle's gain it reaches."""
+    stay, the fraction of the grid-oracle's gain it reaches, its regrets against the optimum and the
+    oracle, and its paired differences with stay, parallax and the oracle (bootstrap over scenes)."""
     summary = {}
     for which, by_policy in results.items():
         groups = {"all": np.ones_like(start_detected[which]), "detected": start_detected[which], "undetected": ~start_detected[which]}
         summary[which] = {}
         for group, mask in groups.items():
-            summary[which][group] = add_gains({name: _stats(walks, mask) for name, walks in by_policy.items()})
+            stats = add_gains({name: _stats(walks, mask) for name, walks in by_policy.items()})
+            if mask.any():
+                add_regrets(stats, float(optimum[which][mask].mean()))
+                finals = {name: walks["score"][mask][:, -1] for name, walks in by_policy.items()}
+                for name, paired in paired_rows(finals, scenes[which][mask], seed, REFERENCES).items():
+                    stats[name]["paired"] = paired
+            summary[which][group] = stats
     return summary
 
 
 def results_markdown(summary: dict, meta: dict) -> str:
     lines = [f"# Replay on recorded grids: {meta['dataset']} ({meta['split']} scenes)", "",
              f"{meta['scenes']} scenes, {meta['steps']} steps per walk; score = recorded true-identity score exp(-d), "
-             "0 where no face was detected. Gain is over `stay`; the fraction is of the grid oracle's gain.", ""]
+             "0 where no face was detected. Gain is over `stay`; the fraction is of the grid oracle's gain. Regret is "
+             "the optimum's (the best walk of as many steps, by dynamic programming) or the grid oracle's mean final score "
+             "minus the policy's.", ""]
     for which in summary:
         for group in ("all", "detected", "undetected"):
             stats = summary[which][group]
             if not next(iter(stats.values()))["walks"]:
                 continue
-            lines += [f"## {which} starts, {group} ({next(iter(stats.values()))['walks']} walks)", "",
-                      "| policy | start score (%) | final score (%) | gain over stay (pts) | fraction of oracle gain | face lost (final) | rank-1 (final) |",
-                      "|---|---|---|---|---|---|---|"]
+            first = next(iter(stats.values()))
+            lines += [f"## {which} starts, {group} ({first['walks']} walks)", "",
+                      f"Optimum (best {meta['steps']}-step walk from each start): {100 * first['optimum_final_score']:.2f} %.", "",
+                      "| policy | start score (%) | final score (%) | gain over stay (pts) | fraction of oracle gain | "
+                      "regret: optimum (pts) | regret: oracle (pts) | face lost (final) | rank-1 (final) |",
+                      "|---|---|---|---|---|---|---|---|---|"]
             for name, s in stats.items():
-                frac = s.get("fraction_of_oracle_gain")
+                frac, oracle = s.get("fraction_of_oracle_gain"), s.get("regret_oracle")
                 lines.append(f"| {name} | {100 * s['start_score']:.2f} | {100 * s['final_score']:.2f} ± {100 * s['final_score_std']:.2f} | "
                              f"{100 * s.get('gain_over_stay', 0):+.2f} | {'-' if frac is None else f'{frac:.2f}'} | "
+                             f"{100 * s['regret_optimum']:.2f} | {'-' if oracle is None else f'{100 * oracle:.2f}'} | "
                              f"{100 * s['final_face_lost']:.1f} % | {100 * s['final_rank1']:.1f} % |")
             lines.append("")
+            paired = paired_markdown({name: s.get("paired", {}) for name, s in stats.items()},
+                                     {"stay": "stay", "parallax": "parallax", "oracle": "grid-oracle"}, "scenes")
+            lines += paired + ([""] if paired else [])
     if meta.get("agreement"):
         lines += ["## Agreement with the label columns (labelled val cells whose label moves on that axis)", "",
                   "| policy | " + " | ".join(f"{c} h / v" for c in next(iter(meta["agreement"].values()))) + " |",

@@ -19,13 +19,13 @@ import numpy as np
 import pyarrow as pa
 
 from core.errors import UserError
+from labelers.plan import MOVES, optimal_moves, reachable
 from labelers.store import read_labels
 from schemas.info import DatasetVersion
 from schemas.samples import parse_key
 from schemas.tables import SCORES, cell_grids, label_vectors, read_table, scene_splits
 
 NO_DECISION = -128  # a cell where a table policy has nothing to say (int8)
-MOVES = np.array([(dh, dv) for dv in (0, -1, 1) for dh in (0, -1, 1)])  # stay first: ties keep the walker still
 START_SETS = ("interior", "center")
 
 
@@ -103,7 +103,9 @@ def starts(grids: Grids, which: str) -> np.ndarray:
 
 
 # ---- replay policies: moves_for(grids, scene, gy, gx, last (W, 2), rng) -> (W, 2) moves, one row per walk
-# (vectorised over walks; the live policies of training.policies.registry decide(context) one view at a time)
+# (vectorised over walks; the live policies of training.policies.registry decide(context) one view at a time).
+# A policy that needs the step (a plan, or a first view without a previous one) has
+# moves_at(grids, scene, gy, gx, last, rng, step, steps) instead.
 
 class StayReplay:
     def moves_for(self, grids, s, y, x, last, rng):
@@ -124,6 +126,24 @@ class GridOracle:
         nx = np.clip(x[:, None] + MOVES[None, :, 0], 0, cols - 1)
         best = np.argmax(grids.score[s[:, None], ny, nx], axis=1)  # first maximum: stay wins ties
         return MOVES[best]
+
+
+class GridOptimal:
+    """Privileged and exact: the first move of the best walk over the recorded grid for the moves left
+    (dynamic programming, labelers.plan), so every walk ends at the best score its start can reach."""
+
+    def __init__(self):
+        self._values: tuple[int, int, np.ndarray] | None = None
+
+    def moves_at(self, grids, s, y, x, last, rng, step, steps):
+        if self._values is None or self._values[:2] != (id(grids), steps):
+            self._values = (id(grids), steps, reachable(grids.score, steps))
+        return optimal_moves(self._values[2], s, y, x, steps - step)
+
+
+def optimum(grids: Grids, start: np.ndarray, steps: int) -> np.ndarray:
+    """(W,) the best final score any walk of `steps` moves from each start can reach."""
+    return reachable(grids.score, steps)[steps][start[:, 0], start[:, 1], start[:, 2]]
 
 
 class TablePolicy:
@@ -200,7 +220,9 @@ def walk(grids: Grids, start: np.ndarray, policy, steps: int, seed: int = 0) -> 
         out["score"][:, step], out["detected"][:, step], out["correct"][:, step] = grids.score[s, y, x], grids.detected[s, y, x], grids.correct[s, y, x]
         if step == steps:
             break
-        move = np.asarray(policy.moves_for(grids, s, y, x, last, rng), dtype=np.int64)
+        planned = getattr(policy, "moves_at", None)
+        move = planned(grids, s, y, x, last, rng, step, steps) if planned else policy.moves_for(grids, s, y, x, last, rng)
+        move = np.asarray(move, dtype=np.int64)
         nx, ny = np.clip(x + move[:, 0], 0, cols - 1), np.clip(y + move[:, 1], 0, rows - 1)
         last = np.stack([nx - x, ny - y], 1)  # the move made: a blocked axis counts as no move
         x, y = nx, ny

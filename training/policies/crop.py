@@ -14,6 +14,7 @@ import torch
 
 from training.fit.data import SIZE, decode_crops, load_crops
 from training.net.checkpoint import load_policy_model
+from training.net.model import two_view_input
 from training.policies.moves import Context, axis_moves
 from training.policies.parallax import ParallaxRule
 
@@ -22,7 +23,8 @@ class ModelPolicy:
     """HydraNet on the live crop, at the input size it was trained on. Per axis the largest class
     wins (`axis_moves`, with the label spec's none threshold for soft labels). Face lost: with
     `acts_when_lost` (a model trained on undetected cells too) it decides on the crop at the
-    projected face box; otherwise, or without that crop, it undoes the last move."""
+    projected face box; otherwise, or without that crop, it undoes the last move. A two-view model
+    (`views == 2`) also reads the previous view's crop and the last move (`context.previous`)."""
 
     name = "model"
     acts_when_lost = False
@@ -43,6 +45,7 @@ class ModelPolicy:
 
     def _bind(self, model, input_size, none_threshold, device) -> None:
         self.model, self.input_size, self.none_threshold, self.device = model, input_size, none_threshold, device
+        self.views = getattr(getattr(model, "args", None), "views", 1)
 
     @torch.no_grad()
     def moves(self, images: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
@@ -56,6 +59,10 @@ class ModelPolicy:
         if crops is None:
             return -ctx.last_move[0], -ctx.last_move[1]
         image, _ = decode_crops(*crops, size=self.input_size)
+        if self.views == 2:
+            previous = decode_crops(*ctx.previous, size=self.input_size)[0] if ctx.previous else image
+            image = two_view_input(image[None], previous[None], torch.tensor([ctx.last_move]),
+                                   torch.tensor([ctx.previous is not None]))[0]
         dh, dv = self.moves(image[None])
         return int(dh[0]), int(dv[0])
 

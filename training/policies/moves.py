@@ -42,3 +42,4 @@ class Context:
     rng: np.random.Generator
     look: Callable[[int, int], float]  # true-identity score after a move (0 when the face is lost)
     projected: tuple[bytes, bytes] | None = None  # face lost: the crops at the projected face box, when asked for
+    previous: tuple[bytes, bytes] | None = None  # the previous view's crops (None at the first step or where it lost the face)
