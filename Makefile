@@ -113,6 +113,7 @@ test-fast: setup
 bench: setup assets
 	$(PY) -m benchmarks.labels
 	$(PY) -m benchmarks.train --data $(DATA)
+	$(PY) -m benchmarks.views --data $(DATA)
 	$(PY) -m benchmarks.replay $(if $(wildcard $(DATA)/labels.parquet),--data $(DATA))
 	$(PY) -m benchmarks.window
 	$(PY) -m benchmarks.sweep

@@ -102,8 +102,7 @@ def results_markdown(finals: dict[str, np.ndarray], pooled: dict[str, list[str]]
              "Final score = exp(-d) to the nearest gallery embedding, 0 when the face is lost (unfiltered).", "",
              "| policy | final score (%) | episodes |", "|---|---|---|"]
     lines += [f"| {name} | {100 * v.mean():.2f} ± {100 * v.std():.2f} | {len(v)} |" for name, v in finals.items()]
-    lines += ["", "## Paired differences", ""] + paired_markdown(paired, {"stay": "stay", "parallax": "parallax", "oracle": "oracle"},
-                                                                "episodes")
+    lines += ["", "## Paired differences", ""] + paired_markdown(paired, "episodes")
     for name, members in pooled.items():
         means = np.array([finals[m].mean() for m in members])
         lines += ["", f"## {name}: {len(members)} seeds", "",

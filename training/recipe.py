@@ -54,9 +54,10 @@ class Recipe:
 
 
 RECIPES = {
-    # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (docs/results.md, "A policy on 2 CPU cores")
+    # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (docs/results.md, "A policy on 2 CPU cores");
+    # plan labels, one view: measured side by side against ec and two views (docs/results.md, "Past the oracle")
     "cpu": Recipe(backbone="mobilenet_v3_small", depth=False, input_size=(80, 64), batch_size=64, lr=1e-3,
-                  schedule="cosine", epochs=5, patience=5, select="replay", workers=1),
+                  schedule="cosine", epochs=5, patience=5, select="replay", workers=1, labels="plan"),
     # docs/method.md §4-5, unchanged: EfficientNet-B0 + depth head at 160x128, Adam 5e-5, plateau schedule
     "thesis": Recipe(backbone="efficientnet_b0", depth=True, input_size=(160, 128), batch_size=32, lr=5e-5,
                      schedule="plateau", epochs=100, patience=5, select="loss", workers=2),
@@ -74,7 +75,7 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="data", help="dataset root (default: %(default)s)")
     p.add_argument("--runs", default="runs", help="runs root (default: %(default)s)")
     p.add_argument("--name", default="policy", help="run folder name (default: %(default)s)")
-    p.add_argument("--labels", default=None, help="label column (default: the recipe's, ec)")
+    p.add_argument("--labels", default=None, help="label column (default: the recipe's; cpu: plan, thesis: ec)")
     p.add_argument("--views", type=int, choices=(1, 2), default=None, help="override the recipe's input views")
     p.add_argument("--seed", type=int, default=None, help="training seed (default: 0)")
     p.add_argument("--epochs", type=int, default=None, help="override the recipe's epochs")

@@ -64,8 +64,10 @@ def interval_text(d: dict | None, scale: float = 100.0) -> str:
     return f"{scale * d['mean']:+.2f} [{scale * d['low']:+.2f}, {scale * d['high']:+.2f}]"
 
 
-def paired_markdown(rows: dict[str, dict[str, dict]], labels: dict[str, str], unit: str) -> list[str]:
-    """Markdown lines of a paired table: one row per policy, one column per reference label."""
+def paired_markdown(rows: dict[str, dict[str, dict]], unit: str, labels: dict[str, str] | None = None) -> list[str]:
+    """Markdown lines of a paired table: one row per policy, one column per reference (`labels`: reference ->
+    the policy name shown, default the references' own names)."""
+    labels = labels or {name: name for name in REFERENCES}
     columns = [label for label in labels if any(label in by_ref for by_ref in rows.values())]
     if not columns:
         return []

@@ -50,6 +50,6 @@ def test_rows_compare_each_policy_with_the_references_that_flew():
     rows = paired_rows(finals)
     assert set(rows["model"]) == {"stay", "oracle"} and "stay" not in rows["stay"]  # no parallax flew; nothing against itself
     assert rows["model"]["stay"]["mean"] == pytest.approx(np.mean([0.2, 0.1, 0.05]))
-    text = "\n".join(paired_markdown(rows, {"stay": "stay", "parallax": "parallax", "oracle": "oracle"}, "episodes"))
+    text = "\n".join(paired_markdown(rows, "episodes"))
     assert "parallax" not in text.splitlines()[0] and "| model | +11.67 [" in text
     assert interval_text(None) == "-" and interval_text({"mean": 0.01, "low": -0.002, "high": 0.02}) == "+1.00 [-0.20, +2.00]"

@@ -102,7 +102,7 @@ def write_results(summary: dict, out: Path, title: str) -> list[Path]:
         text += ["Final gain over `stay`: " + ", ".join(f"{n} {100 * g:+.2f} pts" for n, g in gain.items()) + "."]
     if frac:
         text += ["Fraction of the oracle's gain reached: " + ", ".join(f"{n} {f:.2f}" for n, f in frac.items()) + "."]
-    paired = paired_markdown(summary.get("paired", {}), {"stay": "stay", "parallax": "parallax", "oracle": "oracle"}, "episodes")
+    paired = paired_markdown(summary.get("paired", {}), "episodes")
     if paired:
         text += ["", "## Paired differences (all episodes, unfiltered)", ""] + paired
     write_text_atomic(out / "results.md", "\n".join(text) + "\n")

@@ -94,8 +94,7 @@ def results_markdown(summary: dict, meta: dict) -> str:
                              f"{100 * s['regret_optimum']:.2f} | {'-' if oracle is None else f'{100 * oracle:.2f}'} | "
                              f"{100 * s['final_face_lost']:.1f} % | {100 * s['final_rank1']:.1f} % |")
             lines.append("")
-            paired = paired_markdown({name: s.get("paired", {}) for name, s in stats.items()},
-                                     {"stay": "stay", "parallax": "parallax", "oracle": "grid-oracle"}, "scenes")
+            paired = paired_markdown({name: s.get("paired", {}) for name, s in stats.items()}, "scenes", REFERENCES)
             lines += paired + ([""] if paired else [])
     if meta.get("agreement"):
         lines += ["## Agreement with the label columns (labelled val cells whose label moves on that axis)", "",
