@@ -18,6 +18,8 @@ export OMP_WAIT_POLICY ?= PASSIVE
 export PYTHONUNBUFFERED := 1
 
 GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6
+# headless Chromium and its driver: the viewer's browser test (tests/test_viewer_browser.py)
+BROWSER_PACKAGES := chromium chromium-driver
 SETUP_STAMP := $(VENV)/.setup-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
@@ -25,6 +27,7 @@ SCENARIO ?=
 ENGINE ?=
 CHECKPOINT ?= runs/ec-efficientnet_b0-depth/best.pt
 EPISODES ?=
+MEDIA ?=
 STEPS ?=
 LABELS ?= ec
 EPOCHS ?=
@@ -42,12 +45,12 @@ RESEARCH_ONLY ?=
 .PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO=] | replay [DATA= REPLAY_CHECKPOINT=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
+	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
 $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
-	bash scripts/setup_system.sh $(GL_PACKAGES)
+	bash scripts/setup_system.sh $(GL_PACKAGES) $(BROWSER_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
@@ -94,11 +97,11 @@ experiments: setup
 	$(PY) -m training.experiments --data $(DATA) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
 
 eval: setup
-	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS))
+	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS)) $(if $(MEDIA),--media $(MEDIA))
 
 # offline replay on the recorded val grids: baselines, label columns, parallax (+ model with CHECKPOINT=)
 replay: setup
-	$(PY) -m training.replay --data $(DATA) $(if $(STEPS),--steps $(STEPS)) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT))
+	$(PY) -m training.replay --data $(DATA) $(if $(STEPS),--steps $(STEPS)) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT)) $(if $(MEDIA),--media $(MEDIA))
 
 # sweep configs/policy.toml if missing -> labels -> train (CPU recipe) -> replay -> live eval, into $(RUNS)/policy
 policy: setup assets
@@ -122,6 +125,7 @@ bench: setup assets
 	$(PY) -m benchmarks.analytics --data $(DATA)
 	$(PY) -m benchmarks.images --data $(DATA)
 	$(PY) -m benchmarks.humans
+	$(PY) -m benchmarks.media --data $(DATA)
 
 clean:
 	rm -rf $(VENV) .pytest_cache

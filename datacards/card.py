@@ -21,7 +21,8 @@ from core.files import write_text_atomic
 from datacards.figures import card_figures
 from datacards.images import write_image_mirror
 from datacards.sections import assets_section, made_table, schema_section, splits_section, statistics_section
-from schemas.info import CARD_FILE, FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, SCORES_DIR, DatasetVersion
+from datacards.viewer import SCENES_PER_SPLIT, write_viewer
+from schemas.info import CARD_FILE, FIGURES_DIR, IMAGES_DIR, LABELS_FILE, SCENES_FILE, SCORES_DIR, VIEWER_DIR, DatasetVersion
 from schemas.tables import IMAGES, SCORES
 
 TEMPLATE = Path(__file__).resolve().parent / "template.md"
@@ -152,6 +153,9 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
         "splits": splits_section(info),
         "schema": schema_section(version),
         "statistics": statistics_section(version),
+        "viewer": (f"Open [{VIEWER_DIR}/index.html]({VIEWER_DIR}/index.html) in a browser (from the file system, no server): "
+                   "a page per scene with its score grid, label moves and the crops of every cell."
+                   if version.file(f"{VIEWER_DIR}/index.html").is_file() else "(no viewer: `make card` writes one)"),
         "figures": "\n\n".join(f"![{p.stem}]({FIGURES_DIR}/{p.name})" for p in figures) or "(no figures)",
         "humans_limitations": humans_limitations(info, ", ".join("/".join(str(h) for h in g) for g in groups) or "(none found)"),
         "licence_limitation": licence_limitation(info),
@@ -170,11 +174,14 @@ def no_train_warning(info) -> str:
             "and labels, but `activeface-train` refuses it. Sweep with train scenes to train a policy.")
 
 
-def write_card(version: DatasetVersion, figures: bool = True, images: bool = True) -> Path:
-    """Write README.md (and, unless disabled, figures and the images/ Parquet mirror of the shards)."""
+def write_card(version: DatasetVersion, figures: bool = True, images: bool = True, viewer_scenes: int = SCENES_PER_SPLIT) -> Path:
+    """Write README.md (and, unless disabled, figures, the images/ Parquet mirror of the shards and the
+    viewer's pages for `viewer_scenes` scenes per split; 0: no viewer)."""
     if images:
         write_image_mirror(version)
     paths = card_figures(version) if figures else sorted(version.file(FIGURES_DIR).glob("*.png"))
+    if viewer_scenes:
+        write_viewer(version, viewer_scenes)
     text = render_card(version, paths)
     path = version.file(CARD_FILE)
     write_text_atomic(path, text)

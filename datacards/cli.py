@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from core.cli import ArgumentParser, run
+from core.errors import ArgumentError
 from core.files import check_writable
 from schemas.info import IMAGES_DIR, check_output, open_version
 from schemas.tables import check_version_tables
@@ -26,6 +27,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     card.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     card.add_argument("--no-figures", action="store_true", help="keep existing figures, do not redraw")
     card.add_argument("--check", action="store_true", help="only check the existing card against the rules")
+    card.add_argument("--viewer-scenes", type=int, default=24, metavar="N",
+                      help="scenes per split that get a page in the viewer (viewer/index.html); 0: no viewer (default: %(default)s)")
     verify = commands.add_parser("verify", help="recompute hashes and cross-check tables, shards and labels")
     verify.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
     versions = commands.add_parser("versions", help="list the versions under a root")
@@ -48,11 +51,13 @@ def execute(args: argparse.Namespace) -> int:
         from datacards.card import write_card
         from datacards.rules import check_card
 
+        if not 0 <= args.viewer_scenes <= 100_000:
+            raise ArgumentError(f"--viewer-scenes {args.viewer_scenes} is out of range; must be between 0 and 100000")
         version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",))
         check_version_tables(version)  # nothing is written into a version with a bad table
         if not args.check:
             check_writable(version.path, "--data")
-            path = write_card(version, figures=not args.no_figures)
+            path = write_card(version, figures=not args.no_figures, viewer_scenes=args.viewer_scenes)
             print(f"wrote {path}")
             version = open_version(version.path)
         problems = check_card(version)

@@ -35,6 +35,7 @@ from schemas.info import (
     SCENES_FILE,
     SCORES_DIR,
     SHARDS_DIR,
+    VIEWER_DIR,
     DatasetError,
     DatasetVersion,
     open_version,
@@ -129,7 +130,8 @@ def _check_files(version: DatasetVersion, entries: dict, report: VerifyReport) -
     owned = {INFO_FILE, CARD_FILE, STAMP_FILE}  # written by the sweep, `make card` and verify itself, beside the listed files
     for path in sorted(p for p in version.path.rglob("*") if p.is_file() or p.is_symlink()):
         rel = str(path.relative_to(version.path))
-        if rel in entries or rel in owned or (rel.startswith(f"{FIGURES_DIR}/") and path.suffix == ".png"):
+        if rel in entries or rel in owned or (rel.startswith(f"{FIGURES_DIR}/") and path.suffix == ".png") \
+                or (rel.startswith(f"{VIEWER_DIR}/") and path.suffix in (".html", ".png")):
             continue
         report.problems.append(f"{rel}: not listed in {INFO_FILE} files (added or left over after the sweep)")
 

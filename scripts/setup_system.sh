@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Install the Debian packages that headless MuJoCo rendering needs (EGL/Mesa, OSMesa).
+# Install the Debian packages the project needs: headless MuJoCo rendering (EGL/Mesa, OSMesa), headless Chromium for the viewer test.
 # Usage: scripts/setup_system.sh pkg [pkg ...]   — installs only what is missing.
 set -euo pipefail
 missing=()

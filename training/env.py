@@ -5,6 +5,8 @@
     obs, info = env.reset(seed=0)           # obs: {"face": (H, W, 3) uint8, "depth": (H, W) uint16 mm, "detected": 0/1}
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     frame = env.render()                    # the drone camera's RGB frame (render_mode="rgb_array")
+    env = gym.make(..., render_mode="rgb_array", annotate=True)   # frames with step, last move, score, detected drawn
+    core.video.write_mp4(frames, "episode.mp4", fps=2)             # an episode's frames as an MP4 every browser plays
 
 **Scenes:**
 - Each episode stages a scene of the version's held-out (val) humans and objects from a seed drawn with `np_random`.
@@ -55,7 +57,7 @@ class ActiveFaceEnv(gym.Env):
 
     def __init__(self, data: str, steps: int = 10, scenario: str | None = None, actions: str = "discrete", reward: str = "delta",
                  start: str = "center", max_redraws: int = 20, step_size: float | None = None, render_mode: str | None = None,
-                 views: int = 1):
+                 views: int = 1, annotate: bool = False):
         for name, value, allowed in (("actions", actions, ACTIONS), ("reward", reward, REWARDS), ("start", start, STARTS),
                                      ("render_mode", render_mode, (None, *self.metadata["render_modes"]))):
             if value not in allowed:
@@ -84,7 +86,8 @@ class ActiveFaceEnv(gym.Env):
         if views == 2:
             view_space |= {f"previous_{k}": v for k, v in view_space.items()} | {"last_move": spaces.Box(-1, 1, (2,), np.int8)}
         self.observation_space = spaces.Dict(view_space)
-        self.views = views
+        self.views, self.annotate = views, bool(annotate)
+        self._last_move: tuple[int, int] | None = None
         self.action_space = spaces.Discrete(len(MOVES)) if actions == "discrete" else spaces.MultiDiscrete([3, 3])
         self._view = self._staged = None
         self._position = (0, 0)
@@ -102,7 +105,7 @@ class ActiveFaceEnv(gym.Env):
             if self._view(0, 0).detected:
                 break
         self._position, self._step, self._redraws = (0, 0), 0, attempt
-        self._previous = None
+        self._previous, self._last_move = None, None
         row = self._view(0, 0)
         return self._observation(row), self._info(row)
 
@@ -120,6 +123,7 @@ class ActiveFaceEnv(gym.Env):
         before = self._previous[0].true_score
         self._position = (self._position[0] + dh, self._position[1] + dv)
         self._step += 1
+        self._last_move = (dh, dv)
         row = self._view(*self._position)
         reward = row.true_score - before if self.reward_kind == "delta" else row.true_score
         return self._observation(row), float(reward), False, self._step >= self.steps, self._info(row)
@@ -127,7 +131,13 @@ class ActiveFaceEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self._staged is None:
             return None
-        return self.worker.camera_frame(self._staged, self._view(*self._position))
+        row = self._view(*self._position)
+        frame = self.worker.camera_frame(self._staged, row)
+        if not self.annotate:
+            return frame
+        from training.media.frames import StepNote, annotate_frame
+
+        return annotate_frame(frame, StepNote("env", self._step, self._last_move, row.true_score, row.detected, "last move"))
 
     def close(self):
         self.worker.close()

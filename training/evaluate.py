@@ -4,10 +4,11 @@
     python training/evaluate.py --checkpoint … --scenario urban --start random --policies model,stay,oracle
     python training/evaluate.py --data data/default/latest --policies stay,random,oracle --episodes 20
     python training/evaluate.py --checkpoint runs/policy/best.pt --data data/policy_thesis/latest --transfer
+    python training/evaluate.py --checkpoint … --episodes 100 --media 4      # videos of the first 4 episodes
 
 Episodes use the dataset's validation humans and objects only (never seen in training),
 with fresh placements; every policy flies the same episodes from the same start.
-Writes <out>/episodes.parquet, summary.json, results.md and curves.png.
+Writes <out>/episodes.parquet, summary.json, results.md and curves.png; with --media N, <out>/media/.
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=2, help="episode worker processes (default: %(default)s)")
     p.add_argument("--engine", choices=list(ENGINES), default="local",
                    help="local process pool, or Ray actors (local instance, or RAY_ADDRESS) (default: %(default)s)")
+    p.add_argument("--media", type=int, default=0, metavar="N",
+                   help="also write, for the first N episodes, every policy's camera video (MP4), crop filmstrip and a "
+                        "side-by-side figure, and media/index.html to look at them (default: %(default)s, none)")
     p.add_argument("--out", default=None, help="output folder (default: runs/eval/<scenario>-<run>)")
     p.add_argument("--no-progress", action="store_true")
     return p

@@ -253,9 +253,19 @@ def build_policies(names: list[str], version: DatasetVersion, grids: Grids, chec
     return policies
 
 
+@dataclass(frozen=True)
+class MediaRequest:
+    """Replay's media (training/media/replay.py): `count` val scenes, label arrows of `column`, into `folder`."""
+
+    count: int
+    column: str | None
+    folder: Path
+
+
 def replay(version: DatasetVersion, names: list[str], steps: int = 10, checkpoint: str | None = None, split: str = "val",
-           seed: int = 0, workers: int = 0, progress: bool = True) -> tuple[dict, pa.Table, dict]:
-    """(summary, replay table, meta) of every policy from every start set."""
+           seed: int = 0, workers: int = 0, progress: bool = True, media: MediaRequest | None = None) -> tuple[dict, pa.Table, dict]:
+    """(summary, replay table, meta) of every policy from every start set; with `media`, the walks of a few
+    scenes drawn too (meta["media"] lists them)."""
     grids = load_grids(version, split)
     policies = build_policies(names, version, grids, checkpoint, workers, progress)
     start_cells = {which: starts(grids, which) for which in START_SETS}
@@ -269,6 +279,11 @@ def replay(version: DatasetVersion, names: list[str], steps: int = 10, checkpoin
     columns = {c: label_moves(version, grids, c) for c in version.info.labels}
     meta["agreement"] = {name: {c: agreement(p, grids, moves) for c, moves in columns.items()}
                          for name, p in policies.items() if name in ("parallax", "model") and isinstance(p, TablePolicy)}
+    if media and media.count:
+        from training.media.replay import write_replay_media
+
+        drawn = write_replay_media(version, grids, results["center"], start_cells["center"], media.count, media.column, media.folder)
+        meta["media"] = {"labels": media.column, "scenes": [scene for scene, _ in drawn], "index": "media/index.html"}
     return summarise(results, start_detected, optima, scenes, seed), replay_table(results, grids, start_cells), meta
 
 
@@ -282,6 +297,12 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--split", default="val", help="scenes to replay (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random policy (default: %(default)s)")
     p.add_argument("--workers", type=int, default=1, help="processes decoding the recorded crops (default: %(default)s)")
+    p.add_argument("--media", type=int, default=0, metavar="N",
+                   help="also draw, for the first N scenes, every policy's walk from a centre start on the score landscape "
+                        "(with the optimum's path and label arrows), and the recorded crops along it as video and filmstrip "
+                        "(default: %(default)s, none)")
+    p.add_argument("--media-labels", default=None, metavar="COLUMN",
+                   help="label column whose moves the landscape shows (default: the checkpoint's, else plan, else the first)")
     p.add_argument("--out", default=None, help="output folder (default: runs/replay/<checkpoint run or baselines>)")
     p.add_argument("--no-progress", action="store_true")
     return p
@@ -290,16 +311,18 @@ def get_args_parser() -> argparse.ArgumentParser:
 def execute(args: argparse.Namespace) -> int:
     if not 1 <= args.steps <= 1000 or not 0 <= args.workers <= 64 or args.seed < 0:
         raise ReplayError("--steps must be between 1 and 1000, --workers between 0 and 64 and --seed >= 0")
+    if not 0 <= args.media <= 1000:
+        raise ReplayError(f"--media {args.media} is out of range; must be between 0 and 1000 scenes")
     if args.split not in SPLITS:
         raise ReplayError(f"--split {args.split!r}: choose one of {list(SPLITS)}")
     out = Path(args.out or f"runs/replay/{Path(args.checkpoint).parent.name if args.checkpoint else 'baselines'}")
     check_output(out, "--out")
-    data = args.data
+    data, trained_column = args.data, None
     if args.checkpoint:
         from training.net.checkpoint import load_checkpoint
 
         state = load_checkpoint(args.checkpoint)  # refuses unsafe and foreign files before anything runs
-        data = data or state["config"].get("data")
+        data, trained_column = data or state["config"].get("data"), state["label_column"]
     if data is None:
         raise ReplayError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
     version = open_version(data)
@@ -307,17 +330,35 @@ def execute(args: argparse.Namespace) -> int:
     names = [n.strip() for n in names if n.strip()]
     if not names:
         raise ReplayError(f"--policies {args.policies!r} names no policy; e.g. --policies stay,grid-oracle,parallax")
+    media = MediaRequest(args.media, media_column(version, args.media_labels, trained_column), out / "media") if args.media else None
     start = time.perf_counter()
     summary, table, meta = replay(version, names, args.steps, args.checkpoint, args.split, args.seed, args.workers,
-                                  not args.no_progress)
+                                  not args.no_progress, media)
     meta["seconds"] = round(time.perf_counter() - start, 2)
     out.mkdir(parents=True, exist_ok=True)
     write_table(table, out / "replay.parquet", REPLAY)
     write_text_atomic(out / "summary.json", json_text({**meta, "results": summary}))
     write_text_atomic(out / "results.md", results_markdown(summary, meta))
+    if "media" in meta:
+        from training.media.episodes import scene_folder
+        from training.media.site import write_replay_site
+
+        write_replay_site(out, meta, [(s, scene_folder(s)) for s in meta["media"]["scenes"]], list(summary["center"]["all"]))
     print((out / "results.md").read_text())
     print(f"wrote {out} in {meta['seconds']} s")
     return 0
+
+
+def media_column(version: DatasetVersion, wanted: str | None, trained: str | None) -> str | None:
+    """The label column the landscape draws: `wanted` (checked), else the checkpoint's, else plan, else the first."""
+    columns = list(version.info.labels)
+    if wanted is not None and wanted not in columns:
+        raise ReplayError(f"--media-labels {wanted!r}: {version.path} has no such label column (it has {columns or 'none'}); "
+                          f"make it with `make labels METHOD={wanted} DATA={version.path}`")
+    for column in (wanted, trained, "plan"):
+        if column in columns:
+            return column
+    return columns[0] if columns else None
 
 
 def main(argv: list[str] | None = None) -> int:

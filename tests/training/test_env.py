@@ -40,6 +40,25 @@ def test_the_environment_passes_gymnasium_s_checker_and_renders_the_camera_frame
     assert frame.dtype == np.uint8 and frame.shape == (480, 640, 3) and frame.std() > 0
 
 
+def test_annotated_frames_carry_their_banners_and_make_a_video(env, tmp_path):
+    import av
+
+    from core.video import write_mp4
+
+    env.reset(seed=0)
+    env.step(2)  # MOVES[2] = (1, 0): right
+    raw = env.render()
+    env.unwrapped.annotate = True
+    try:
+        drawn = env.render()
+    finally:
+        env.unwrapped.annotate = False
+    band = raw.shape[0] // 14
+    assert np.array_equal(drawn[band:-band], raw[band:-band]) and not np.array_equal(drawn[-band:], raw[-band:])
+    with av.open(str(write_mp4([raw, drawn], tmp_path / "e.mp4"))) as container:
+        assert sum(1 for _ in container.decode(video=0)) == 2
+
+
 def test_reset_with_a_seed_is_deterministic_across_instances(env, data):
     other = ActiveFaceEnv(data, steps=3)
     try:

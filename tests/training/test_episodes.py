@@ -11,7 +11,7 @@ from training.policies.registry import Stay
 def worker(start: str, max_redraws: int, detected_from_attempt: int | None) -> tuple[EpisodeWorker, list[int]]:
     """An EpisodeWorker whose scenes show a face only from the given redraw on (None: never)."""
     w = EpisodeWorker.__new__(EpisodeWorker)
-    w.setup = SimpleNamespace(start=start, max_redraws=max_redraws, policies=("stay",), steps=2)
+    w.setup = SimpleNamespace(start=start, max_redraws=max_redraws, policies=("stay",), steps=2, media_episodes=0, media_dir=None)
     w.policies = {"stay": Stay()}
     w.stager = SimpleNamespace(scenario=SimpleNamespace(name="indoor"))
     staged_seeds: list[int] = []

@@ -94,6 +94,18 @@ def test_bad_requests(checkpoint, capsys, tmp_path):
     assert "unknown policies ['teleport']" in capsys.readouterr().err
     assert evaluate.main(["--policies", "model", "--out", str(tmp_path)]) == 2
     assert "needs --checkpoint" in capsys.readouterr().err
+    assert evaluate.main(["--checkpoint", str(checkpoint), "--episodes", "3", "--media", "4", "--out", str(tmp_path / "m")]) == 2
+    assert "--media 4 is out of range" in capsys.readouterr().err and not (tmp_path / "m").exists()
+
+
+def test_media_change_no_episode_and_show_every_policy(checkpoint, indoor, tmp_path):
+    assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "1", "--media", "1", "--out", str(tmp_path)]) == 0
+    assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))
+    episode = tmp_path / "media" / "episode-0000"
+    for name in ("model", "stay", "random", "oracle", "parallax"):
+        assert (episode / f"{name}.mp4").stat().st_size > 0 and (episode / f"{name}-filmstrip.png").is_file()
+    assert (episode / "side-by-side.png").is_file() and not (tmp_path / "media" / "episode-0001").exists()
+    assert not (indoor / "media").exists()
 
 
 def test_ray_engine_gives_the_local_engine_s_episodes(checkpoint, indoor, tmp_path):

@@ -150,6 +150,21 @@ def test_replay_cli_bad_requests(tmp_path, capsys):
     assert "no dataset version" in capsys.readouterr().err
     assert replay.main(["--data", str(tmp_path), "--steps", "0"]) == 2
     assert "--steps" in capsys.readouterr().err
+    assert replay.main(["--data", str(tmp_path), "--media", "-1"]) == 2
+    assert "--media -1 is out of range" in capsys.readouterr().err
+
+
+def test_replay_media_draw_the_walks_of_a_scene_with_the_labels_asked_for(smoke_labelled, tmp_path, capsys):
+    import json
+
+    assert replay.main(["--data", str(smoke_labelled), "--out", str(tmp_path / "r"), "--media", "1", "--media-labels", "ec",
+                        "--steps", "3", "--no-progress"]) == 0
+    meta = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert meta["media"]["labels"] == "ec" and len(meta["media"]["scenes"]) == 1  # the smoke version has 1 val scene
+    scene = tmp_path / "r" / "media" / f"scene-{meta['media']['scenes'][0]:04d}"
+    assert (scene / "walks.png").is_file() and (scene / "grid-optimal.mp4").is_file() and (scene / "labels_ec-filmstrip.png").is_file()
+    assert replay.main(["--data", str(smoke_labelled), "--out", str(tmp_path / "bad"), "--media", "1", "--media-labels", "nosuch"]) == 2
+    assert "--media-labels 'nosuch'" in capsys.readouterr().err and not (tmp_path / "bad").exists()
 
 
 def test_agreement_counts_only_axes_where_the_label_moves():

@@ -11,11 +11,14 @@ episode on the integer lattice of moves, so the oracle's look-ahead costs little
 Starts `center` and `random` redraw the placement (a new scene seed drawn from the
 episode's) until the start view shows a detected face, at most `max_redraws` times;
 the redraws are counted in the table. Start `any` is the centre without redraws.
+With `media_episodes`, the first episodes also write each policy's camera video, crop filmstrip
+and a side-by-side figure (training/media); the others render nothing more.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +31,7 @@ from pipelines.face.observe import Observer
 from pipelines.sim.grid import camera_pose
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager
+from training.media.episodes import EpisodeMedia, episode_folder
 from training.policies.moves import Context
 from training.policies.registry import make_policy
 
@@ -46,6 +50,8 @@ class EpisodeSetup:
     none_threshold: float
     max_redraws: int = 20
     projected_crops: bool = False  # undetected views also get crops where the face projects (row['projected'])
+    media_episodes: int = 0  # the first this many episodes also write media (training/media) ...
+    media_dir: str | None = None  # ... into this folder
 
 
 @dataclass(frozen=True)
@@ -147,6 +153,7 @@ class EpisodeWorker:
             if view(0, 0).detected:
                 break
         rows = []
+        media = EpisodeMedia(Path(setup.media_dir), episode_folder(plan.episode), f"episode {plan.episode}") if plan.episode < setup.media_episodes else None
         for index, name in enumerate(setup.policies):
             policy = self.policies[name]
             policy_rng = np.random.default_rng([plan.seed, 5, index])
@@ -159,13 +166,19 @@ class EpisodeWorker:
                              "human_id": staged.human.human_id, "scenario": self.stager.scenario.name,
                              "face_lost": not current.detected, **current.table_row()})
                 if step == setup.steps:
+                    if media:
+                        media.add(name, step, (ih, iv), current, None)
                     break
                 ctx = Context(current.crops, last, policy_rng,
                               look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
                               previous=previous)
                 previous = current.crops
                 last = policy.decide(ctx)
+                if media:
+                    media.add(name, step, (ih, iv), current, tuple(int(m) for m in last))
                 ih, iv = ih + last[0], iv + last[1]
+        if media:
+            media.write(lambda cell: self.camera_frame(staged, view(*cell)))
         return rows
 
     def camera_frame(self, staged, view: LiveView) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 from pathlib import Path
 
 from tqdm import tqdm
@@ -21,6 +22,7 @@ from schemas.info import check_output, open_version
 from schemas.tables import EPISODES, write_table
 from training.live.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
 from training.live.report import summarise, write_results
+from training.media.site import write_eval_site
 from training.net.checkpoint import load_checkpoint, load_policy_model
 from training.policies.moves import none_threshold_of
 from training.policies.registry import POLICIES, is_policy_name, make_policy
@@ -42,6 +44,8 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
         raise ArgumentError(f"--step-size {args.step_size} must be a finite number of metres in (0, 1]")
     if args.out is not None:
         check_output(args.out, "--out")
+    if not 0 <= args.media <= min(args.episodes, 1000):
+        raise ArgumentError(f"--media {args.media} is out of range; must be between 0 and --episodes ({args.episodes}), at most 1000")
     if not 0 <= args.redraws <= 1000:
         raise ArgumentError(f"--redraws {args.redraws} is out of range; must be between 0 and 1000")
     if "model" in policies and not args.checkpoint:
@@ -97,6 +101,8 @@ def evaluate(args: argparse.Namespace) -> int:
     if args.out is None:  # a given --out was checked before any work (build_setup)
         check_output(out, "--out")
     out.mkdir(parents=True, exist_ok=True)
+    if args.media:
+        setup = replace(setup, media_episodes=args.media, media_dir=str(out / "media"))
     plans = [EpisodePlan(i, episode_seed(args.seed, i)) for i in range(args.episodes)]
     rows: list[dict] = []
     with tqdm(total=len(plans), unit="episode", desc=f"eval {scenario}", disable=args.no_progress) as bar:
@@ -112,6 +118,9 @@ def evaluate(args: argparse.Namespace) -> int:
     write_table(table, out / "episodes.parquet", EPISODES)
     summary = {**meta, "scenario": scenario, "start": args.start, "max_redraws": setup.max_redraws if args.start != "any" else 0,
                "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table, args.seed)}
+    if args.media:
+        summary["media"] = {"episodes": args.media, "index": "media/index.html"}
+        write_eval_site(out, summary)
     write_text_atomic(out / "summary.json", json_text(summary))
     write_results(summary, out, f"closed loop, scenario {scenario}, start {args.start}, {meta['dataset']}")
     print((out / "results.md").read_text())

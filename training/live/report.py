@@ -102,6 +102,11 @@ def write_results(summary: dict, out: Path, title: str) -> list[Path]:
         text += ["Final gain over `stay`: " + ", ".join(f"{n} {100 * g:+.2f} pts" for n, g in gain.items()) + "."]
     if frac:
         text += ["Fraction of the oracle's gain reached: " + ", ".join(f"{n} {f:.2f}" for n, f in frac.items()) + "."]
+    if "media" in summary:
+        media = summary["media"]
+        text += ["", "## Media", "", f"The first {media['episodes']} episodes, every policy: [media/index.html]({media['index']}) "
+                 "(camera videos, crop filmstrips). Side by side: " + ", ".join(
+                     f"[episode {e}](media/episode-{e:04d}/side-by-side.png)" for e in range(media["episodes"])) + "."]
     paired = paired_markdown(summary.get("paired", {}), "episodes")
     if paired:
         text += ["", "## Paired differences (all episodes, unfiltered)", ""] + paired

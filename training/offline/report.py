@@ -104,6 +104,11 @@ def results_markdown(summary: dict, meta: dict) -> str:
             cells = [" / ".join("-" if a[axis] is None else f"{a[axis]:.3f}" for axis in ("h", "v")) for a in by_column.values()]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
+    if "media" in meta:
+        media = meta["media"]
+        lines += ["## Media", "", f"Walks on the score landscape and the recorded crops along them, scenes "
+                  f"{', '.join(str(s) for s in media['scenes'])}: [media/index.html]({media['index']}). Landscapes: "
+                  + ", ".join(f"[scene {s}](media/scene-{s:04d}/walks.png)" for s in media["scenes"]) + ".", ""]
     return "\n".join(lines) + "\n"
 
 

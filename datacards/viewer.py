@@ -1,0 +1,150 @@
+"""A version's viewer: static HTML pages written next to the data (`<version>/viewer/`), opened from the
+file system with no server: an index of the version and its scenes, and a page per scene with its
+score grid, the moves of every label column, and the face and depth crops of every cell.
+
+    from datacards.viewer import write_viewer
+    index = write_viewer(open_version("data/default/latest"), scenes_per_split=24)   # viewer/index.html
+
+`make card` writes it; the card links it. At most `scenes_per_split` scenes per split get a page
+(the first in scene order), so a 750-scene version stays quick to build.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from core.figures import pyplot, save_figure
+from core.files import write_bytes_atomic
+from core.html import Markup, figure, link, table, write_page
+from schemas.info import CARD_FILE, FIGURES_DIR, SCENES_FILE, VIEWER_DIR, DatasetVersion
+from schemas.samples import DEPTH, FACE, decode_depth, decode_face, parse_key, read_samples
+from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_vectors, read_table
+
+TILE = 48  # pixels per cell in the crop mosaics
+SCENES_PER_SPLIT = 24
+
+
+def scene_page(scene_id: int) -> str:
+    return f"scene-{scene_id:06d}.html"
+
+
+def _png(image_rgb: np.ndarray, path: Path) -> None:
+    ok, data = cv2.imencode(".png", cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ValueError(f"{path}: could not encode the mosaic")
+    write_bytes_atomic(path, data.tobytes())
+
+
+def mosaics(samples: dict[tuple[int, int], tuple[bytes, bytes]], rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """(face mosaic, depth mosaic) RGB, one tile per grid cell, row 0 at the bottom (+v = up); grey: no face."""
+    face = np.full((rows * TILE, cols * TILE, 3), 128, np.uint8)
+    depth = np.full_like(face, 128)
+    for (gy, gx), (jpg, png) in samples.items():
+        top, left = (rows - 1 - gy) * TILE, gx * TILE
+        face[top:top + TILE, left:left + TILE] = cv2.resize(decode_face(jpg), (TILE, TILE), interpolation=cv2.INTER_AREA)
+        mm = cv2.resize(decode_depth(png).astype(np.float32), (TILE, TILE), interpolation=cv2.INTER_NEAREST)
+        disparity = np.where(mm > 0, 1.0 / np.maximum(mm, 1.0), 0.0)  # 1/depth: near bright, the far background dark
+        top_disparity = float(disparity.max()) or 1.0
+        coloured = cv2.applyColorMap((255 * disparity / top_disparity).astype(np.uint8), cv2.COLORMAP_INFERNO)
+        coloured[mm <= 0] = 0
+        depth[top:top + TILE, left:left + TILE] = cv2.cvtColor(coloured, cv2.COLOR_BGR2RGB)
+    return face, depth
+
+
+def grid_figure(scores: pa.Table, labels: pa.Table | None, rows: int, cols: int, title: str, path: Path) -> Path:
+    """The scene's true-score grid (crosses: no face), and one panel per label column with its moves."""
+    plt = pyplot()
+    gx, gy = scores.column("gx").to_numpy(), scores.column("gy").to_numpy()
+    detected = scores.column("detected").to_numpy(zero_copy_only=False).astype(bool)
+    grid = np.full((rows, cols), np.nan)
+    grid[gy[detected], gx[detected]] = 100 * np.nan_to_num(scores.column("true_score").to_numpy(zero_copy_only=False))[detected]
+    methods = [n for n in labels.column_names if n not in LABEL_KEYS] if labels is not None else []
+    fig, axes = plt.subplots(1, 1 + len(methods), figsize=(3.4 * (1 + len(methods)) + 1, 3.6), squeeze=False, layout="constrained")
+    for i, ax in enumerate(axes[0]):
+        image = ax.imshow(grid, origin="lower", cmap="viridis", interpolation="nearest")
+        ax.scatter(gx[~detected], gy[~detected], marker="x", s=10, color="0.55", linewidths=0.7)
+        ax.set_xlabel("column (+ = right)")
+        ax.set_ylabel("row (+ = up)")
+        if i == 0:
+            ax.set_title(f"{title}: true-identity score", fontsize=8)
+            continue
+        name = methods[i - 1]
+        h, valid = label_vectors(labels.column(name), "h")
+        v, _ = label_vectors(labels.column(name), "v")
+        dx, dy = h[:, 2] - h[:, 0], v[:, 2] - v[:, 0]
+        lx, ly = labels.column("gx").to_numpy(), labels.column("gy").to_numpy()
+        ax.quiver(lx[valid], ly[valid], dx[valid], dy[valid], color="white", angles="xy", scale_units="xy", scale=1.4, width=0.006)
+        ax.set_title(f"labels: {name}", fontsize=8)
+    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="score (%)")
+    return save_figure(fig, path, dpi=90)
+
+
+def _scene_rows(scenes: pa.Table, per_split: int) -> list[dict]:
+    picked = []
+    for split in sorted(set(scenes.column("split").to_pylist())):
+        mine = scenes.filter(pc.equal(scenes.column("split"), split)).sort_by("scene_id")
+        picked += mine.slice(0, per_split).to_pylist()
+    return picked
+
+
+def write_viewer(version: DatasetVersion, scenes_per_split: int = SCENES_PER_SPLIT) -> Path:
+    """Write viewer/ (replacing an earlier one) and return its index.html."""
+    from labelers.store import read_labels
+
+    info = version.info
+    folder = version.file(VIEWER_DIR)
+    scratch = folder.with_name(f".{VIEWER_DIR}.tmp")
+    shutil.rmtree(scratch, ignore_errors=True)
+    scenes = read_table(version.file(SCENES_FILE), SCENES)
+    scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files()])
+    labels, _ = read_labels(version)
+    chosen = _scene_rows(scenes, scenes_per_split)
+    wanted = {r["scene_id"] for r in chosen}
+    crops: dict[int, dict[tuple[int, int], tuple[bytes, bytes]]] = {s: {} for s in wanted}
+    for split in sorted({r["split"] for r in chosen}):
+        for shard in version.shard_files(split):
+            for sample in read_samples(shard):
+                scene_id, gy, gx = parse_key(sample["__key__"])
+                if scene_id in wanted:
+                    crops[scene_id][(gy, gx)] = (sample[FACE], sample[DEPTH])
+    rows, cols = info.grid["rows"], info.grid["cols"]
+    index_rows = []
+    for row in chosen:
+        scene_id = row["scene_id"]
+        mine = scores.filter(pc.equal(scores.column("scene_id"), scene_id))
+        mine_labels = labels.filter(pc.equal(labels.column("scene_id"), scene_id)) if labels is not None else None
+        stem = f"scene-{scene_id:06d}"
+        grid_figure(mine, mine_labels, rows, cols, f"scene {scene_id}", scratch / f"{stem}-grid.png")
+        face, depth = mosaics(crops[scene_id], rows, cols)
+        _png(face, scratch / f"{stem}-faces.png")
+        _png(depth, scratch / f"{stem}-depth.png")
+        detected = mine.column("detected").to_numpy(zero_copy_only=False).astype(bool)
+        true = np.nan_to_num(mine.column("true_score").to_numpy(zero_copy_only=False))
+        objects = ", ".join(o["object_id"] for o in row["occluders"]) or "(none)"
+        facts = [["split", row["split"]], ["scenario", row["scenario"]], ["human", row["human_id"]], ["occluders", objects],
+                 ["occlusion at the centre", f"{row['center_occlusion']:.2f} (drawn {row['target_occlusion']:.2f})"],
+                 ["cells with a face", f"{int(detected.sum())} of {len(detected)}"], ["seed", row["seed"]]]
+        body = [table(["", ""], facts), "<h2>Score grid and labels</h2>", figure(f"{stem}-grid.png", "true-identity score per cell; arrows: each label column's move"),
+                "<h2>Crops per cell</h2>", figure(f"{stem}-faces.png", "face crop of every cell (grey: no face detected)"),
+                figure(f"{stem}-depth.png", "depth crop of every cell as 1/depth, scaled per crop (bright: near)")]
+        write_page(scratch / scene_page(scene_id), f"{info.name} {info.version}: scene {scene_id}", "\n".join(body), up="index.html")
+        best = f"{100 * true[detected].max():.1f}" if detected.any() else "-"
+        index_rows.append([Markup(link(scene_page(scene_id), f"scene {scene_id}")), row["split"], row["human_id"], objects,
+                           f"{row['center_occlusion']:.2f}", int(detected.sum()), best])
+    figures = sorted(version.file(FIGURES_DIR).glob("*.png"))
+    body = [f"<p>{info.counts['scenes']} scenes, {info.counts['cells']:,} cells, {info.counts['detected']:,} with a face. "
+            f"The {link('../' + CARD_FILE, 'dataset card')} has the provenance, licences and statistics.</p>",
+            f"<h2>Scenes (the first {scenes_per_split} of each split)</h2>",
+            table(["scene", "split", "human", "occluders", "centre occlusion", "cells with a face", "best score (%)"], index_rows)]
+    if figures:
+        body += ["<h2>Card figures</h2>"] + [figure(f"../{FIGURES_DIR}/{p.name}", p.stem) for p in figures]
+    write_page(scratch / "index.html", f"{info.name} {info.version}", "\n".join(body))
+    shutil.rmtree(folder, ignore_errors=True)
+    scratch.rename(folder)
+    return folder / "index.html"

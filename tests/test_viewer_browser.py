@@ -1,0 +1,68 @@
+"""The viewer and the media pages, opened in headless Chromium: nothing broken, nothing blank."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from tests.browser import Browser, local_links
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def built(smoke_labelled, tmp_path_factory):
+    """(viewer index, eval media index, replay media index) for the labelled smoke version and a short eval."""
+    from datacards.card import write_card
+    from schemas.info import open_version
+    from training.evaluate import main as evaluate
+    from training.replay import main as replay
+
+    root = tmp_path_factory.mktemp("viewer")
+    version = root / smoke_labelled.name
+    shutil.copytree(smoke_labelled, version)
+    write_card(open_version(version))
+    assert evaluate(["--data", str(version), "--policies", "stay,oracle,parallax", "--episodes", "2", "--steps", "3",
+                     "--media", "1", "--workers", "1", "--out", str(root / "eval"), "--no-progress"]) == 0
+    assert replay(["--data", str(version), "--media", "1", "--out", str(root / "replay"), "--no-progress"]) == 0
+    return version / "viewer" / "index.html", root / "eval" / "media" / "index.html", root / "replay" / "media" / "index.html"
+
+
+def test_every_page_loads_whole_in_chromium(built):
+    viewer, eval_media, replay_media = built
+    pages = sorted(viewer.parent.glob("*.html")) + [eval_media, replay_media]
+    assert len(pages) == 3 + 1 + 2  # smoke: 3 scenes + index, and the two media pages
+    with Browser() as browser:
+        reports = [browser.check(page) for page in pages]
+    for report in reports:
+        assert report.problems == [], report
+        assert local_links(report.page) == [], report.page
+    by_page = {r.page: r for r in reports}
+    assert by_page[eval_media].videos == 3 and by_page[eval_media].images == 1 + 3  # side by side + 3 filmstrips
+    assert by_page[replay_media].videos >= 5 and by_page[replay_media].images >= 2 + by_page[replay_media].videos
+    assert all(by_page[p].images == 3 for p in pages if p.name.startswith("scene-"))  # grid, faces, depth
+
+
+def test_the_browser_check_catches_a_missing_image_and_a_broken_video(built, tmp_path):
+    viewer, eval_media, _ = built
+    broken = tmp_path / "media"
+    shutil.copytree(eval_media.parent, broken)
+    first = sorted(broken.glob("episode-*/*.png"))[0]
+    first.unlink()
+    video = sorted(broken.glob("episode-*/*.mp4"))[0]
+    video.write_bytes(video.read_bytes()[:200])  # a truncated file: no duration
+    with Browser() as browser:
+        report = browser.check(broken / "index.html")
+    assert any("did not load" in p for p in report.problems)
+    assert any(p.startswith("video") for p in report.problems)
+    assert any(p.startswith("console") for p in report.problems)
+    assert first.name in " ".join(local_links(broken / "index.html"))
+
+
+def test_the_card_links_the_viewer_and_results_link_the_media(built):
+    viewer, eval_media, replay_media = built
+    card = (viewer.parent.parent / "README.md").read_text()
+    assert "(viewer/index.html)" in card
+    assert "(media/index.html)" in (eval_media.parent.parent / "results.md").read_text()
+    assert "(media/index.html)" in (replay_media.parent.parent / "results.md").read_text()

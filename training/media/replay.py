@@ -1,0 +1,73 @@
+"""Replay's media: for a few val scenes, every policy's walk from one centre start on the score landscape,
+and the recorded face crops along each walk as video, filmstrip and side by side.
+
+    scenes = write_replay_media(version, grids, walks, start_cells, count=3, column="plan", folder=out / "media")
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from schemas.samples import FACE
+from training.media.episodes import EpisodeMedia, scene_folder
+from training.media.frames import decode_crop
+from training.media.landscape import walks_figure
+
+FRAME = 320  # replay's video frame: the recorded crop, enlarged
+
+
+@dataclass(frozen=True)
+class RecordedView:
+    """A recorded cell as EpisodeMedia reads a view."""
+
+    true_score: float
+    detected: bool
+    crops: tuple[bytes] | None
+
+
+def chosen_starts(grids, start_cells: np.ndarray, count: int) -> list[int]:
+    """Per scene (the first `count`), the index of its first centre start that shows a face (else its first)."""
+    chosen = []
+    for s in range(min(count, grids.shape[0])):
+        mine = np.flatnonzero(start_cells[:, 0] == s)
+        seen = [i for i in mine if grids.detected[tuple(start_cells[i])]]
+        chosen.append(int((seen or mine.tolist())[0]))
+    return chosen
+
+
+def write_replay_media(version, grids, walks: dict[str, dict], start_cells: np.ndarray, count: int, column: str | None,
+                       folder: Path) -> list[tuple[int, str]]:
+    """[(scene id, sub-folder)] written under `folder`; `walks`: {policy: walk() output} from `start_cells`."""
+    from training.fit.data import shard_index
+    from training.offline.walks import label_moves
+
+    shards = shard_index([str(p) for p in version.shard_files(grids.split)])
+    labels = grids.table(label_moves(version, grids, column)) if column else None
+
+    def face(s: int, y: int, x: int) -> bytes | None:
+        key = grids.keys[s, y, x]
+        return shards.read(key, (FACE,))[0] if key and grids.detected[s, y, x] else None
+
+    written = []
+    for i in chosen_starts(grids, start_cells, count):
+        s = int(start_cells[i, 0])
+        scene_id = int(grids.scene_ids[s])
+        name = scene_folder(scene_id)
+        paths = {policy: (w["gx"][i], w["gy"][i]) for policy, w in walks.items()}
+        walks_figure(grids.score[s], grids.detected[s], paths, folder / name / "walks.png",
+                     labels=None if labels is None else (labels[0][s], labels[1][s]), column=column,
+                     title=f"scene {scene_id}: {len(walks)} policies from the same start")
+        media = EpisodeMedia(folder, name, f"scene {scene_id}")
+        for policy, (gx, gy) in paths.items():
+            for step in range(len(gx)):
+                y, x = int(gy[step]), int(gx[step])
+                jpg = face(s, y, x)
+                view = RecordedView(float(grids.score[s, y, x]), bool(grids.detected[s, y, x]), (jpg,) if jpg else None)
+                move = None if step == len(gx) - 1 else (int(gx[step + 1]) - x, int(gy[step + 1]) - y)
+                media.add(policy, step, (s, y, x), view, move)
+        media.write(lambda cell: decode_crop(face(*cell), FRAME))
+        written.append((scene_id, name))
+    return written
