@@ -4,9 +4,9 @@
     python -m benchmarks.media                                  # a fresh default version, swept and labelled here
 
 Measured in one run: building the viewer (viewer/ of a copy of the version, every scene, as `make card`
-writes it), and the same evaluation (stay, oracle, parallax; 1 worker) alternating without media, with
-media for every episode, and without media again, so that load on the machine hits all alike. The two
-runs without media bound the noise; with --media 0 the episode loop renders and writes nothing more.
+writes it), and the same evaluation (stay, oracle, parallax; 1 worker; each a fresh process) alternating:
+the code before media existed (`--before`, a git revision checked out in a temporary worktree), this
+code without media, this code with media for every episode, so that load on the machine hits all alike.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,12 +35,14 @@ def default_version(root: Path):
     return open_version(root / "default" / "latest")
 
 
-def eval_seconds(version, out: Path, episodes: int, media: int) -> float:
-    from training.evaluate import main as evaluate
-
+def eval_seconds(code: Path, version, out: Path, episodes: int, media: int | None) -> float:
+    """Wall time of one evaluation in a fresh process, running the code checked out at `code`."""
+    command = [sys.executable, "-m", "training.evaluate", "--data", str(version.path), "--policies", "stay,oracle,parallax",
+               "--episodes", str(episodes), "--workers", "1", "--out", str(out), "--no-progress"]
+    if media is not None:
+        command += ["--media", str(media)]
     start = time.perf_counter()
-    assert evaluate(["--data", str(version.path), "--policies", "stay,oracle,parallax", "--episodes", str(episodes),
-                     "--media", str(media), "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    subprocess.run(command, cwd=code, check=True, stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(code)})
     return time.perf_counter() - start
 
 
@@ -47,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--data", default="data/default/latest")
     parser.add_argument("--episodes", type=int, default=6, help="episodes per evaluation (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=2, help="alternating rounds; the best of each is kept (default: %(default)s)")
+    parser.add_argument("--before", default="d37b6dd", help="git revision before media existed (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=RESULTS / "media.json")
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -69,17 +74,26 @@ def main(argv: list[str] | None = None) -> int:
         write_viewer(version, scenes_per_split=scenes)
         viewer_seconds = time.perf_counter() - start
         viewer_bytes = sum(p.stat().st_size for p in (copy / "viewer").iterdir())
-        best = {"no_media": float("inf"), "media": float("inf"), "no_media_again": float("inf")}
-        for round_ in range(args.rounds):
-            for name, media in (("no_media", 0), ("media", args.episodes), ("no_media_again", 0)):
-                seconds = eval_seconds(version, tmp / f"eval-{name}-{round_}", args.episodes, media)
-                best[name] = min(best[name], seconds)
-                print(name, round(seconds, 2), flush=True)
+        before = tmp / "before"
+        subprocess.run(["git", "worktree", "add", "--detach", "-q", str(before), args.before], cwd=REPO, check=True)
+        (before / ".cache").symlink_to(REPO / ".cache")  # the occluder pool and the generated humans, built once
+        try:
+            runs = (("before_media", before, None), ("no_media", REPO, 0), ("media", REPO, args.episodes))
+            best = {name: float("inf") for name, _, _ in runs}
+            for round_ in range(args.rounds):
+                for name, code, media in runs:
+                    seconds = eval_seconds(code, version, tmp / f"eval-{name}-{round_}", args.episodes, media)
+                    best[name] = min(best[name], seconds)
+                    print(name, round(seconds, 2), flush=True)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(before)], cwd=REPO, check=False)
+        same = (tmp / "eval-before_media-0" / "episodes.parquet").read_bytes() == (tmp / "eval-no_media-0" / "episodes.parquet").read_bytes()
         media_bytes = sum(p.stat().st_size for p in (tmp / "eval-media-0" / "media").rglob("*") if p.is_file())
     result = {"benchmark": "media", "data": version.info.version, "scenes": scenes, "viewer_seconds": round(viewer_seconds, 2),
               "viewer_megabytes": round(viewer_bytes / 1e6, 2), "episodes": args.episodes, "policies": 3, "rounds": args.rounds,
               **{f"eval_seconds_{k}": round(v, 2) for k, v in best.items()},
-              "no_media_again_over_no_media": round(best["no_media_again"] / best["no_media"], 3),
+              "before": args.before, "same_episodes_as_before": same,
+              "no_media_over_before_media": round(best["no_media"] / best["before_media"], 3),
               "media_over_no_media": round(best["media"] / best["no_media"], 2),
               "media_seconds_per_episode": round((best["media"] - best["no_media"]) / args.episodes, 2),
               "media_megabytes_per_episode": round(media_bytes / 1e6 / args.episodes, 2)}

@@ -131,7 +131,7 @@ def _check_files(version: DatasetVersion, entries: dict, report: VerifyReport) -
     for path in sorted(p for p in version.path.rglob("*") if p.is_file() or p.is_symlink()):
         rel = str(path.relative_to(version.path))
         if rel in entries or rel in owned or (rel.startswith(f"{FIGURES_DIR}/") and path.suffix == ".png") \
-                or (rel.startswith(f"{VIEWER_DIR}/") and path.suffix in (".html", ".png")):
+                or (rel.startswith(f"{VIEWER_DIR}/") and path.suffix in (".html", ".png", ".jpg")):
             continue
         report.problems.append(f"{rel}: not listed in {INFO_FILE} files (added or left over after the sweep)")
 

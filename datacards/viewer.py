@@ -34,8 +34,8 @@ def scene_page(scene_id: int) -> str:
     return f"scene-{scene_id:06d}.html"
 
 
-def _png(image_rgb: np.ndarray, path: Path) -> None:
-    ok, data = cv2.imencode(".png", cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR))
+def _jpeg(image_rgb: np.ndarray, path: Path) -> None:
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 88])
     if not ok:
         raise ValueError(f"{path}: could not encode the mosaic")
     write_bytes_atomic(path, data.tobytes())
@@ -94,13 +94,25 @@ def _scene_rows(scenes: pa.Table, per_split: int) -> list[dict]:
 
 
 def write_viewer(version: DatasetVersion, scenes_per_split: int = SCENES_PER_SPLIT) -> Path:
-    """Write viewer/ (replacing an earlier one) and return its index.html."""
-    from labelers.store import read_labels
-
-    info = version.info
+    """Write viewer/ (replacing an earlier one whole: pages are built in a hidden sibling first, which a
+    failure removes) and return its index.html."""
     folder = version.file(VIEWER_DIR)
     scratch = folder.with_name(f".{VIEWER_DIR}.tmp")
     shutil.rmtree(scratch, ignore_errors=True)
+    try:
+        _write_pages(version, scratch, scenes_per_split)
+    except BaseException:
+        shutil.rmtree(scratch, ignore_errors=True)
+        raise
+    shutil.rmtree(folder, ignore_errors=True)
+    scratch.rename(folder)
+    return folder / "index.html"
+
+
+def _write_pages(version: DatasetVersion, scratch: Path, scenes_per_split: int) -> None:
+    from labelers.store import read_labels
+
+    info = version.info
     scenes = read_table(version.file(SCENES_FILE), SCENES)
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files()])
     labels, _ = read_labels(version)
@@ -122,17 +134,17 @@ def write_viewer(version: DatasetVersion, scenes_per_split: int = SCENES_PER_SPL
         stem = f"scene-{scene_id:06d}"
         grid_figure(mine, mine_labels, rows, cols, f"scene {scene_id}", scratch / f"{stem}-grid.png")
         face, depth = mosaics(crops[scene_id], rows, cols)
-        _png(face, scratch / f"{stem}-faces.png")
-        _png(depth, scratch / f"{stem}-depth.png")
+        _jpeg(face, scratch / f"{stem}-faces.jpg")
+        _jpeg(depth, scratch / f"{stem}-depth.jpg")
         detected = mine.column("detected").to_numpy(zero_copy_only=False).astype(bool)
         true = np.nan_to_num(mine.column("true_score").to_numpy(zero_copy_only=False))
         objects = ", ".join(o["object_id"] for o in row["occluders"]) or "(none)"
         facts = [["split", row["split"]], ["scenario", row["scenario"]], ["human", row["human_id"]], ["occluders", objects],
                  ["occlusion at the centre", f"{row['center_occlusion']:.2f} (drawn {row['target_occlusion']:.2f})"],
                  ["cells with a face", f"{int(detected.sum())} of {len(detected)}"], ["seed", row["seed"]]]
-        body = [table(["", ""], facts), "<h2>Score grid and labels</h2>", figure(f"{stem}-grid.png", "true-identity score per cell; arrows: each label column's move"),
-                "<h2>Crops per cell</h2>", figure(f"{stem}-faces.png", "face crop of every cell (grey: no face detected)"),
-                figure(f"{stem}-depth.png", "depth crop of every cell as 1/depth, scaled per crop (bright: near)")]
+        body = [table(["field", "value"], facts), "<h2>Score grid and labels</h2>", figure(f"{stem}-grid.png", "true-identity score per cell; arrows: each label column's move"),
+                "<h2>Crops per cell</h2>", figure(f"{stem}-faces.jpg", "face crop of every cell (grey: no face detected)"),
+                figure(f"{stem}-depth.jpg", "depth crop of every cell as 1/depth, scaled per crop (bright: near)")]
         write_page(scratch / scene_page(scene_id), f"{info.name} {info.version}: scene {scene_id}", "\n".join(body), up="index.html")
         best = f"{100 * true[detected].max():.1f}" if detected.any() else "-"
         index_rows.append([Markup(link(scene_page(scene_id), f"scene {scene_id}")), row["split"], row["human_id"], objects,
@@ -145,6 +157,3 @@ def write_viewer(version: DatasetVersion, scenes_per_split: int = SCENES_PER_SPL
     if figures:
         body += ["<h2>Card figures</h2>"] + [figure(f"../{FIGURES_DIR}/{p.name}", p.stem) for p in figures]
     write_page(scratch / "index.html", f"{info.name} {info.version}", "\n".join(body))
-    shutil.rmtree(folder, ignore_errors=True)
-    scratch.rename(folder)
-    return folder / "index.html"
