@@ -31,17 +31,19 @@ def built(smoke_labelled, tmp_path_factory):
 
 def test_every_page_loads_whole_in_chromium(built):
     viewer, eval_media, replay_media = built
-    pages = sorted(viewer.parent.glob("*.html")) + [eval_media, replay_media]
-    assert len(pages) == 3 + 1 + 2  # smoke: 3 scenes + index, and the two media pages
+    pages = [*sorted(viewer.parent.glob("*.html")), *sorted(eval_media.parent.glob("*.html")), *sorted(replay_media.parent.glob("*.html"))]
+    episode, scene = eval_media.parent / "episode-0000.html", next(replay_media.parent.glob("scene-*.html"))
+    assert len(pages) == 4 + 2 + 2 and episode in pages  # smoke: index + 3 scenes; each media index + its one page
     with Browser() as browser:
         reports = [browser.check(page) for page in pages]
     for report in reports:
         assert report.problems == [], report
         assert local_links(report.page) == [], report.page
     by_page = {r.page: r for r in reports}
-    assert by_page[eval_media].videos == 3 and by_page[eval_media].images == 1 + 3  # side by side + 3 filmstrips
-    assert by_page[replay_media].videos >= 5 and by_page[replay_media].images >= 2 + by_page[replay_media].videos
-    assert all(by_page[p].images == 3 for p in pages if p.name.startswith("scene-"))  # grid, faces, depth
+    assert by_page[episode].videos == 3 and by_page[episode].images == 1 + 3  # side by side + 3 filmstrips
+    assert by_page[scene].videos >= 5 and by_page[scene].images == 2 + by_page[scene].videos  # walks, side by side, strips
+    assert by_page[replay_media].images == 1  # the walks, as a thumbnail
+    assert all(by_page[p].images == 3 for p in viewer.parent.glob("scene-*.html"))  # grid, faces, depth
 
 
 def test_the_browser_check_catches_a_missing_image_and_a_broken_video(built, tmp_path):
@@ -53,11 +55,11 @@ def test_the_browser_check_catches_a_missing_image_and_a_broken_video(built, tmp
     video = sorted(broken.glob("episode-*/*.mp4"))[0]
     video.write_bytes(video.read_bytes()[:200])  # a truncated file: no duration
     with Browser() as browser:
-        report = browser.check(broken / "index.html")
+        report = browser.check(broken / "episode-0000.html")
     assert any("did not load" in p for p in report.problems)
     assert any(p.startswith("video") for p in report.problems)
     assert any(p.startswith("console") for p in report.problems)
-    assert first.name in " ".join(local_links(broken / "index.html"))
+    assert first.name in " ".join(local_links(broken / "episode-0000.html"))
 
 
 def test_the_card_links_the_viewer_and_results_link_the_media(built):

@@ -105,8 +105,8 @@ def write_results(summary: dict, out: Path, title: str) -> list[Path]:
     if "media" in summary:
         media = summary["media"]
         text += ["", "## Media", "", f"The first {media['episodes']} episodes, every policy: [media/index.html]({media['index']}) "
-                 "(camera videos, crop filmstrips). Side by side: " + ", ".join(
-                     f"[episode {e}](media/episode-{e:04d}/side-by-side.png)" for e in range(media["episodes"])) + "."]
+                 "(camera videos, crop filmstrips, the policies side by side): " + ", ".join(
+                     f"[episode {e}](media/episode-{e:04d}.html)" for e in range(media["episodes"])) + "."]
     paired = paired_markdown(summary.get("paired", {}), "episodes")
     if paired:
         text += ["", "## Paired differences (all episodes, unfiltered)", ""] + paired

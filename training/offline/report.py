@@ -108,7 +108,8 @@ def results_markdown(summary: dict, meta: dict) -> str:
         media = meta["media"]
         lines += ["## Media", "", f"Walks on the score landscape and the recorded crops along them, scenes "
                   f"{', '.join(str(s) for s in media['scenes'])}: [media/index.html]({media['index']}). Landscapes: "
-                  + ", ".join(f"[scene {s}](media/scene-{s:04d}/walks.png)" for s in media["scenes"]) + ".", ""]
+                  + ", ".join(f"[scene {s}](media/scene-{s:04d}/walks.png)" for s in media["scenes"]) + "; a page per scene, "
+                  + ", ".join(f"[scene {s}](media/scene-{s:04d}.html)" for s in media["scenes"]) + ".", ""]
     return "\n".join(lines) + "\n"
 
 
