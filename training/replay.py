@@ -282,7 +282,7 @@ def replay(version: DatasetVersion, names: list[str], steps: int = 10, checkpoin
     if media and media.count:
         from training.media.replay import write_replay_media
 
-        drawn = write_replay_media(version, grids, results["center"], start_cells["center"], media.count, media.column, media.folder)
+        drawn = write_replay_media(version, grids, results["interior"], start_cells["interior"], media.count, media.column, media.folder)
         meta["media"] = {"labels": media.column, "scenes": [scene for scene, _ in drawn], "index": "media/index.html"}
     return summarise(results, start_detected, optima, scenes, seed), replay_table(results, grids, start_cells), meta
 
@@ -298,7 +298,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the random policy (default: %(default)s)")
     p.add_argument("--workers", type=int, default=1, help="processes decoding the recorded crops (default: %(default)s)")
     p.add_argument("--media", type=int, default=0, metavar="N",
-                   help="also draw, for the first N scenes, every policy's walk from a centre start on the score landscape "
+                   help="also draw, for the first N scenes, every policy's walk from the start nearest the centre that shows a face "
+                        "on the score landscape "
                         "(with the optimum's path and label arrows), and the recorded crops along it as video and filmstrip "
                         "(default: %(default)s, none)")
     p.add_argument("--media-labels", default=None, metavar="COLUMN",

@@ -81,11 +81,11 @@ def test_walks_figure_writes_a_png(tmp_path):
     assert cv2.imread(str(path)).shape[0] > 100
 
 
-def test_chosen_starts_prefer_a_centre_start_that_shows_a_face():
-    grids = SimpleNamespace(shape=(2, 4, 4), detected=np.zeros((2, 4, 4), bool))
-    grids.detected[0, 2, 1] = True
-    cells = np.array([[0, 1, 1], [0, 1, 2], [0, 2, 1], [0, 2, 2], [1, 1, 1], [1, 1, 2], [1, 2, 1], [1, 2, 2]])
-    assert chosen_starts(grids, cells, 5) == [2, 4]  # scene 0: its detected start; scene 1: none, its first
+def test_chosen_starts_are_nearest_the_centre_among_those_that_show_a_face():
+    grids = SimpleNamespace(shape=(2, 5, 5), detected=np.zeros((2, 5, 5), bool))
+    grids.detected[0, 0, 0] = grids.detected[0, 1, 2] = grids.detected[0, 4, 4] = True
+    cells = np.array([[s, y, x] for s in range(2) for y in range(5) for x in range(5)])
+    assert chosen_starts(grids, cells, 5) == [1 * 5 + 2, 25 + 2 * 5 + 2]  # scene 0: (1, 2); scene 1: no face, the centre
 
 
 def fake_worker(tmp_path, media_episodes: int):

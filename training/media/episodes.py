@@ -86,10 +86,11 @@ class EpisodeMedia:
             ax.set_yticks([])
             ax.set_ylabel(policy, rotation=0, ha="right", va="center", fontsize=9)
         fig.axes[0].set_title(f"{self.title}: every policy from the same start", fontsize=10)
+        colours = {policy: plt.get_cmap("tab10")(i % 10) for i, policy in enumerate(strips)}  # one colour per policy, both panels
         ax = fig.add_subplot(grid[rows, 0])
         for policy in strips:
             scores = [100 * view.true_score for _, view, _ in self.steps[policy]]
-            ax.plot(range(len(scores)), scores, marker="o", label=policy)
+            ax.plot(range(len(scores)), scores, marker="o", label=policy, color=colours[policy])
         ax.set_xlabel("step")
         ax.set_xticks(range(max(len(s) for s in self.steps.values())))
         ax.set_ylabel("true-identity score (%)")
@@ -99,8 +100,8 @@ class EpisodeMedia:
             for policy in strips:
                 h = [100 * view.offset_h for _, view, _ in self.steps[policy]]
                 v = [100 * view.offset_v for _, view, _ in self.steps[policy]]
-                ax.plot(h, v, marker=".", label=policy)
-                ax.scatter(h[-1:], v[-1:], s=30)
+                line, = ax.plot(h, v, marker=".", label=policy, color=colours[policy])
+                ax.scatter(h[-1:], v[-1:], s=30, color=line.get_color())
             ax.scatter([0], [0], marker="*", s=120, color="red", zorder=3)
             ax.set_xlabel("camera offset, + = right (cm)")
             ax.set_ylabel("+ = up (cm)")

@@ -60,6 +60,8 @@ def walks_figure(score: np.ndarray, detected: np.ndarray, walks: dict[str, tuple
         ax.scatter([x[-1]], [y[-1]], s=40, color=style["color"], edgecolors="white", zorder=3)
     start = walks[names[0]]
     ax.scatter([start[0][0]], [start[1][0]], s=120, marker="*", color="red", edgecolors="white", zorder=4, label="start")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.yaxis.get_major_locator().set_params(integer=True)
     ax.set_xlim(-0.5, cols - 0.5)
     ax.set_ylim(-0.5, rows - 0.5)
     ax.set_xlabel("grid column (+ = the drone's right)")

@@ -1,4 +1,5 @@
-"""Replay's media: for a few val scenes, every policy's walk from one centre start on the score landscape,
+"""Replay's media: for a few val scenes, every policy's walk from one start on the score landscape (the
+interior start nearest the centre that shows a face),
 and the recorded face crops along each walk as video, filmstrip and side by side.
 
     scenes = write_replay_media(version, grids, walks, start_cells, count=3, column="plan", folder=out / "media")
@@ -29,12 +30,18 @@ class RecordedView:
 
 
 def chosen_starts(grids, start_cells: np.ndarray, count: int) -> list[int]:
-    """Per scene (the first `count`), the index of its first centre start that shows a face (else its first)."""
+    """Per scene (the first `count`), the index of its start nearest the grid's centre that shows a face
+    (else its start nearest the centre); ties go to the first."""
+    _, rows, cols = grids.shape
+    centre = np.array([(rows - 1) / 2, (cols - 1) / 2])
     chosen = []
     for s in range(min(count, grids.shape[0])):
         mine = np.flatnonzero(start_cells[:, 0] == s)
-        seen = [i for i in mine if grids.detected[tuple(start_cells[i])]]
-        chosen.append(int((seen or mine.tolist())[0]))
+        if not len(mine):
+            continue
+        seen = grids.detected[start_cells[mine, 0], start_cells[mine, 1], start_cells[mine, 2]]
+        distance = np.hypot(*(start_cells[mine, 1:] - centre).T) + 1e6 * ~seen  # a start without a face comes last
+        chosen.append(int(mine[np.argmin(distance)]))
     return chosen
 
 

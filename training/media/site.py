@@ -57,8 +57,8 @@ def write_replay_site(out: Path, meta: dict, scenes: list[tuple[int, str]], poli
         media_page(folder, name, f"Scene {scene_id} of {meta['dataset']}: replay", policies,
                    (("walks.png", "walks on the score landscape"),))
         rows.append([Markup(link(f"{name}.html", f"scene {scene_id}")), Markup(figure(f"{name}/walks.png", "walks", width=360))])
-    body = [f"<p>Replay on the recorded {meta['split']} grids of {meta['dataset']}, {meta['steps']} steps from a centre "
-            f"start; the frames are the recorded face crops. Landscape: the recorded true-identity score, every policy's "
+    body = [f"<p>Replay on the recorded {meta['split']} grids of {meta['dataset']}, {meta['steps']} steps from the start "
+            f"nearest the centre that shows a face; the frames are the recorded face crops. Landscape: the recorded true-identity score, every policy's "
             f"walk, the optimum's path (dashed){f' and the moves of the label column {column}' if column else ''}. "
             f"{link('../results.md', 'results.md')} holds every number.</p>", table(["scene", "walks"], rows)]
     return write_page(folder / "index.html", f"Replay walks of {meta['dataset']}", "\n".join(body))
