@@ -43,12 +43,16 @@ class EpisodeMedia:
     name: str  # the sub-folder: episode_folder(n) live, scene_folder(id) in replay
     title: str
     steps: dict[str, list[tuple[tuple[int, int], object, tuple[int, int] | None]]] = field(default_factory=dict)
+    step_numbers: dict[str, list[int]] = field(default_factory=dict)
 
     def add(self, policy: str, step: int, cell: tuple[int, int], view, move: tuple[int, int] | None) -> None:
+        """One step of `policy`, in order: the cell (the key of its camera frame), the view, the move taken from it."""
         self.steps.setdefault(policy, []).append((cell, view, move))
+        self.step_numbers.setdefault(policy, []).append(step)
 
     def notes(self, policy: str) -> list[StepNote]:
-        return [StepNote(policy, i, move, view.true_score, view.detected) for i, (_, view, move) in enumerate(self.steps[policy])]
+        return [StepNote(policy, step, move, view.true_score, view.detected)
+                for step, (_, view, move) in zip(self.step_numbers[policy], self.steps[policy])]
 
     def write(self, frame_of: Callable[[tuple[int, int]], np.ndarray]) -> list[Path]:
         out = self.folder / self.name
