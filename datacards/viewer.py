@@ -22,11 +22,13 @@ import pyarrow.compute as pc
 from core.figures import pyplot, save_figure
 from core.files import write_bytes_atomic
 from core.html import Markup, figure, link, table, write_page
+from labelers.figures import arrow_vectors
 from schemas.info import CARD_FILE, FIGURES_DIR, SCENES_FILE, VIEWER_DIR, DatasetVersion
-from schemas.samples import DEPTH, FACE, decode_depth, decode_face, parse_key, read_samples
-from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_vectors, read_table
+from schemas.samples import DEPTH, FACE, decode_depth, decode_face, encode_face, parse_key, scan_shard
+from schemas.tables import LABEL_KEYS, SCENES, SCORES, read_table
 
 TILE = 48  # pixels per cell in the crop mosaics
+MOSAIC_QUALITY = 88  # JPEG quality of the mosaics
 SCENES_PER_SPLIT = 24
 
 
@@ -34,11 +36,10 @@ def scene_page(scene_id: int) -> str:
     return f"scene-{scene_id:06d}.html"
 
 
-def _jpeg(image_rgb: np.ndarray, path: Path) -> None:
-    ok, data = cv2.imencode(".jpg", cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 88])
-    if not ok:
-        raise ValueError(f"{path}: could not encode the mosaic")
-    write_bytes_atomic(path, data.tobytes())
+def _read_member(fh, where: tuple[int, int]) -> bytes:
+    offset, size = where
+    fh.seek(offset)
+    return fh.read(size)
 
 
 def mosaics(samples: dict[tuple[int, int], tuple[bytes, bytes]], rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
@@ -75,9 +76,7 @@ def grid_figure(scores: pa.Table, labels: pa.Table | None, rows: int, cols: int,
             ax.set_title(f"{title}: true-identity score", fontsize=8)
             continue
         name = methods[i - 1]
-        h, valid = label_vectors(labels.column(name), "h")
-        v, _ = label_vectors(labels.column(name), "v")
-        dx, dy = h[:, 2] - h[:, 0], v[:, 2] - v[:, 0]
+        dx, dy, valid = arrow_vectors(labels, name)
         lx, ly = labels.column("gx").to_numpy(), labels.column("gy").to_numpy()
         ax.quiver(lx[valid], ly[valid], dx[valid], dy[valid], color="white", angles="xy", scale_units="xy", scale=1.4, width=0.006)
         ax.set_title(f"labels: {name}", fontsize=8)
@@ -120,11 +119,12 @@ def _write_pages(version: DatasetVersion, scratch: Path, scenes_per_split: int) 
     wanted = {r["scene_id"] for r in chosen}
     crops: dict[int, dict[tuple[int, int], tuple[bytes, bytes]]] = {s: {} for s in wanted}
     for split in sorted({r["split"] for r in chosen}):
-        for shard in version.shard_files(split):
-            for sample in read_samples(shard):
-                scene_id, gy, gx = parse_key(sample["__key__"])
-                if scene_id in wanted:
-                    crops[scene_id][(gy, gx)] = (sample[FACE], sample[DEPTH])
+        for shard in version.shard_files(split):  # the headers say where each member lies: read only the chosen scenes'
+            with open(shard, "rb") as fh:
+                for key, members in scan_shard(shard).items():
+                    scene_id, gy, gx = parse_key(key)
+                    if scene_id in wanted:
+                        crops[scene_id][(gy, gx)] = tuple(_read_member(fh, members[m]) for m in (FACE, DEPTH))
     rows, cols = info.grid["rows"], info.grid["cols"]
     index_rows = []
     for row in chosen:
@@ -134,8 +134,8 @@ def _write_pages(version: DatasetVersion, scratch: Path, scenes_per_split: int) 
         stem = f"scene-{scene_id:06d}"
         grid_figure(mine, mine_labels, rows, cols, f"scene {scene_id}", scratch / f"{stem}-grid.png")
         face, depth = mosaics(crops[scene_id], rows, cols)
-        _jpeg(face, scratch / f"{stem}-faces.jpg")
-        _jpeg(depth, scratch / f"{stem}-depth.jpg")
+        write_bytes_atomic(scratch / f"{stem}-faces.jpg", encode_face(face, MOSAIC_QUALITY))
+        write_bytes_atomic(scratch / f"{stem}-depth.jpg", encode_face(depth, MOSAIC_QUALITY))
         detected = mine.column("detected").to_numpy(zero_copy_only=False).astype(bool)
         true = np.nan_to_num(mine.column("true_score").to_numpy(zero_copy_only=False))
         objects = ", ".join(o["object_id"] for o in row["occluders"]) or "(none)"

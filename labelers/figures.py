@@ -24,7 +24,8 @@ plt = pyplot()
 KEYS = LABEL_KEYS
 
 
-def _vectors(labels: pa.Table, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def arrow_vectors(labels: pa.Table, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dx, dy, valid) per label row: p(positive) - p(negative) on each axis, right/up +."""
     h, valid = label_vectors(labels.column(name), "h")
     v, _ = label_vectors(labels.column(name), "v")
     return h[:, 2] - h[:, 0], v[:, 2] - v[:, 0], valid
@@ -38,7 +39,7 @@ def heatmap_figure(version: DatasetVersion, labels: pa.Table, scores: pa.Table, 
     fig, axes = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 3.6), squeeze=False, layout="constrained")
     for ax, name in zip(axes[0], methods):
         image = ax.imshow(grids.scores[0], origin="lower", cmap="viridis", vmin=0, vmax=1)
-        dx, dy, valid = _vectors(rows, name)
+        dx, dy, valid = arrow_vectors(rows, name)
         longest = float(np.hypot(dx[valid], dy[valid]).max()) if valid.any() else 0.0
         norm = 0.9 / longest if longest > 0 else 1.0  # longest arrow = 0.9 cells, so soft labels stay visible
         ax.quiver(gx[valid], gy[valid], norm * dx[valid], norm * dy[valid], color="white", angles="xy",

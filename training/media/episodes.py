@@ -42,17 +42,14 @@ class EpisodeMedia:
     folder: Path
     name: str  # the sub-folder: episode_folder(n) live, scene_folder(id) in replay
     title: str
-    steps: dict[str, list[tuple[tuple[int, int], object, tuple[int, int] | None]]] = field(default_factory=dict)
-    step_numbers: dict[str, list[int]] = field(default_factory=dict)
+    steps: dict[str, list[tuple[int, tuple[int, int], object, tuple[int, int] | None]]] = field(default_factory=dict)
 
     def add(self, policy: str, step: int, cell: tuple[int, int], view, move: tuple[int, int] | None) -> None:
-        """One step of `policy`, in order: the cell (the key of its camera frame), the view, the move taken from it."""
-        self.steps.setdefault(policy, []).append((cell, view, move))
-        self.step_numbers.setdefault(policy, []).append(step)
+        """One step of `policy`, in order: its number, the cell (the key of its camera frame), the view, the move taken from it."""
+        self.steps.setdefault(policy, []).append((step, cell, view, move))
 
     def notes(self, policy: str) -> list[StepNote]:
-        return [StepNote(policy, step, move, view.true_score, view.detected)
-                for step, (_, view, move) in zip(self.step_numbers[policy], self.steps[policy])]
+        return [StepNote(policy, step, move, view.true_score, view.detected) for step, _, view, move in self.steps[policy]]
 
     def write(self, frame_of: Callable[[tuple[int, int]], np.ndarray]) -> list[Path]:
         out = self.folder / self.name
@@ -61,13 +58,13 @@ class EpisodeMedia:
         for policy, steps in self.steps.items():
             notes = self.notes(policy)
             video = []
-            for (cell, _, _), note in zip(steps, notes):
+            for (_, cell, _, _), note in zip(steps, notes):
                 if cell not in frames:
                     frames[cell] = frame_of(cell)
                 video.append(annotate_frame(frames[cell], note))
             written.append(write_mp4(video, out / f"{file_stem(policy)}.mp4", FPS))
             strips[policy] = filmstrip([crop_tile(view.crops[0] if view.crops else None, note)
-                                        for (_, view, _), note in zip(steps, notes)])
+                                        for (_, _, view, _), note in zip(steps, notes)])
             path = out / f"{file_stem(policy)}-filmstrip.png"
             write_png(strips[policy], path)
             written.append(path)
@@ -80,7 +77,7 @@ class EpisodeMedia:
         plt = pyplot()
         height, width = next(iter(strips.values())).shape[:2]
         rows = len(strips)
-        live = all(hasattr(view, "offset_h") for steps in self.steps.values() for _, view, _ in steps)
+        live = all(hasattr(view, "offset_h") for steps in self.steps.values() for _, _, view, _ in steps)
         fig = plt.figure(figsize=(width / 110 + 1.2, rows * height / 110 + 3.0))
         grid = fig.add_gridspec(rows + 1, 2 if live else 1, height_ratios=[height / 110] * rows + [2.6], hspace=0.25, wspace=0.3)
         for i, (policy, strip) in enumerate(strips.items()):
@@ -93,7 +90,7 @@ class EpisodeMedia:
         colours = {policy: plt.get_cmap("tab10")(i % 10) for i, policy in enumerate(strips)}  # one colour per policy, both panels
         ax = fig.add_subplot(grid[rows, 0])
         for policy in strips:
-            scores = [100 * view.true_score for _, view, _ in self.steps[policy]]
+            scores = [100 * view.true_score for _, _, view, _ in self.steps[policy]]
             ax.plot(range(len(scores)), scores, marker="o", label=policy, color=colours[policy])
         ax.set_xlabel("step")
         ax.set_xticks(range(max(len(s) for s in self.steps.values())))
@@ -102,8 +99,8 @@ class EpisodeMedia:
         if live:
             ax = fig.add_subplot(grid[rows, 1])
             for policy in strips:
-                h = [100 * view.offset_h for _, view, _ in self.steps[policy]]
-                v = [100 * view.offset_v for _, view, _ in self.steps[policy]]
+                h = [100 * view.offset_h for _, _, view, _ in self.steps[policy]]
+                v = [100 * view.offset_v for _, _, view, _ in self.steps[policy]]
                 line, = ax.plot(h, v, marker=".", label=policy, color=colours[policy])
                 ax.scatter(h[-1:], v[-1:], s=30, color=line.get_color())
             ax.scatter([0], [0], marker="*", s=120, color="red", zorder=3)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from schemas.samples import decode_face
+
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 GREEN, RED, WHITE, GREY = (60, 200, 90), (230, 60, 60), (255, 255, 255), (110, 110, 110)
 TILE = 96  # filmstrip tile side, pixels
@@ -76,10 +78,7 @@ def decode_crop(jpeg: bytes | None, side: int = TILE) -> np.ndarray:
     """A face crop (JPEG bytes) as a (side, side, 3) RGB tile; grey where there is none."""
     if jpeg is None:
         return np.full((side, side, 3), GREY, np.uint8)
-    bgr = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ValueError("a face crop is not a readable JPEG")
-    return cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), (side, side), interpolation=cv2.INTER_AREA)
+    return cv2.resize(decode_face(jpeg), (side, side), interpolation=cv2.INTER_AREA)
 
 
 def crop_tile(jpeg: bytes | None, note: StepNote, side: int = TILE) -> np.ndarray:
