@@ -1,6 +1,7 @@
 """Files written whole or not at all, sha256 of files, and strict JSON.
 
     from core.files import atomic_path, write_text_atomic, sha256_file
+    with new_folder(Path("out/wheels")) as wheels:    # made with its parents, removed again if the block raises
     with atomic_path(Path("runs/a/best.pt")) as tmp:   # a hidden sibling, renamed over the target
         torch.save(state, tmp)
     write_text_atomic(Path("info.json"), text)
@@ -16,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -37,6 +39,20 @@ def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def new_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """`folder`, made with its missing parents; if the block raises, what was made here is removed again."""
+    path = Path(folder).absolute()
+    missing = [p for p in (path, *path.parents) if not p.exists()]
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        yield path
+    except BaseException:
+        if missing:
+            shutil.rmtree(missing[-1], ignore_errors=True)
+        raise
 
 
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
@@ -76,6 +92,8 @@ def check_name(name: str | None, flag: str) -> None:
 def check_writable(folder: str | os.PathLike, flag: str) -> None:
     """ArgumentError, before any work, when `folder` cannot be made or written: its nearest existing
     ancestor is a file, read-only, or not writable by this user."""
+    if any(ord(c) < 32 or ord(c) == 127 for c in str(folder)):
+        raise ArgumentError(f"{flag} {str(folder)!r} holds a control character (newline, tab, ...); pass a path without one")
     path = Path(folder).expanduser().absolute()
     existing = next(p for p in (path, *path.parents) if p.exists() or p == p.parent)
     if not existing.is_dir():

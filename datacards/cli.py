@@ -53,7 +53,7 @@ def execute(args: argparse.Namespace) -> int:
 
         if not 0 <= args.viewer_scenes <= 100_000:
             raise ArgumentError(f"--viewer-scenes {args.viewer_scenes} is out of range; must be between 0 and 100000")
-        version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",))
+        version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",), check_sums=not args.check)
         check_version_tables(version)  # nothing is written into a version with a bad table
         if not args.check:
             check_writable(version.path, "--data")
@@ -65,17 +65,23 @@ def execute(args: argparse.Namespace) -> int:
             print(f"card: {problem}", file=sys.stderr)
         return 1 if problems else 0
     if args.command == "verify":
-        from datacards.verify import verify_version, write_stamp
+        from datacards.verify import STAMP_FILE, verify_version, write_stamp
 
         report = verify_version(args.data)
-        write_stamp(args.data, report)
+        try:
+            write_stamp(args.data, report)
+            stamp = ""
+        except OSError as exc:  # a read-only copy (a download, a mounted archive) is verified all the same
+            stamp = f"; no {STAMP_FILE} written ({exc.strerror or exc})"
         for problem in report.problems:
             print(f"problem: {problem}")
-        print(f"{'verified' if report.ok else 'FAILED'}: {Path(args.data).resolve()} ({report.checked})")
+        print(f"{'verified' if report.ok else 'FAILED'}: {Path(args.data).resolve()} ({report.checked}){stamp}")
         return 0 if report.ok else 1
     if args.command == "versions":
         from datacards.versions import format_versions, list_versions
 
+        if not Path(args.root).is_dir():
+            raise ArgumentError(f"--root {args.root!r} is not a folder; pass the output root your sweeps wrote (make dataset OUT=...)")
         print(format_versions(list_versions(Path(args.root), args.name)))
         return 0
     if args.command == "diff":

@@ -53,7 +53,7 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
 
 
 def execute(args: argparse.Namespace) -> int:
-    version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,))
+    version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,), check_sums=not args.check)
     check_version_tables(version)  # nothing is written into a version with a bad table
     if args.check:
         from labelers.store import check_labels

@@ -2,8 +2,13 @@
 
     git clone https://github.com/Loufakis/active-perception-face-recognition thesis
     activeface-humans --from thesis --out ~/humans      # then assets.humans = "~/humans" (or ACTIVEFACE_HUMANS)
+    activeface-humans --hash ../shared/assets/humans     # a pack's hash, to check it is the thesis pack
     activeface-humans --warm                            # build anny's model cache once (make setup does)
 
+From the thesis repository (a full clone or a partial snapshot), only the files listed in
+pipelines/assets/thesis_pack.json are read, each checked by its git blob id: the result is the
+thesis pack behind the project's thesis-pack versions, byte for byte (pack hash printed and
+checked). `--all` converts every PROTO and texture there instead: another pack, other version ids.
 The result is research-only: the source repository carries no licence (docs/humans.md).
 The default human source needs none of this: identities generated with anny (`humans.source`).
 """
@@ -18,8 +23,9 @@ from pathlib import Path
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
+from core.files import new_folder
 from pipelines.assets.humans import HumanPack
-from pipelines.assets.proto import convert_protos
+from pipelines.assets.proto import ProtoError, ThesisSource, convert_protos
 from schemas.info import check_output
 
 
@@ -43,20 +49,29 @@ def get_args_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, help="pack folder to write (must not exist or be empty)")
     parser.add_argument("--warm", action="store_true",
                         help="instead: build anny's model cache for generated identities (minutes once, then ~/.cache/anny)")
+    parser.add_argument("--all", action="store_true",
+                        help="convert every PROTO and texture of the checkout, not only the thesis pack's files (another pack)")
+    parser.add_argument("--hash", type=Path, metavar="PACK", help="instead: print the pack hash of a pack folder and exit")
     parser.add_argument("--quiet", action="store_true", help="do not print one line per character")
     return parser
 
 
 def execute(args: argparse.Namespace) -> int:
-    if args.warm:
-        if args.source or args.out:
-            raise ArgumentError("--warm takes no --from or --out")
+    if args.warm or args.hash:
+        if args.source or args.out or (args.warm and args.hash):
+            raise ArgumentError("--warm and --hash take no --from, --out or each other")
+        if args.hash:
+            pack = HumanPack(args.hash)
+            thesis = ThesisSource.load().pack_hash
+            print(f"{pack.pack_hash}  {args.hash} ({len(pack.ids)} humans; "
+                  f"{'the thesis pack' if pack.pack_hash == thesis else 'not the thesis pack ' + thesis[:12]})")
+            return 0
         from pipelines.assets.generated import warm
 
         print(f"anny model ready ({warm():.0f} s)")
         return 0
     if args.source is None or args.out is None:
-        raise ArgumentError("pass --from <thesis checkout> and --out <new folder> (or --warm)")
+        raise ArgumentError("pass --from <thesis checkout> and --out <new folder> (or --warm, --hash)")
     if not args.source.is_dir():
         raise ArgumentError(f"--from {str(args.source)!r} is not a folder; pass a checkout of the thesis repository")
     protos = protos_folder(args.source)
@@ -64,15 +79,26 @@ def execute(args: argparse.Namespace) -> int:
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ArgumentError(f"--out {str(args.out)!r} exists and is not an empty folder; pass a new folder")
     check_output(out, "--out")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=".humans-", dir=out.parent) as tmp:  # the pack appears whole or not at all
+    thesis = ThesisSource.load()
+    source = None if args.all or not thesis.recognises(protos) else thesis
+    if source:
+        source.check(protos)
+    with new_folder(out.parent), tempfile.TemporaryDirectory(prefix=".humans-", dir=out.parent) as tmp:  # whole or not at all
         staged = Path(tmp) / "pack"
-        metas = convert_protos(protos, staged, log=(lambda m: None) if args.quiet else print)
-        HumanPack(staged).load(metas[0]["human"])  # the sweep's own reader accepts the result
+        metas = convert_protos(protos, staged, log=(lambda m: None) if args.quiet else print, source=source)
+        pack = HumanPack(staged)
+        pack.load(metas[0]["human"])  # the sweep's own reader accepts the result
+        pack_hash = pack.pack_hash
+        if source and pack_hash != source.pack_hash:
+            raise ProtoError(f"the converted pack's hash {pack_hash[:12]} is not the thesis pack's {source.pack_hash[:12]}: "
+                             "this build converts differently (Pillow or numpy version?); report it with `pip freeze`")
         if out.exists():
             out.rmdir()
         shutil.move(str(staged), out)
-    print(f"wrote {len(metas)} humans to {out} (research-only: see docs/humans.md); use it with assets.humans = {str(out)!r}")
+    which = ("the thesis pack (same hash as the project's thesis-pack versions)" if source else
+             "not the thesis pack: " + ("--all read every file" if args.all else "these are not the thesis repository's files"))
+    print(f"wrote {len(metas)} humans to {out}, pack hash {pack_hash[:12]}: {which} (research-only: see docs/humans.md); "
+          f"use it with assets.humans = {str(out)!r}")
     return 0
 
 

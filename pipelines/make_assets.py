@@ -12,6 +12,8 @@ in MuJoCo on its own (`pipelines.sim.scene.compile_occluder`) to enter the pool.
 from __future__ import annotations
 
 import argparse
+import os
+import platform
 import sys
 import time
 import zipfile
@@ -23,16 +25,34 @@ from core.files import sha256_file
 from pipelines.assets.pool import CATALOG, load_pool, pool_complete, pool_hash, write_pool
 from schemas.info import check_output
 
+# numpy's AVX-512 kernels round differently from its AVX2 ones and 5 pybullet meshes inherit it (on one
+# machine: pool hash 307dd09c with AVX-512, 21cf566b with AVX2, 87d6c69c with SSE4.2 only). Pools are
+# built where numpy dispatches at most AVX2 (X86_V3), the pool every version id so far was made with.
+POOL_NUMPY_OFF = "X86_V4 AVX512_ICL AVX512_SPR"
+NUMPY_OFF_ENV = "NPY_DISABLE_CPU_FEATURES"
+
 
 def build_pool(pool_dir: Path, *, seed: int = 0, progress: bool = True) -> Path:
     """Build the pool into pool_dir (catalog.json + one .npz per object); returns the catalog path.
 
     Idempotent: returns at once if a complete catalog for this seed exists. Wheels are
     downloaded once into `pool_dir/wheels` and only read, never installed or unpacked.
+    On x86-64 the build runs in a child process whose numpy dispatches at most AVX2 (POOL_NUMPY_OFF).
     """
     pool_dir = Path(pool_dir)
     if pool_complete(pool_dir, seed):
         return pool_dir / CATALOG
+    if platform.machine().lower() in ("x86_64", "amd64") and os.environ.get(NUMPY_OFF_ENV) != POOL_NUMPY_OFF:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        before = os.environ.get(NUMPY_OFF_ENV)
+        os.environ[NUMPY_OFF_ENV] = POOL_NUMPY_OFF  # read by the child's numpy when it starts
+        try:
+            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as child:
+                return child.submit(build_pool, pool_dir, seed=seed, progress=progress).result()
+        finally:
+            os.environ.pop(NUMPY_OFF_ENV) if before is None else os.environ.__setitem__(NUMPY_OFF_ENV, before)
     import numpy as np
 
     from pipelines.assets import wheel_objects

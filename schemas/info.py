@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from core.errors import UserError
-from core.files import check_writable, json_text, read_text, strict_json
+from core.files import check_writable, json_text, read_text, sha256_file, strict_json
 
 CODEBASE_VERSION = "v1.0"  # bump when a table or file contract changes incompatibly
 
@@ -147,7 +147,8 @@ class DatasetVersion:
         return sorted((self.path / SHARDS_DIR).glob(pattern))
 
 
-def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tuple[str, ...] = ()) -> DatasetVersion:
+def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tuple[str, ...] = (),
+                 check_sums: bool = False) -> DatasetVersion:
     """Open a finalised version (a `latest` link is followed); unfinished ones are refused.
 
     With `check_files`, every file info.json lists must exist with its recorded size (a
@@ -155,6 +156,8 @@ def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tu
     `rewrites` are path prefixes the calling command regenerates itself (`make labels`:
     labels.parquet; `make card`: images/), so a crash between such a file and info.json
     does not lock the command out; it validates their content instead.
+    With `check_sums` (commands that write into the version: labels, card), every other listed
+    file must also match its sha256, so nothing is added to a version whose data changed.
     """
     path = Path(path)
     if not path.exists():
@@ -179,6 +182,8 @@ def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tu
             size = file.stat().st_size
             if size != entry["bytes"]:
                 raise DatasetError(f"{file}: {size} bytes, {INFO_FILE} records {entry['bytes']}; truncated or changed: {fix}")
+            if check_sums and sha256_file(file) != entry.get("sha256"):
+                raise DatasetError(f"{file}: its sha256 is not the one {INFO_FILE} records (changed since the sweep); {fix}")
     return version
 
 

@@ -79,11 +79,23 @@ def depth_millimetres(depth_m: np.ndarray) -> np.ndarray:
     return np.clip(np.asarray(depth_m) * 1000.0, 0, 65535).astype(np.uint16)
 
 
+def _decode(data: bytes, flags: int) -> np.ndarray | None:
+    """cv2.imdecode without OpenCV's own WARN / ERROR lines: a failure is None, which the caller reports once."""
+    import cv2
+
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    try:
+        return cv2.imdecode(np.frombuffer(data, np.uint8), flags)
+    finally:
+        cv2.utils.logging.setLogLevel(level)
+
+
 def decode_face(data: bytes) -> np.ndarray:
     """(H, W, 3) uint8 RGB of face.jpg bytes; ValueError if they are not an image."""
     import cv2
 
-    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if is_whole(FACE, data) else None
+    bgr = _decode(data, cv2.IMREAD_COLOR) if is_whole(FACE, data) else None
     if bgr is None:  # OpenCV decodes a truncated JPEG without complaint: the end marker is checked first
         raise ValueError(f"{FACE} is not a whole JPEG")
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
@@ -93,7 +105,7 @@ def decode_depth(data: bytes) -> np.ndarray:
     """(H, W) uint16 millimetres of depth.png bytes; ValueError if they are not a 16-bit image."""
     import cv2
 
-    depth = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED) if is_whole(DEPTH, data) else None
+    depth = _decode(data, cv2.IMREAD_UNCHANGED) if is_whole(DEPTH, data) else None
     if depth is None or depth.dtype != np.uint16 or depth.ndim != 2:
         raise ValueError(f"{DEPTH} is not a valid 16-bit PNG")
     return depth

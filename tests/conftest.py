@@ -15,6 +15,23 @@ from pipelines.config import load_config  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 SMOKE = REPO / "configs" / "smoke.toml"
+THESIS_CHECKOUT_ENV = "ACTIVEFACE_THESIS_CHECKOUT"
+
+
+def thesis_pack_dir() -> Path:
+    """Where the thesis-pack configs look for the pack ($ACTIVEFACE_HUMANS or ../shared/assets/humans)."""
+    return load_config(REPO / "configs" / "thesis.toml").humans_dir()
+
+
+# The only skips of the suite: material that is not in the repository and cannot be fetched from a registry.
+needs_thesis_pack = pytest.mark.skipif(
+    not (thesis_pack_dir() / "human_01" / "meta.json").is_file(),
+    reason=f"needs the thesis human pack at {thesis_pack_dir()} (research-only, not in the repository): build it with "
+           "`activeface-humans --from <clone of github.com/Loufakis/active-perception-face-recognition> --out <dir>` "
+           "and set ACTIVEFACE_HUMANS=<dir>")
+needs_thesis_checkout = pytest.mark.skipif(
+    not os.environ.get(THESIS_CHECKOUT_ENV),
+    reason=f"needs a clone of github.com/Loufakis/active-perception-face-recognition: set {THESIS_CHECKOUT_ENV}=<its folder>")
 
 
 @pytest.fixture(scope="session")

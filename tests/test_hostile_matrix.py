@@ -34,7 +34,8 @@ REPO = Path(__file__).resolve().parent.parent
 COMMANDS = {
     "assets": "pipelines.make_assets", "dataset": "pipelines.cli", "labels": "labelers.cli", "card": "datacards.cli",
     "train": "training.train", "eval": "training.evaluate", "replay": "training.replay", "policy": "training.recipe",
-    "experiments": "training.experiments",
+    "experiments": "training.experiments", "compare": "training.compare", "checkpoint": "training.net.checkpoint",
+    "humans": "pipelines.humans_cli",
 }
 
 
@@ -50,6 +51,30 @@ class Payload:
 
     def __reduce__(self):
         return (Path.write_text, (Path(self.marker), "payload ran"))
+
+
+class ShellPayload(Payload):
+    """The same through os.system, a global torch words in lower case."""
+
+    def __reduce__(self):
+        return (os.system, (f"echo payload ran > {self.marker}",))
+
+
+def plant_evaluations(files: Path) -> None:
+    """files/cmp-<kind>/: evaluation folders whose summary.json or episodes.parquet is damaged."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for kind, summary, episodes in (("summary-binary", b"\x00\x01binary\xff", b"x"), ("summary-text", b"not json at all", b"x"),
+                                    ("summary-list", b"[1, 2]", b"x"), ("episodes-garbage", b"{}", os.urandom(2048)),
+                                    ("episodes-empty", b"{}", b""), ("episodes-foreign", b"{}", None)):
+        folder = files / f"cmp-{kind}"
+        folder.mkdir()
+        (folder / "summary.json").write_bytes(summary)
+        if episodes is None:
+            pq.write_table(pa.table({"a": [1, 2]}), folder / "episodes.parquet")
+        else:
+            (folder / "episodes.parquet").write_bytes(episodes)
 
 
 # ---------------------------------------------------------------- the workspace
@@ -73,6 +98,7 @@ def workspace(smoke_labelled, tmp_path_factory) -> Path:
     good = root / "runs" / "tiny" / "best.pt"
     state = torch.load(good, weights_only=True)
     torch.save({**state, "extra": Payload(root / "PWNED")}, files / "evil.pt")
+    torch.save({**state, "extra": ShellPayload(root / "PWNED")}, files / "evil-os.pt")  # torch: "unsupported GLOBAL posix"
     torch.save(state["model"], files / "foreign.pt")  # a bare state dict, not a train.py checkpoint
     torch.save({**state, "model_args": {"backbone": "resnet18", "depth": False}}, files / "mismatch.pt")
     (files / "text.pt").write_text("this is not a checkpoint\n")
@@ -86,6 +112,9 @@ def workspace(smoke_labelled, tmp_path_factory) -> Path:
     (files / "latin1.toml").write_bytes("[dataset]\nname = \"caf\xe9\"\n".encode("latin-1"))
     (files / "nested.toml").write_text("x = " + "[" * 3000 + "]" * 3000 + "\n")
     (files / "a-file").write_text("a regular file where a folder should be\n")
+    plant_evaluations(files)
+    (files / "binary-checkout").mkdir()
+    (files / "binary-checkout" / "human_01_standing.proto").write_bytes(b"\x00\x01 not a PROTO \xff")
     for key, value in (("threshold", "inf"), ("threshold", "nan"), ("threshold", "-1")):
         (files / f"ds-{key}-{value}.toml").write_text(f'name = "ds_x"\nrule = "derivative"\n{key} = {value}\n')
     ec = (REPO / "labelers/specs/ec.toml").read_text()
@@ -140,6 +169,7 @@ REPLAY = ["--data", V, "--out", f"{T}/replay", "--no-progress"]
 EXPERIMENTS = ["--data", V, "--episodes", "0", "--max-steps", "1", "--out", f"{T}/exp"]
 POLICY = ["--config", str(SMOKE), "--out", f"{T}/data", "--runs", f"{T}/runs"]
 BAD_CHECKPOINTS = [("unsafe", "evil.pt", "refused.*could run code.*activeface-checkpoint convert"),
+                   ("unsafe-os", "evil-os.pt", "refused.*could run code.*activeface-checkpoint convert"),
                    ("foreign", "foreign.pt", "not a checkpoint of activeface-train"),
                    ("mismatched-weights", "mismatch.pt", "do not fit"),
                    ("text", "text.pt", "not a checkpoint of activeface-train"),
@@ -171,7 +201,9 @@ MATRIX = [
            ("out-is-version", ["--config", str(SMOKE), "--out", V], "inside the dataset version"),
            ("out-in-version", ["--config", str(SMOKE), "--out", f"{V}/shards"], "inside the dataset version"),
            ("out-under-file", ["--config", str(SMOKE), "--out", f"{F}/a-file/data"], "is a file, not a folder"),
-           ("humans-missing", [*SWEEP, "--humans", f"{F}/nobody"], "human pack")),
+           ("humans-missing", [*SWEEP, "--humans", f"{F}/nobody"], "human pack"),
+           ("out-newline", ["--config", str(SMOKE), "--out", f"{T}/a\nb", "--no-progress"], "control character"),
+           ("out-tab", ["--config", str(SMOKE), "--out", f"{T}/a\tb", "--no-progress"], "control character")),
     *cases("labels", ("unknown-flag", ["--bogus"], "unrecognized arguments"), ("missing-value", ["--data"], "expected one argument"),
            ("empty-method", [*DATA_ARGS, "--method", ""], "names no method"), ("comma-method", [*DATA_ARGS, "--method", ","], "names no method"),
            ("unknown-method", [*DATA_ARGS, "--method", "zz"], "unknown method"),
@@ -186,7 +218,8 @@ MATRIX = [
            ("viewer-scenes", ["card", *DATA_ARGS, "--viewer-scenes", "-1"], "--viewer-scenes"),
            ("dist-is-version", ["publish", *DATA_ARGS, "--dist", V], "inside the dataset version"),
            ("dist-in-version", ["publish", *DATA_ARGS, "--dist", f"{V}/dist"], "inside the dataset version"),
-           ("dist-under-file", ["publish", *DATA_ARGS, "--dist", f"{F}/a-file/dist"], "is a file, not a folder")),
+           ("dist-under-file", ["publish", *DATA_ARGS, "--dist", f"{F}/a-file/dist"], "is a file, not a folder"),
+           ("versions-missing-root", ["versions", "--root", f"{F}/nowhere"], "is not a folder")),
     *cases("train", ("no-labels", [], "required: --labels"), ("bad-int", ["--labels", "ec", "--epochs", "x"], "invalid int"),
            ("bad-backbone", ["--labels", "ec", "--backbone", "vgg"], "invalid choice"),
            *[(f"{flag}-{value}", [*TRAIN, flag, value], re.escape(flag)) for flag, value in (
@@ -231,13 +264,34 @@ MATRIX = [
            ("name-empty", [*POLICY, "--name", ""], "single folder name"), ("labels-bad", [*POLICY, "--labels", "a b"], "--labels"),
            ("runs-in-version", ["--config", str(SMOKE), "--out", f"{T}/data", "--runs", f"{V}/runs"], "inside the dataset version"),
            ("out-in-version", ["--config", str(SMOKE), "--out", f"{V}/data", "--runs", f"{T}/runs"], "inside the dataset version"),
-           ("config-binary", ["--config", f"{F}/binary.toml", "--out", f"{T}/data", "--runs", f"{T}/runs"], "binary file")),
+           ("config-binary", ["--config", f"{F}/binary.toml", "--out", f"{T}/data", "--runs", f"{T}/runs"], "binary file"),
+           ("labels-unknown", [*POLICY, "--labels", "nosuch"], "no such label column")),
     *cases("experiments", ("unknown-flag", ["--bogus"], "unrecognized arguments"), ("bad-int", ["--max-steps", "x"], "invalid int"),
            ("bad-choice", ["--recipe", "x"], "invalid choice"),
            *[(f"{flag}-{value}", [*EXPERIMENTS, flag, value], re.escape(flag)) for flag, value in (
                ("--batch-size", "0"), ("--labels", ","), ("--labels", "zz"), ("--max-steps", "0"), ("--episodes", "-1"),
                ("--device", "bogus"), ("--backbone", "vgg"), ("--eval-workers", "0"), ("--steps", "0"), ("--seed", "-1"))],
            ("out-in-version", [*EXPERIMENTS, "--out", f"{V}/exp"], "inside the dataset version")),
+    *cases("compare", ("unknown-flag", ["x", "--out", T, "--bogus"], "unrecognized arguments"), ("no-out", [f"{F}/cmp-summary-text"], "--out"),
+           ("missing", [f"{F}/nowhere", "--out", T], "is missing"),
+           *[(kind, [f"{F}/cmp-{kind}", "--out", T], needle) for kind, needle in (
+               ("summary-binary", "binary file"), ("summary-text", "not valid JSON"), ("summary-list", "holds a list"),
+               ("episodes-garbage", "not an episodes table"), ("episodes-empty", "not an episodes table"),
+               ("episodes-foreign", "not an episodes table"))],
+           ("out-in-version", [f"{F}/cmp-summary-text", "--out", f"{V}/cmp"], "inside the dataset version")),
+    *cases("checkpoint", ("no-trust", ["convert", CK, f"{T}/new.pt"], "--trust"),
+           *[(f"trust-{kind}", ["convert", f"{F}/{file}", f"{T}/new.pt", "--trust"], needle) for kind, file, needle in (
+               ("text", "text.pt", "not a checkpoint of activeface-train"), ("truncated", "truncated.pt", "not a checkpoint|unreadable checkpoint"),
+               ("garbage", "garbage.pt", "not a checkpoint of activeface-train"), ("missing", "nothing.pt", "no checkpoint there"),
+               ("damaged-zip", "zip.pt", "unreadable checkpoint"))],
+           ("target-in-version", ["convert", CK, f"{V}/new.pt", "--trust"], "inside the dataset version"),
+           ("target-newline", ["convert", CK, f"{T}/a\nb/new.pt", "--trust"], "control character")),
+    *cases("humans", ("unknown-flag", ["--bogus"], "unrecognized arguments"), ("nothing", [], "pass --from"),
+           ("binary-proto", ["--from", f"{F}/binary-checkout", "--out", f"{T}/deep/er/pack"], "binary file"),
+           ("no-protos", ["--from", F, "--out", f"{T}/pack"], "no human_XX_standing.proto"),
+           ("out-in-version", ["--from", f"{F}/binary-checkout", "--out", f"{V}/pack"], "inside the dataset version"),
+           ("hash-missing", ["--hash", f"{F}/nowhere"], "human pack not found"),
+           ("warm-and-hash", ["--warm", "--hash", F], "take no")),
 ]
 
 
@@ -281,7 +335,8 @@ def test_the_matrix_covers_every_command_with_at_least_150_cases():
 # ---------------------------------------------------------------- Ctrl-C: one line, exit 130, in every command
 
 CTRL_C = [pytest.param(name, id=name) for name in COMMANDS]
-PARSED = {"train": ["--labels", "ec"], "card": ["verify"]}  # argv that parses, where [] does not
+PARSED = {"train": ["--labels", "ec"], "card": ["verify"], "compare": ["x", "--out", "y"],
+          "checkpoint": ["convert", "a", "b"]}  # argv that parses, where [] does not
 
 
 @pytest.mark.parametrize("name", CTRL_C)
@@ -323,6 +378,13 @@ def shard_member(version: Path, suffix: str, data: bytes | None) -> None:
     relist(version, "shards/train-000000.tar")
 
 
+def flip_last_byte(path: Path) -> None:
+    """The same size, other bytes (a tar's last padding byte: every reader still reads it): only a checksum sees it."""
+    data = bytearray(path.read_bytes())
+    data[-1] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
 PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000") + b"\x00" * 16 + b"IEND\xaeB`\x82"
 VERSION_CASES = [
     pytest.param("labels", lambda v: edit_info(v, b"\x00\x00binary"), ["--method", "all", "--no-figures"], "binary file", id="labels-info-binary"),
@@ -336,6 +398,10 @@ VERSION_CASES = [
     pytest.param("train", lambda v: edit_info(v, "{\"name\": \"caf\xe9\"}".encode("latin-1")), [], "not UTF-8", id="train-info-latin1"),
     pytest.param("replay", lambda v: edit_info(v, "{\"name\": \"caf\xe9\"}".encode("latin-1")), [], "not UTF-8", id="replay-info-latin1"),
     pytest.param("eval", lambda v: edit_info(v, "{\"name\": \"caf\xe9\"}".encode("latin-1")), [], "not UTF-8", id="eval-info-latin1"),
+    pytest.param("labels", lambda v: flip_last_byte(v / "shards" / "train-000000.tar"), ["--method", "all", "--no-figures"],
+                 "sha256 is not the one info.json records", id="labels-checksum"),
+    pytest.param("card", lambda v: flip_last_byte(v / "shards" / "train-000000.tar"), ["--no-figures"],
+                 "sha256 is not the one info.json records", id="card-checksum"),
     pytest.param("card", lambda v: shard_member(v, "face.jpg", PNG), ["--no-figures"], "face.jpg is not a whole JPEG", id="card-face-not-jpeg"),
     pytest.param("card", lambda v: shard_member(v, "json", b"\xff\xfe{"), ["--no-figures"], "json is unreadable", id="card-json-not-utf8"),
     pytest.param("card", lambda v: shard_member(v, "json", b"{\"score\": NaN}"), ["--no-figures"], "json is unreadable", id="card-json-nan"),
@@ -365,8 +431,10 @@ def test_a_damaged_file_inside_a_version_gives_one_line(name, plant, extra, need
     assert not out.exists()
 
 
-@pytest.mark.parametrize("workers", [0, 1], ids=["in-process", "in-a-dataloader-worker"])
-def test_a_bad_depth_png_stops_training_with_one_line_and_no_run_folder(workers, smoke_labelled, tmp_path, capsys):
+@pytest.mark.parametrize("name, workers", [("train", 0), ("train", 1), ("replay", 0)],
+                         ids=["train-in-process", "train-in-a-dataloader-worker", "replay"])
+def test_a_bad_depth_png_stops_training_or_replay_with_one_line_and_no_output(name, workers, smoke_labelled, tmp_path, capfd):
+    """capfd, not capsys: OpenCV's own warnings go to the process's stderr, past sys.stderr."""
     import pyarrow.parquet as pq
 
     version = tmp_path / "version"
@@ -377,18 +445,22 @@ def test_a_bad_depth_png_stops_training_with_one_line_and_no_run_folder(workers,
         members = [(m.name, tar.extractfile(m).read()) for m in tar.getmembers() if m.isfile()]
     buffer = io.BytesIO()
     with tarfile.open(fileobj=buffer, mode="w") as tar:
-        for name, payload in members:
-            if name.endswith(".depth.png") and name.split(".")[0] in labelled:
+        for member, payload in members:
+            if member.endswith(".depth.png") and member.split(".")[0] in labelled:
                 payload = b"\x89PNG\r\n\x1a\n garbage IEND\xaeB`\x82"  # the right signature, nothing decodable inside
-            info = tarfile.TarInfo(name)
+            info = tarfile.TarInfo(member)
             info.size = len(payload)
             tar.addfile(info, io.BytesIO(payload))
     shard.write_bytes(buffer.getvalue())
     relist(version, "shards/train-000000.tar")
     runs = tmp_path / "runs"
-    code, _, err = run_command("train", ["--labels", "ec", "--data", str(version), "--out", str(runs), "--name", "bad", "--max-steps", "2",
-                                         "--batch-size", "4", "--workers", str(workers), "--select", "loss", "--no-progress"], capsys)
-    assert_refused(code, err, r"train-000000\.tar: sample .* does not decode")
+    argv = (["--labels", "ec", "--data", str(version), "--out", str(runs), "--name", "bad", "--max-steps", "2", "--batch-size", "4",
+             "--workers", str(workers), "--select", "loss", "--no-progress"] if name == "train" else
+            ["--data", str(version), "--split", "train", "--policies", "stay,parallax", "--out", str(runs / "bad"), "--no-progress"])
+    capfd.readouterr()
+    code = command(name).main(argv)
+    err = capfd.readouterr().err
+    assert_refused(code, err, r"train-000000\.tar: sample .* does not decode|depth\.png is not a valid 16-bit PNG")
     assert "Traceback" not in err and not (runs / "bad").exists()
 
 
@@ -663,6 +735,26 @@ def test_a_read_only_folder_is_refused_before_any_work(name, argv, read_only, wo
     code, _, err = run_command(name, filled, capsys)
     assert_refused(code, err, "Read-only file system")
     assert snapshot(workspace) == before and not (tmp_path / "out").exists()
+
+
+def test_verify_verifies_a_read_only_version(read_only, capsys):
+    """A downloaded or mounted read-only copy: verified, exit 0; the stamp is skipped and the output says so."""
+    code, out, err = run_command("card", ["verify", "--data", str(read_only / "version")], capsys)
+    assert code == 0, err
+    assert out.splitlines()[-1].startswith("verified: ") and "no .verified.json written (Read-only file system)" in out
+    assert not (read_only / "version" / ".verified.json").exists()
+
+
+def test_an_unreachable_registry_leaves_no_empty_folder(tmp_path, monkeypatch, capsys):
+    """activeface-assets where no index answers: one line, and neither the pool folder nor wheels/ stays behind."""
+    empty = tmp_path / "no-wheels"
+    empty.mkdir()
+    for key, value in (("PIP_NO_INDEX", "1"), ("PIP_FIND_LINKS", str(empty)), ("PIP_CONFIG_FILE", os.devnull)):
+        monkeypatch.setenv(key, value)
+    out = tmp_path / "out"
+    code, _, err = run_command("assets", ["--out", str(out / "pool"), "--quiet"], capsys)
+    assert_refused(code, err, r"could not download pybullet==")
+    assert not out.exists()
 
 
 def test_verify_reports_any_file_a_version_does_not_list(smoke_labelled, tmp_path, capsys):

@@ -16,7 +16,6 @@ Writes <out>/results.md and summary.json.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,7 +23,7 @@ import numpy as np
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
-from core.files import json_text, write_text_atomic
+from core.files import json_text, read_text, strict_json, write_text_atomic
 from schemas.info import check_output
 from training.stats import paired_markdown, paired_rows
 
@@ -33,6 +32,8 @@ SAME = ("dataset", "seed", "start", "steps", "episodes", "scenario", "step_size"
 
 def read_source(text: str) -> tuple[dict[str, np.ndarray], dict, str]:
     """({name: finals}, summary, folder) of one `DIR` or `NAME=DIR:POLICY` argument."""
+    import polars as pl
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from training.live.report import final_scores  # plots: imported when used, not for --help
@@ -45,9 +46,21 @@ def read_source(text: str) -> tuple[dict[str, np.ndarray], dict, str]:
     for file in ("episodes.parquet", "summary.json"):
         if not (path / file).is_file():
             raise ArgumentError(f"{path / file} is missing; pass an evaluation folder written by activeface-eval --out")
-    summary = json.loads((path / "summary.json").read_text())
-    table = pq.read_table(path / "episodes.parquet")
-    finals = final_scores(table)
+    fix = "pass an evaluation folder written by activeface-eval --out (or evaluate again)"
+    try:
+        summary = strict_json(read_text(path / "summary.json", ArgumentError, "summary"))
+    except ValueError as exc:  # JSONDecodeError included
+        raise ArgumentError(f"{path / 'summary.json'} is not valid JSON ({exc}); {fix}") from exc
+    if not isinstance(summary, dict):
+        raise ArgumentError(f"{path / 'summary.json'} holds a {type(summary).__name__}, not an evaluation summary; {fix}")
+    try:
+        table = pq.read_table(path / "episodes.parquet")
+        finals = final_scores(table)
+    except (pa.ArrowException, pl.exceptions.PolarsError, OSError, KeyError, ValueError) as exc:
+        raise ArgumentError(f"{path / 'episodes.parquet'} is not an episodes table ({type(exc).__name__}: "
+                            f"{str(exc).splitlines()[0][:120] if str(exc) else 'empty'}); {fix}") from exc
+    if not finals:
+        raise ArgumentError(f"{path / 'episodes.parquet'} holds no episodes; {fix}")
     summary["start_scores"] = final_scores(table, step=0)[next(iter(finals))]  # the start view: the same for every policy
     if name:
         if policy not in finals:

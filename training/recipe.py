@@ -119,6 +119,20 @@ def check_args(args) -> None:
     check_output(args.out, "--out")
 
 
+def check_label_column(column: str, version_dir: Path) -> None:
+    """Refuse, before the sweep, a label column that neither the labels stage makes nor the version holds."""
+    from labelers.spec import builtin_specs
+    from schemas.info import open_version
+
+    made = sorted(builtin_specs())
+    if column in made:
+        return
+    held = open_version(version_dir).info.labels if (version_dir / INFO_FILE).is_file() else {}
+    if column not in held:
+        raise RecipeError(f"--labels {column!r}: no such label column; the labels stage makes {made}"
+                          + (f" and the version holds {sorted(held)}" if held else "") + "; pick one of them")
+
+
 def execute(args: argparse.Namespace) -> int:
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes),
@@ -130,6 +144,7 @@ def execute(args: argparse.Namespace) -> int:
     version_dir = config.output_root() / config.dataset.name / "latest"
     run_dir = Path(args.runs) / args.name  # the train stage makes it
     cost: dict[str, float] = {}
+    check_label_column(recipe.labels, version_dir)
     if not (version_dir / INFO_FILE).is_file():
         from pipelines.dataset import build_dataset
 

@@ -13,6 +13,8 @@ and PNG when it has alpha. The layout is the one of the pack's README (docs/huma
 
 from __future__ import annotations
 
+import hashlib
+import json
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,13 +22,19 @@ from pathlib import Path
 import numpy as np
 
 from core.errors import UserError
-from core.files import json_text, read_text
+from core.files import read_text
 from pipelines.assets.humans import smooth_normals
 
+THESIS_MANIFEST = Path(__file__).with_name("thesis_pack.json")
 PROTO_NAME = re.compile(r"human_(\d+)_standing\.proto")
 # Longest side of a converted texture: the skin is read most closely, the rest at half that.
 TEXTURE_SIDE = {"body": 2048}
 TEXTURE_SIDE_DEFAULT = 1024
+JPEG_QUALITY = 92
+ALPHA_MIN_FRACTION = 0.001  # a texture keeps its alpha when this share of its texels is not opaque
+FILE_STEM_MAX = 40  # characters of the part name in its .npz file name
+AGES = ("young", "middleage", "old")  # MakeHuman skin names: <age>_<tone>_<gender>_diffuse<n>
+SKIN_NAME = re.compile(rf"({'|'.join(AGES)})_[a-z]+_(male|female)_diffuse\d*\.png")
 # Part kinds from the material name, first match wins (EYELASHES before EYE, hair styles by name).
 KINDS = (
     ("eyelashes", ("EYELASH",)),
@@ -101,7 +109,7 @@ def parse_proto(path: Path) -> tuple[tuple[float, float, float], list[ProtoShape
                 polygons.append((coord_index[a:b].tolist(), tex_index[a:b].tolist()))
         shapes.append(ProtoShape(
             name=(name.group(1) or f"PART_{len(shapes)}").lstrip("_") if name else f"PART_{len(shapes)}",
-            base_color=tuple(float(v) for v in color.groups()) if color else (1.0, 1.0, 1.0),
+            base_color=tuple(float(v) for v in color.groups()) if color else (1, 1, 1),  # the pack writes the default as integers
             transparency=float(transparency.group(1)) if transparency else 0.0,
             texture=Path(names[-1].replace("\\", "/")).name if names else None,
             points=_numbers(_block(body, r"Coordinate\s*\{\s*point", path, "Coordinate points"), 3, "Coordinate points", path),
@@ -137,8 +145,12 @@ def shape_mesh(shape: ProtoShape, scale: tuple[float, float, float], path: Path)
             "uv": uv_values[pairs[:, 1]].astype(np.float32), "face": face}
 
 
-def convert_texture(source: Path, out_dir: Path, kind: str) -> tuple[str, bool]:
-    """Copy a texture into out_dir (JPEG when opaque, PNG with alpha), at most TEXTURE_SIDE px; (file name, has alpha)."""
+def convert_texture(source: Path, out_dir: Path, kind: str) -> tuple[str, bool, list[int]]:
+    """Copy a texture into out_dir at most TEXTURE_SIDE px: PNG where its alpha matters, JPEG otherwise.
+
+    Returns (file name, has alpha, source size). Alpha matters where at least ALPHA_MIN_FRACTION of the
+    texels are not opaque: the braid hair and M_Suit_01 textures carry a few stray ones (0.002 % and
+    0.005 %), and drawing those parts alpha-blended would change their draw order for nothing."""
     from PIL import Image
 
     try:
@@ -148,34 +160,119 @@ def convert_texture(source: Path, out_dir: Path, kind: str) -> tuple[str, bool]:
             image = image.convert("RGBA" if has_alpha else "RGB")
     except (OSError, ValueError) as exc:
         raise ProtoError(f"{source}: unreadable texture ({exc}); restore it from the thesis repository") from exc
-    if has_alpha and image.getchannel("A").getextrema()[0] == 255:
-        image, has_alpha = image.convert("RGB"), False
+    size = [image.width, image.height]
+    if has_alpha:
+        alpha = np.asarray(image.getchannel("A"))
+        has_alpha = bool((alpha < 255).mean() >= ALPHA_MIN_FRACTION)
     side = min(max(image.size), TEXTURE_SIDE.get(kind, TEXTURE_SIDE_DEFAULT))
-    if max(image.size) > side:
+    if max(image.size) > side:  # resized with its alpha, then flattened: the pack's bytes
         image = image.resize((side * image.width // max(image.size), side * image.height // max(image.size)), Image.LANCZOS)
+    if not has_alpha:
+        image = image.convert("RGB")
     name = f"{source.stem}_{side}.{'png' if has_alpha else 'jpg'}"
     if not (out_dir / name).is_file():
-        image.save(out_dir / name, **({} if has_alpha else {"quality": 92}))
-    return name, has_alpha
+        image.save(out_dir / name, **({} if has_alpha else {"quality": JPEG_QUALITY}))
+    return name, has_alpha, size
 
 
-def _skin_substitute(missing: str, available: list[str]) -> str | None:
-    """The available skin texture sharing most words with the missing one's name."""
-    words = set(re.split(r"[_\W\d]+", missing.lower())) - {"", "png", "jpg", "diffuse"}
-    scored = [(len(words & set(re.split(r"[_\W\d]+", name.lower()))), name) for name in available]
-    return max(scored)[1] if scored else None
+def _skin_words(name: str) -> tuple[set[str], int | None, str]:
+    """(words other than the age, age rank or None, variant digits) of a MakeHuman skin file name."""
+    stem = Path(name).stem.lower()
+    words = set(re.split(r"[_\W\d]+", stem)) - {"", "png", "jpg", "diffuse"}
+    ages = [AGES.index(w) for w in words if w in AGES]
+    variant = re.search(r"(\d*)$", stem).group(1)
+    return words - set(AGES), (ages[0] if ages else None), variant
 
 
-def convert_protos(protos: Path, out: Path, log=print) -> list[dict]:
-    """Convert every human_XX_standing.proto under `protos` into the pack at `out`; returns the metas."""
-    files = sorted((p for p in protos.glob("*.proto") if PROTO_NAME.fullmatch(p.name)), key=lambda p: int(PROTO_NAME.fullmatch(p.name)[1]))
+def skin_substitute(missing: str, available: list[str]) -> str | None:
+    """The available skin nearest the missing one: most words shared (tone, gender), then the nearest
+    age (young, middleage, old), then the same variant number, then the first name."""
+    words, age, variant = _skin_words(missing)
+
+    def rank(name: str) -> tuple:
+        other_words, other_age, other_variant = _skin_words(name)
+        distance = abs(age - other_age) if age is not None and other_age is not None else len(AGES)
+        return (-len(words & other_words), distance, other_variant != variant, name)
+
+    return min(available, key=rank) if available else None
+
+
+def _round4(values: np.ndarray) -> list[float]:
+    """Metres to 0.1 mm, as float32: the precision meta.json records."""
+    return np.asarray(values, dtype=np.float32).round(4).tolist()
+
+
+def shape_entry(k: int, shape: ProtoShape, arrays: dict[str, np.ndarray]) -> dict:
+    """The part's meta.json entry before its texture: names, material and counts, in the pack's key order."""
+    sizes: dict[str, int] = {}
+    for coords, _ in shape.polygons:
+        sizes[str(len(coords))] = sizes.get(str(len(coords)), 0) + 1
+    return {"file": f"{k}_{shape.name.lower()[:FILE_STEM_MAX]}.npz", "name": shape.name, "kind": part_kind(shape.name),
+            "src_tex": shape.texture, "baseColor": list(shape.base_color), "transparency": shape.transparency,
+            "n_coord": len(shape.points), "n_texcoord": len(shape.uv_points), "n_uv_unique": len(np.unique(shape.uv_points, axis=0)),
+            "n_poly": len(shape.polygons), "poly_sizes": sizes, "n_vert": len(arrays["vert"]), "n_tri": len(arrays["face"]),
+            "bbox": [_round4(arrays["vert"].min(axis=0)), _round4(arrays["vert"].max(axis=0))]}
+
+
+def git_blob_sha1(path: Path) -> str:
+    """The id git gives the file's bytes (`git hash-object`): what a checkout of any commit can be checked against."""
+    data = path.read_bytes()
+    return hashlib.sha1(b"blob %d\0" % len(data) + data).hexdigest()
+
+
+@dataclass(frozen=True)
+class ThesisSource:
+    """The thesis repository's files the thesis pack is made from (pipelines/assets/thesis_pack.json)."""
+    repository: str
+    commit: str
+    folder: str
+    pack_hash: str  # HumanPack.pack_hash of the result
+    files: dict[str, str]  # path under the protos folder -> git blob sha1
+    absent: dict[int, str]  # humans of the repository the pack lacks, and why (listed in summary.json)
+
+    @classmethod
+    def load(cls) -> "ThesisSource":
+        data = json.loads(THESIS_MANIFEST.read_text())
+        return cls(data["repository"], data["commit"], data["folder"], data["pack_hash"], data["files"],
+                   {int(k): v for k, v in data["absent"].items()})
+
+    def recognises(self, protos: Path) -> bool:
+        """Whether `protos` holds the thesis's first human, as this manifest knows it."""
+        first = protos / "human_01_standing.proto"
+        return first.is_file() and git_blob_sha1(first) == self.files["human_01_standing.proto"]
+
+    def check(self, protos: Path) -> None:
+        """ProtoError naming the first listed file that is missing or has other bytes."""
+        for name, blob in self.files.items():
+            path = protos / name
+            if not path.is_file():
+                raise ProtoError(f"{path}: missing, but the thesis pack is made from it; use a full checkout of {self.repository} "
+                                 f"(commit {self.commit[:12]})")
+            if git_blob_sha1(path) != blob:
+                raise ProtoError(f"{path}: other bytes than the thesis pack was made from (git blob {blob[:12]}); "
+                                 f"check out commit {self.commit[:12]} of {self.repository}")
+
+
+def convert_protos(protos: Path, out: Path, log=print, source: ThesisSource | None = None) -> list[dict]:
+    """Convert every human_XX_standing.proto under `protos` into the pack at `out`; returns the metas.
+
+    With `source`, only the files it lists are read (others count as absent): the result is then the
+    thesis pack byte for byte (meta.json, meshes, textures, summary.json), whether `protos` is a full
+    clone or the partial snapshot the pack was first made from, so its pack hash and the thesis-pack
+    version ids are the same for everyone (tests/pipelines/assets/test_thesis_pack.py)."""
+    def readable(name: str) -> bool:
+        return (protos / name).is_file() and (source is None or name in source.files)
+
+    files = sorted((p for p in protos.glob("*.proto") if PROTO_NAME.fullmatch(p.name) and readable(p.name)),
+                   key=lambda p: int(PROTO_NAME.fullmatch(p.name)[1]))
     if not files:
         raise ProtoError(f"{protos}: no human_XX_standing.proto files; pass the thesis checkout or its Webots_Files/protos folder")
     textures_in = protos / "textures"
     (out / "textures").mkdir(parents=True, exist_ok=True)
     parsed = {int(PROTO_NAME.fullmatch(p.name)[1]): (p, *parse_proto(p)) for p in files}
     skins = sorted({s.texture for _, _, shapes in parsed.values() for s in shapes
-                    if part_kind(s.name) == "body" and s.texture and (textures_in / s.texture).is_file()})
+                    if part_kind(s.name) == "body" and s.texture and readable(f"textures/{s.texture}")}
+                   | {p.name for p in textures_in.glob("*.png") if SKIN_NAME.fullmatch(p.name) and readable(f"textures/{p.name}")})
     metas = []
     for human, (path, scale, shapes) in parsed.items():
         folder = out / f"human_{human:02d}"
@@ -183,34 +280,31 @@ def convert_protos(protos: Path, out: Path, log=print) -> list[dict]:
         meta: dict = {"human": human, "proto": path.name, "scale": list(scale), "shapes": []}
         eye_verts = []
         for k, shape in enumerate(shapes):
-            kind = part_kind(shape.name)
             arrays = shape_mesh(shape, scale, path)
-            file = f"{k}_{shape.name.lower()}.npz"
-            np.savez_compressed(folder / file, **arrays)
-            entry = {"file": file, "name": shape.name, "kind": kind, "src_tex": shape.texture,
-                     "baseColor": list(shape.base_color), "transparency": shape.transparency,
-                     "n_vert": len(arrays["vert"]), "n_tri": len(arrays["face"]),
-                     "bbox": [arrays["vert"].min(axis=0).tolist(), arrays["vert"].max(axis=0).tolist()], "tex_alpha": False}
-            source = textures_in / shape.texture if shape.texture else None
-            if source is not None and not source.is_file() and kind == "body" and (substitute := _skin_substitute(shape.texture, skins)):
-                source, entry["tex_substitute"] = textures_in / substitute, True
-            if source is not None and source.is_file():
-                name, entry["tex_alpha"] = convert_texture(source, out / "textures", kind)
-                entry["texture"] = f"../textures/{name}"
-            elif shape.texture:
-                entry["tex_missing"] = True  # flat baseColor, as the pack README describes
+            entry = shape_entry(k, shape, arrays)
+            np.savez_compressed(folder / entry["file"], **arrays)
+            texture = shape.texture
+            if texture and not readable(f"textures/{texture}"):
+                entry["tex_missing"] = True  # flat baseColor, as the pack README describes, unless a skin stands in
+                texture = skin_substitute(texture, skins) if entry["kind"] == "body" else None
+                if texture:
+                    entry["tex_substitute"] = texture
+            if texture:
+                name, alpha, size = convert_texture(textures_in / texture, out / "textures", entry["kind"])
+                entry.update(texture=f"../textures/{name}", tex_alpha=alpha, tex_orig_size=size)
             meta["shapes"].append(entry)
-            if kind == "eye":
+            if entry["kind"] == "eye":
                 eye_verts.append(arrays["vert"])
         if not eye_verts or not any(e["kind"] == "body" for e in meta["shapes"]):
             raise ProtoError(f"{path}: no body or no eye part (kinds {[e['kind'] for e in meta['shapes']]}); is it a human PROTO?")
-        eyes = np.concatenate(eye_verts).astype(np.float64)
-        everything = np.array([b for e in meta["shapes"] for b in e["bbox"]])
-        meta.update(bbox=[everything.min(axis=0).tolist(), everything.max(axis=0).tolist()],
-                    eye_center=eyes.mean(axis=0).round(4).tolist(), eye_span=(eyes.max(axis=0) - eyes.min(axis=0)).round(4).tolist())
-        (folder / "meta.json").write_text(json_text(meta, indent=1))
+        eyes = np.concatenate(eye_verts)
+        corners = np.array([corner for e in meta["shapes"] for corner in e["bbox"]])
+        meta.update(bbox=[_round4(corners.min(axis=0)), _round4(corners.max(axis=0))],
+                    eye_center=_round4(eyes.mean(axis=0)), eye_span=_round4(eyes.max(axis=0) - eyes.min(axis=0)))
+        (folder / "meta.json").write_text(json.dumps(meta, indent=1))
         metas.append(meta)
-        missing = sum(bool(e.get("tex_missing")) for e in meta["shapes"])
+        missing = sum(bool(e.get("tex_missing")) and "texture" not in e for e in meta["shapes"])
         log(f"human_{human:02d}: {len(shapes)} parts" + (f", {missing} texture(s) missing (flat colour)" if missing else ""))
-    (out / "summary.json").write_text(json_text(metas, indent=1))
+    absent = [{"human": human, "error": why} for human, why in (source.absent.items() if source else ())]
+    (out / "summary.json").write_text(json.dumps(sorted(metas + absent, key=lambda m: m["human"]), indent=1))
     return metas

@@ -23,13 +23,14 @@ import argparse
 import dataclasses
 import os
 import pickle
+import re
 import sys
 import zipfile
 from pathlib import Path
 
 from core.cli import ArgumentParser, run
 from core.errors import UserError
-from core.files import atomic_path
+from core.files import atomic_path, check_name
 
 CONVERT = "activeface-checkpoint convert {path} <new.pt> --trust"
 POLICY_KEYS = ("model", "model_args", "config", "label_column", "dataset_version")  # what a policy needs
@@ -59,7 +60,7 @@ def load_checkpoint(path: str | Path, resume: bool = False) -> dict:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        if "Unsupported global" in str(exc) or "Unsupported operand" in str(exc):
+        if re.search(r"unsupported (global|operand)", str(exc), flags=re.I):  # torch words it both ways
             raise CheckpointError(f"{path}: refused: it holds Python objects other than tensors and plain data, which could run code "
                                   f"when loaded; if you trust its source, convert it: {CONVERT.format(path=path)}") from exc
         raise CheckpointError(f"{path}: unreadable checkpoint (damaged archive); delete it or train again") from exc
@@ -142,7 +143,14 @@ def plain(value):
 def convert(source: Path, target: Path) -> Path:
     """Re-save a trusted checkpoint with the trainer's fields only, as plain data (this load runs the file's code)."""
     import torch  # here, not at the top: --help answers without it
-    state = torch.load(source, map_location="cpu", weights_only=False)
+    if not source.is_file():
+        raise CheckpointError(f"{source}: no checkpoint there; pass the path of the old best.pt or last.pt")
+    if not zipfile.is_zipfile(source):
+        raise CheckpointError(f"{source}: not a checkpoint of activeface-train (not a torch zip archive); pass a best.pt or last.pt it wrote")
+    try:
+        state = torch.load(source, map_location="cpu", weights_only=False)
+    except Exception as exc:  # a damaged archive fails in many ways inside torch and pickle
+        raise CheckpointError(f"{source}: unreadable checkpoint ({type(exc).__name__}); it cannot be converted") from exc
     if not isinstance(state, dict):
         raise CheckpointError(f"{source}: not a checkpoint of activeface-train (holds a {type(state).__name__})")
     try:
@@ -169,7 +177,12 @@ def execute(args: argparse.Namespace) -> int:
     if not args.trust:
         raise CheckpointError("convert loads the old file with full unpickling, which runs any code inside it; "
                               "pass --trust only for a file from a source you trust")
-    print(f"wrote {convert(Path(args.source), Path(args.target))}")
+    from schemas.info import check_output
+
+    target = Path(args.target)
+    check_name(target.name, "target")
+    check_output(target.parent, "target")
+    print(f"wrote {convert(Path(args.source), target)}")
     return 0
 
 

@@ -58,7 +58,7 @@ def test_warm_builds_anny_s_model_and_takes_no_paths(tmp_path, capsys):
     assert humans_cli.main(["--warm", "--out", str(tmp_path / "x")]) == 2
     assert humans_cli.main([]) == 2  # neither a conversion nor --warm
     err = capsys.readouterr().err
-    assert "--warm takes no --from or --out" in err and "pass --from" in err and not (tmp_path / "x").exists()
+    assert "--warm and --hash take no --from, --out" in err and "pass --from" in err and not (tmp_path / "x").exists()
     assert humans_cli.main(["--warm"]) == 0  # anny's cache is built by make setup: seconds
     assert "anny model ready" in capsys.readouterr().out
 
