@@ -38,7 +38,9 @@ def test_the_smoke_sweep_needs_nothing_outside_the_repository(lone_clone, tmp_pa
     import json
 
     humans = json.loads((version / "info.json").read_text())["assets"]["humans"]
-    assert humans["source"] == "anny" and humans["publishable"] and "shared" not in humans["path"]
+    used = Path(humans["path"])  # a folder merely named *shared* (/tmp/noshared/...) is fine; ../shared is not
+    assert humans["source"] == "anny" and humans["publishable"]
+    assert not any(used.is_relative_to(folder.parent / "shared") for folder in (root, Path(__file__).resolve().parent.parent))
 
 
 def test_a_pack_config_names_the_missing_pack(lone_clone, tmp_path):
