@@ -48,15 +48,19 @@ def save_checkpoint(path: Path, state: dict) -> Path:
     return path
 
 
+def check_archive(path: Path, missing_fix: str) -> None:
+    """CheckpointError unless `path` is a file in torch's zip format (what every checkpoint reader checks first)."""
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no checkpoint there; {missing_fix}")
+    if not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{path}: not a checkpoint of activeface-train (not a torch zip archive); pass a best.pt or last.pt it wrote")
+
+
 def load_checkpoint(path: str | Path, resume: bool = False) -> dict:
     """The state of a train.py checkpoint; CheckpointError (one line) for anything else."""
     import torch  # here, not at the top: --help answers without it
     path = Path(path)
-    if not path.is_file():
-        fix = "start the run without --resume" if resume else "train one with `activeface-train` or fix the path"
-        raise CheckpointError(f"{path}: no checkpoint there; {fix}")
-    if not zipfile.is_zipfile(path):
-        raise CheckpointError(f"{path}: not a checkpoint of activeface-train (not a torch zip archive); pass a best.pt or last.pt it wrote")
+    check_archive(path, "start the run without --resume" if resume else "train one with `activeface-train` or fix the path")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
@@ -143,10 +147,7 @@ def plain(value):
 def convert(source: Path, target: Path) -> Path:
     """Re-save a trusted checkpoint with the trainer's fields only, as plain data (this load runs the file's code)."""
     import torch  # here, not at the top: --help answers without it
-    if not source.is_file():
-        raise CheckpointError(f"{source}: no checkpoint there; pass the path of the old best.pt or last.pt")
-    if not zipfile.is_zipfile(source):
-        raise CheckpointError(f"{source}: not a checkpoint of activeface-train (not a torch zip archive); pass a best.pt or last.pt it wrote")
+    check_archive(source, "pass the path of the old best.pt or last.pt")
     try:
         state = torch.load(source, map_location="cpu", weights_only=False)
     except Exception as exc:  # a damaged archive fails in many ways inside torch and pickle
