@@ -52,7 +52,10 @@ def build_pool(pool_dir: Path, *, seed: int = 0, progress: bool = True) -> Path:
             with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as child:
                 return child.submit(build_pool, pool_dir, seed=seed, progress=progress).result()
         finally:
-            os.environ.pop(NUMPY_OFF_ENV) if before is None else os.environ.__setitem__(NUMPY_OFF_ENV, before)
+            if before is None:
+                del os.environ[NUMPY_OFF_ENV]
+            else:
+                os.environ[NUMPY_OFF_ENV] = before
     import numpy as np
 
     from pipelines.assets import wheel_objects

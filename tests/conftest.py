@@ -24,9 +24,10 @@ def thesis_pack_dir() -> Path:
 
 
 # The only skips of the suite: material that is not in the repository and cannot be fetched from a registry.
+_THESIS_PACK = thesis_pack_dir()
 needs_thesis_pack = pytest.mark.skipif(
-    not (thesis_pack_dir() / "human_01" / "meta.json").is_file(),
-    reason=f"needs the thesis human pack at {thesis_pack_dir()} (research-only, not in the repository): build it with "
+    not (_THESIS_PACK / "human_01" / "meta.json").is_file(),
+    reason=f"needs the thesis human pack at {_THESIS_PACK} (research-only, not in the repository): build it with "
            "`activeface-humans --from <clone of github.com/Loufakis/active-perception-face-recognition> --out <dir>` "
            "and set ACTIVEFACE_HUMANS=<dir>")
 needs_thesis_checkout = pytest.mark.skipif(

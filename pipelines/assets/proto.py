@@ -7,8 +7,8 @@ Each `human_XX_standing.proto` is one Transform (scale 0.1, Z up) holding one Sh
 part: a PBRAppearance (baseColor, baseColorMap url, transparency) and an IndexedFaceSet
 of polygons with separate coordinate and texture-coordinate indices. A part becomes one
 `<k>_<name>.npz` (vertices split at UV seams, polygons fanned into triangles, smooth
-normals); its texture is copied into the shared `textures/` folder, as JPEG when opaque
-and PNG when it has alpha. The layout is the one of the pack's README (docs/humans.md).
+normals); its texture is copied into the shared `textures/` folder, as PNG where its alpha
+matters and JPEG otherwise (convert_texture). The layout is the one of the pack's README (docs/humans.md).
 """
 
 from __future__ import annotations
@@ -301,10 +301,10 @@ def convert_protos(protos: Path, out: Path, log=print, source: ThesisSource | No
         corners = np.array([corner for e in meta["shapes"] for corner in e["bbox"]])
         meta.update(bbox=[_round4(corners.min(axis=0)), _round4(corners.max(axis=0))],
                     eye_center=_round4(eyes.mean(axis=0)), eye_span=_round4(eyes.max(axis=0) - eyes.min(axis=0)))
-        (folder / "meta.json").write_text(json.dumps(meta, indent=1))
+        (folder / "meta.json").write_text(json.dumps(meta, indent=1, allow_nan=False))  # the pack's bytes: no final newline
         metas.append(meta)
         missing = sum(bool(e.get("tex_missing")) and "texture" not in e for e in meta["shapes"])
         log(f"human_{human:02d}: {len(shapes)} parts" + (f", {missing} texture(s) missing (flat colour)" if missing else ""))
     absent = [{"human": human, "error": why} for human, why in (source.absent.items() if source else ())]
-    (out / "summary.json").write_text(json.dumps(sorted(metas + absent, key=lambda m: m["human"]), indent=1))
+    (out / "summary.json").write_text(json.dumps(sorted(metas + absent, key=lambda m: m["human"]), indent=1, allow_nan=False))
     return metas
