@@ -1,118 +1,174 @@
-"""Sweep benchmark: window vs full frame per core, per-cell cost by stage, worker overhead, scaling.
+"""Sweep benchmark: per-cell cost by stage, 2 workers over 1, worker start-up, against older code in the same run.
 
-    python -m benchmarks.sweep                    # writes benchmarks/results/sweep.json
-    python -m benchmarks.sweep --scenes 4 --grid 10
+    python -m benchmarks.sweep                                  # this tree only: benchmarks/results/sweep.json
+    git worktree add /tmp/base d42564a && ln -s $PWD/.venv $PWD/.cache /tmp/base/
+    python -m benchmarks.sweep --baseline /tmp/base --rounds 2  # both trees, alternating, side by side
 
-The full-frame path (`camera.window = "full"`, one worker) and the window path run the
-same scenes in the same run; the window's speed-up per core is their ratio. Both worker
-counts run the same scenes in the same process run, side by side, in
-alternating rounds (the best round of each is kept); only ratios are meant to be
-compared, since absolute times on a shared 2-core box are noisy. cells/s is measured
-from the first scene's start to the last scene's end (worker start-up excluded, and
-reported separately as *_with_startup).
+Each measurement is one `benchmarks/sweep_probe.py` process (run in this tree, and in the
+baseline checkout with that tree as its working directory): 1 worker, then 2 workers, on the
+same scenes. Rounds alternate trees and worker counts; the best round of each is kept, and
+only ratios measured in one run are meant to be compared (absolute times on a shared 2-core
+box are noisy). cells/s runs from the first scene's start to the last scene's end; worker
+start-up (pool start until the last worker is ready) is reported apart. The 1-worker runs also
+write every cell, so the two trees' detections, confidences, scores and occlusions are compared
+cell by cell.
+
+GPU: with an NVIDIA GPU and its EGL driver, `MUJOCO_GL=egl python -m benchmarks.sweep` renders
+there (MuJoCo picks the first EGL device; `MUJOCO_EGL_DEVICE_ID=N` picks another).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
 
-from benchmarks.results import RESULTS, write_result  # noqa: E402
-from pipelines.assets.splits import split_assets  # noqa: E402
-from pipelines.config import load_config  # noqa: E402
-from pipelines.dataset import resolve_inputs  # noqa: E402
-from pipelines.engine import WorkerContext, run_scenes  # noqa: E402
-from pipelines.face.gallery import render_gallery  # noqa: E402
-from pipelines.sweep import plan_scenes  # noqa: E402
+from benchmarks.results import RESULTS, write_result
 
 PARTS = ("render", "occlusion", "detect", "embed", "encode", "write")
-WINDOWS = ("full", "face")
+HERE = Path(__file__).resolve().parent.parent
+PROBE = Path(__file__).resolve().parent / "sweep_probe.py"
+THESIS_CELLS = 1700 * 400  # 1,700 scenes x 20x20
+POLICY_CELLS = 750 * 400  # configs/policy.toml: 600 + 150 scenes x 20x20
+
+
+def probe(tree: Path, workers: int, args, cells: Path | None = None) -> dict:
+    """One probe process in `tree`: its stats as a dict."""
+    command = [sys.executable, str(PROBE), "--scenes", str(args.scenes), "--grid", str(args.grid), "--workers", str(workers)]
+    command += [f"--set={s}" for s in args.set] + (["--cells", str(cells)] if cells else [])
+    env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    out = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"probe in {tree} failed ({out.returncode}):\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def per_cell(run: dict) -> dict:
+    return {name: round(run["timings"].get(name, 0.0) / run["cells"], 5) for name in PARTS}
+
+
+def summary(runs: dict[int, list[dict]]) -> dict:
+    """The best round of each worker count, and what follows from it."""
+    best = {w: max(r, key=lambda s: s["cells"] / s["sweep_seconds"]) for w, r in runs.items()}
+    one, two = best[1], best[2]
+    rate = {w: best[w]["cells"] / best[w]["sweep_seconds"] for w in best}
+    worker_per_cell = one["timings"]["total"] / one["cells"]
+    parts = per_cell(one)
+    return {
+        "version_id": one["version_id"],
+        "per_cell_seconds": parts,
+        "sum_of_parts_per_cell": round(sum(parts.values()), 5),
+        "worker_per_cell": round(worker_per_cell, 5),
+        "per_scene_build_seconds": round(one["timings"].get("build", 0.0) / one["scenes"], 4),
+        "cells_per_second": {f"{w}_workers": round(r, 3) for w, r in rate.items()},
+        "cells_per_second_every_round": {f"{w}_workers": [round(s["cells"] / s["sweep_seconds"], 3) for s in r] for w, r in runs.items()},
+        "scaling_2_over_1": round(rate[2] / rate[1], 3),
+        "scaling_2_over_1_with_startup": round((two["cells"] / two["seconds"]) / (one["cells"] / one["seconds"]), 3),
+        "worker_startup_seconds_2_workers": None if two["worker_startup_seconds"] is None else round(min(s["worker_startup_seconds"] for s in runs[2]), 2),
+        "first_scene_after_seconds": {f"{w}_workers": round(min(s["first_scene_after_seconds"] for s in r), 2) for w, r in runs.items()},
+        "detected_fraction": round(one["detected"] / one["cells"], 4),
+        "projected_core_hours_thesis_scale": round(THESIS_CELLS * worker_per_cell / 3600, 2),
+        "projected_policy_version_minutes_2_workers": round(POLICY_CELLS / rate[2] / 60, 1),
+    }
+
+
+def compare_cells(old: list[dict], new: list[dict]) -> dict:
+    """The same cells through both trees: detection agreement, confidence and score shifts, occlusion equality."""
+    key = lambda r: (r["scene_id"], r["gy"], r["gx"])  # noqa: E731
+    a, b = {key(r): r for r in old}, {key(r): r for r in new}
+    common = sorted(a.keys() & b.keys())
+    both = [k for k in common if a[k]["detected"] and b[k]["detected"]]
+    conf = np.array([b[k]["det_confidence"] - a[k]["det_confidence"] for k in both])
+    score = np.array([b[k]["score"] - a[k]["score"] for k in both])
+    return {
+        "cells": len(common),
+        "detected_fraction": {"baseline": round(np.mean([a[k]["detected"] for k in common]), 4), "this": round(np.mean([b[k]["detected"] for k in common]), 4)},
+        "detected_by_baseline_only": sum(1 for k in common if a[k]["detected"] and not b[k]["detected"]),
+        "detected_by_this_only": sum(1 for k in common if b[k]["detected"] and not a[k]["detected"]),
+        "same_box": round(float(np.mean([all(a[k][c] == b[k][c] for c in ("box_x0", "box_y0", "box_x1", "box_y1")) for k in both])), 4) if both else None,
+        "confidence_change": {"mean": round(float(conf.mean()), 4), "sd": round(float(conf.std()), 4)} if both else None,
+        "score_change": {"mean": round(float(score.mean()), 5), "max_abs": round(float(np.abs(score).max()), 5)} if both else None,
+        "correct_agrees": round(float(np.mean([a[k]["correct"] == b[k]["correct"] for k in both])), 4) if both else None,
+        "occlusion_identical": all(a[k]["occlusion"] == b[k]["occlusion"] for k in common),
+    }
+
+
+def triangle_counts(args) -> dict:
+    """The human's triangles drawn per scene with culling, against all of them (this tree)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from pipelines.assets.splits import split_assets
+    from pipelines.config import load_config
+    from pipelines.dataset import resolve_inputs
+    from pipelines.face.gallery import render_gallery
+    from pipelines.sweep import SceneWorker, plan_scenes
+
+    config = load_config(None, [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"] + args.set)
+    inputs = resolve_inputs(config)
+    gallery = render_gallery(inputs.pack, config.gallery_settings())
+    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
+    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
+    drawn = total = 0
+    try:
+        for plan in plan_scenes(config):
+            kept, count = worker.stage(plan.seed, plan.split).triangles
+            drawn, total = drawn + kept, total + count
+    finally:
+        worker.close()
+    return {"drawn": drawn, "total": total, "drawn_fraction": round(drawn / total, 3)}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenes", type=int, default=8, help="scenes per worker-count run (default: %(default)s)")
+    parser.add_argument("--scenes", type=int, default=8, help="scenes per run (default: %(default)s)")
     parser.add_argument("--grid", type=int, default=12, help="grid cells per side (default: %(default)s)")
-    parser.add_argument("--repeats", type=int, default=1, help="alternating rounds; the best of each is kept (default: %(default)s)")
-    parser.add_argument("--engines", default="local,ray", help="engines to compare (default: %(default)s)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override for both paths, e.g. face.roi_scale=1.8")
+    parser.add_argument("--rounds", type=int, default=1, help="alternating rounds; the best of each is kept (default: %(default)s)")
+    parser.add_argument("--baseline", type=Path, help="a checkout of older code (e.g. a git worktree of d42564a) run side by side")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override for every run, e.g. face.roi_scale=1.8")
     parser.add_argument("--out", type=Path, default=RESULTS / "sweep.json", help="result JSON (default: %(default)s)")
     args = parser.parse_args(argv)
+    if args.baseline is not None and not (args.baseline / "pipelines" / "sweep.py").is_file():
+        parser.error(f"--baseline {args.baseline}: not a checkout of this project (no pipelines/sweep.py); make one with git worktree add")
 
-    base = [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"] + args.set
-    configs = {window: load_config(None, base + [f"camera.window={window}"]) for window in WINDOWS}
-    contexts = {}
-    for window, config in configs.items():
-        inputs = resolve_inputs(config)
-        gallery = render_gallery(inputs.pack, config.gallery_settings())
-        pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-        contexts[window] = WorkerContext(config, gallery, pools)
-    plans = plan_scenes(configs["face"])
-
-    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
-    # the full frame runs once per round on one local worker: the per-core baseline of the window path
-    keys = [("full", "local", 1)] + [("face", e, w) for e in engines for w in (1, 2)]
-    runs: dict[tuple[str, str, int], list] = {k: [] for k in keys}
-    for round_index in range(args.repeats):
-        for window, engine, workers in keys:
-            with tempfile.TemporaryDirectory() as tmp:
-                print(f"round {round_index + 1}: camera.window={window}, {engine}, {len(plans)} scenes x {args.grid}x{args.grid} cells, {workers} worker(s)")
-                runs[(window, engine, workers)].append(run_scenes(plans, contexts[window], Path(tmp), workers, progress=True, engine=engine))
-    best_all = {k: max(r, key=lambda s: s.cells / s.sweep_seconds) for k, r in runs.items()}
-    best = {w: best_all[("face", "local", w)] for w in (1, 2)}
-
-    def split(stats) -> dict:
-        return {name: round(stats.timings.get(name, 0.0) / stats.cells, 5) for name in PARTS}
-
-    single, full = best[1], best_all[("full", "local", 1)]
-    per_cell = split(single)
-    parts_sum = sum(per_cell.values())
-    worker_per_cell = single.timings["total"] / single.cells
-    full_per_cell = full.timings["total"] / full.cells
-    rate = {w: best[w].cells / best[w].sweep_seconds for w in best}
-    full_rate = full.cells / full.sweep_seconds
-    rate_all = {f"{w}_{e}_{n}_workers": [round(s.cells / s.sweep_seconds, 3) for s in r] for (w, e, n), r in runs.items()}
-    by_engine = {f"{e}_{w}_workers": round(best_all[("face", e, w)].cells / best_all[("face", e, w)].sweep_seconds, 3)
-                 for e in engines for w in (1, 2)}
-    thesis_cells = 1700 * 400
-    wall = {w: best[w].cells / best[w].seconds for w in best}
+    trees = {"this": HERE} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
+    runs = {name: {1: [], 2: []} for name in trees}
+    cells: dict[str, list] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for round_index in range(args.rounds):
+            for workers in (1, 2):
+                for name, tree in trees.items():
+                    cell_file = Path(tmp) / f"{name}.json" if workers == 1 and round_index == 0 else None
+                    print(f"round {round_index + 1}: {name} ({tree}), {args.scenes} scenes x {args.grid}x{args.grid} cells, {workers} worker(s)", flush=True)
+                    runs[name][workers].append(probe(tree, workers, args, cell_file))
+                    if cell_file:
+                        cells[name] = json.loads(cell_file.read_text())
+    results = {name: summary(r) for name, r in runs.items()}
     result = {
         "benchmark": "sweep",
-        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(), "python": platform.python_version()},
-        "setup": {"scenes": len(plans), "grid": args.grid, "cells_per_run": single.cells, "resolution": [configs["face"].camera.width, configs["face"].camera.height],
-                  "roi_scale": configs["face"].face.roi_scale},
-        "window_vs_full_frame": {
-            "cells_per_second_1_worker": {"face": round(rate[1], 3), "full": round(full_rate, 3)},
-            "speedup_per_core": round(rate[1] / full_rate, 3),
-            "speedup_goal": ">= 2.5",
-            "per_cell_seconds": {"face": per_cell, "full": split(full)},
-            "worker_per_cell": {"face": round(worker_per_cell, 5), "full": round(full_per_cell, 5)},
-            "detected_fraction": {"face": round(single.detected / single.cells, 4), "full": round(full.detected / full.cells, 4)},
-        },
-        "per_cell_seconds": per_cell,
-        "per_scene_build_seconds": round(single.timings.get("build", 0.0) / single.scenes, 4),
-        "sum_of_parts_per_cell": round(parts_sum, 5),
-        "worker_per_cell": round(worker_per_cell, 5),
-        "worker_over_parts_ratio": round(worker_per_cell / parts_sum, 3),
-        "worker_over_parts_goal": "<= 1.2",
-        "cells_per_second": {f"{w}_workers": round(r, 3) for w, r in rate.items()},
-        "cells_per_second_every_round": rate_all,
-        "cells_per_second_by_engine": by_engine,
-        "scaling_2_over_1_by_engine": {e: round(by_engine[f"{e}_2_workers"] / by_engine[f"{e}_1_workers"], 3) for e in engines},
-        "projected_core_hours_thesis_scale": round(thesis_cells * worker_per_cell / 3600, 1),
-        "projected_core_hours_thesis_scale_full_frame": round(thesis_cells * full_per_cell / 3600, 1),
-        "projected_core_hours_goal": "<= 5",
-        "cells_per_second_with_startup": {f"{w}_workers": round(r, 3) for w, r in wall.items()},
-        "scaling_2_over_1": round(rate[2] / rate[1], 3),
-        "scaling_2_over_1_with_startup": round(wall[2] / wall[1], 3),
-        "scaling_goal": ">= 1.8",
-        "detected_fraction": round(single.detected / single.cells, 3),
+        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(), "python": platform.python_version(),
+                    "gl": os.environ.get("MUJOCO_GL", "egl")},
+        "setup": {"scenes": args.scenes, "grid": args.grid, "rounds": args.rounds, "overrides": args.set,
+                  "baseline": str(args.baseline) if args.baseline else None},
+        "goals": {"worker_per_cell": "<= 0.012", "scaling_2_over_1": ">= 1.8", "worker_startup_seconds": "<= 3",
+                  "projected_core_hours_thesis_scale": "<= 2.5", "policy_version_minutes": "<= 35"},
+        "this": results["this"],
+        "human_triangles": triangle_counts(args),
     }
+    if "baseline" in results:
+        base, this = results["baseline"], results["this"]
+        result["baseline"] = base
+        result["this_over_baseline"] = {
+            "per_cell_speedup": round(base["worker_per_cell"] / this["worker_per_cell"], 3),
+            "per_stage_speedup": {k: round(base["per_cell_seconds"][k] / this["per_cell_seconds"][k], 3) if this["per_cell_seconds"][k] else None for k in PARTS},
+            "two_worker_speedup": round(this["cells_per_second"]["2_workers"] / base["cells_per_second"]["2_workers"], 3),
+        }
+        result["same_cells"] = compare_cells(cells["baseline"], cells["this"])
     write_result(result, args.out)
     return 0
 

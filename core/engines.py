@@ -7,8 +7,12 @@
 Each worker runs `init(*init_args)` once (its GL context, face models), then `fn(item)`
 per item. `multiprocessing.Pool` waits forever for a task whose worker was killed (the
 OOM killer, a failing initializer); a ProcessPoolExecutor marks itself broken, which
-becomes WorkerDied. Local workers start with `spawn`, so no GL or dlib state is
-inherited. Ray is an optional extra (`pip install .[ray]`, make setup installs it): a
+becomes WorkerDied. Local workers are forked from a `forkserver` (`spawn` where there is
+none): a clean process that has imported the modules of `init` and `fn` once (torch,
+MuJoCo, dlib: ~4 s), so no GL or dlib state is inherited and a worker starts in about a
+second. `start_workers(module)` starts that server early, beside the parent's own work.
+`init_args` travel through a file: a spawned child reads its pipe only after importing,
+so arguments over the pipe's 64 KiB (a gallery) made the workers start one after another. Ray is an optional extra (`pip install .[ray]`, make setup installs it): a
 local instance by default, the cluster at RAY_ADDRESS when set; Ray yields in input order.
 """
 
@@ -16,7 +20,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import pickle
 import sys
+import tempfile
 from collections import deque
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -39,10 +45,45 @@ RESUME_HINT = "rerun the same command to resume (finished work is kept); if it r
 ENGINES: Registry[Callable[..., Iterator]] = Registry("engine")
 
 
+def _local_context(modules: Iterable[str] = ()) -> mp.context.BaseContext:
+    """The forkserver context, its server preloading `modules` (when it is not running yet); spawn where there is none."""
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context("spawn")
+    from multiprocessing import forkserver
+
+    context = mp.get_context("forkserver")
+    if getattr(forkserver._forkserver, "_forkserver_pid", None) is None:  # preloads are fixed when the server starts
+        context.set_forkserver_preload(sorted({"core.env", *modules}))
+    return context
+
+
+def start_workers(*modules: str) -> None:
+    """Start the worker server now, importing `modules` in the background, so that later pools start at once."""
+    context = _local_context(modules)
+    if context.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
+def _init_from_file(init: Callable, path: str) -> None:
+    with open(path, "rb") as handle:
+        init(*pickle.load(handle))
+
+
 @ENGINES.register("local")
 def process_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable, workers: int, ordered: bool = False) -> Iterator:
-    """fn(item) on `workers` spawned processes that each ran init(*init_args); results in input order if `ordered`."""
-    with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=init, initargs=init_args) as pool:
+    """fn(item) on `workers` local processes that each ran init(*init_args); results in input order if `ordered`."""
+    context = _local_context({init.__module__, fn.__module__})
+    with tempfile.TemporaryDirectory(prefix="activeface-workers-") as folder:
+        args_file = os.path.join(folder, "init_args.pickle")
+        with open(args_file, "wb") as handle:
+            pickle.dump(init_args, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        yield from _pool_map(context, init, args_file, fn, items, workers, ordered)
+
+
+def _pool_map(context, init: Callable, args_file: str, fn: Callable, items: Iterable, workers: int, ordered: bool) -> Iterator:
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_from_file, initargs=(init, args_file)) as pool:
         futures: list = []
         try:
             for item in items:  # a worker may die while items are still being handed out

@@ -46,7 +46,7 @@ from pipelines.sim.staging import StageSettings
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 GENERATED, PACK = "anny", "pack"  # assets.humans: generated identities, or the thesis pack at its usual places
-OPT_IN = (("face", "undetected_crops"),)  # (section, key) of options that are off by default and left out of the recipe
+OPT_IN = (("face", "undetected_crops"), ("camera", "cull"))  # (section, key) of options that are off by default and left out of the recipe
 CACHE_ENV = "ACTIVEFACE_CACHE"
 
 
@@ -163,6 +163,7 @@ def window_pixels(config: "SweepConfig") -> float:
 
 AIMS = ("straight", "face")
 WINDOWS = ("face", "full")
+ROI_SCALE_MIN = 1.42  # twice the detector box's reach, 0.708 face heights (benchmarks/results/window.json)
 
 
 def validate(config: SweepConfig) -> SweepConfig:
@@ -185,8 +186,8 @@ def validate(config: SweepConfig) -> SweepConfig:
         ("camera.window_scale", lambda: window_pixels(c) <= min(c.camera.width, c.camera.height),
          lambda: f"small enough that the window ({window_pixels(c):.0f} px for a {FACE_HEIGHT_MAX} m face at "
          f"{min(c.grid.distance, c.gallery.distance)} m) fits the {c.camera.width}x{c.camera.height} frame"),
-        ("face.roi_scale", lambda: 1.6 <= c.face.roi_scale <= c.camera.window_scale,
-         f"between 1.6 (the detector box reaches 0.71 face heights) and camera.window_scale {c.camera.window_scale}"),
+        ("face.roi_scale", lambda: ROI_SCALE_MIN <= c.face.roi_scale <= c.camera.window_scale,
+         f"between {ROI_SCALE_MIN} (the detector box reaches 0.71 face heights) and camera.window_scale {c.camera.window_scale}"),
         ("splits", lambda: c.splits.train_scenes + c.splits.val_scenes + c.splits.test_scenes > 0, "at least one scene in some split"),
         ("engine.kind", lambda: c.engine.kind in ENGINES, f"one of {list(ENGINES)}"),
         ("dataset.name", lambda: c.dataset.name.replace("-", "").replace("_", "").isalnum(), "letters, digits, '-' and '_'"),

@@ -18,6 +18,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from core.engines import start_workers
 from core.files import json_text, sha256_file, write_text_atomic
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.pool import load_pool, pool_hash
@@ -111,23 +113,28 @@ def update_latest(version_dir: Path) -> None:
 
 
 def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path:
+    phases = Phases()
     inputs = resolve_inputs(config, progress)
+    phases.done("inputs")
     version_dir = config.output_root() / config.dataset.name / inputs.version_id
     if (version_dir / INFO_FILE).is_file() and not (version_dir / IN_PROGRESS_FILE).exists():
         open_version(version_dir)  # validates info.json
         log(f"dataset version already complete: {version_dir}")
         update_latest(version_dir)
         return version_dir
+    if config.engine.kind == "local" and config.engine.workers > 1:
+        start_workers("pipelines.engine")  # the workers' imports run beside the gallery
     backend = backend_for(config.face)  # also describes itself in info.json
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
         gallery = render_gallery(inputs.pack, config.gallery_settings(), bar, backend)
+    phases.done("gallery")
 
     # every input has been read (a bad human pack fails above), so the version folder starts here
     fresh = not version_dir.exists()
     version_dir.mkdir(parents=True, exist_ok=True)
     with sweep_lock(version_dir):
         try:
-            return _sweep(config, inputs, version_dir, gallery, backend, progress, log)
+            return _sweep(config, inputs, version_dir, gallery, backend, progress, log, phases)
         except BaseException:
             if fresh and not finished_scenes(version_dir):  # a sweep refused or stopped before its first scene leaves nothing
                 shutil.rmtree(version_dir, ignore_errors=True)
@@ -149,7 +156,24 @@ def sweep_lock(version_dir: Path) -> Iterator[None]:
         os.close(fd)  # closing the descriptor releases the lock
 
 
-def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, backend, progress: bool, log) -> Path:
+class Phases:
+    """Wall time of a build's phases, for one closing line that says where the time went."""
+
+    def __init__(self):
+        self.start = self.last = time.perf_counter()
+        self.seconds: dict[str, float] = {}
+
+    def done(self, name: str) -> None:
+        now = time.perf_counter()
+        self.seconds[name] = self.seconds.get(name, 0.0) + now - self.last
+        self.last = now
+
+    def line(self, startup: float) -> str:
+        parts = [f"{name} {seconds:.1f} s" for name, seconds in self.seconds.items()]
+        return f"time: {', '.join(parts)} (workers ready after {startup:.1f} s); {time.perf_counter() - self.start:.1f} s in all"
+
+
+def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, backend, progress: bool, log, phases: Phases) -> Path:
     marker = version_dir / IN_PROGRESS_FILE
     if not marker.exists():
         write_text_atomic(marker, json_text({"config": config.to_dict(), "started_at": _now()}, sort_keys=True))
@@ -161,6 +185,7 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
         log(f"resuming {version_dir.name}: {len(done)} of {len(plans)} scenes already done")
     stats = run_scenes(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress,
                       len(plans) - len(todo), engine=config.engine.kind)
+    phases.done("sweep")
 
     files = finalize_tables(version_dir, config, [p.scene_id for p in plans])
     hit("finalize")
@@ -191,7 +216,9 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
     marker.unlink()
     shutil.rmtree(version_dir / WORK_DIR, ignore_errors=True)
     update_latest(version_dir)
+    phases.done("tables")
     log(format_report(quality))
+    log(phases.line(stats.startup_seconds))
     return version_dir
 
 
@@ -223,6 +250,7 @@ def _file_entry(version_dir: Path, path: Path) -> dict:
 
 def _run_summary(stats: RunStats) -> dict:
     return {"scenes": stats.scenes, "cells": stats.cells, "seconds": round(stats.seconds, 2),
+            "worker_startup_seconds": round(stats.startup_seconds, 2),
             "cells_per_second": round(stats.cells / stats.seconds, 3) if stats.seconds else None,
             "seconds_by_stage": {k: round(v, 2) for k, v in sorted(stats.timings.items())}}
 

@@ -77,7 +77,7 @@ class SceneWorker:
         self.observer = Observer(self.renderer, backend_for(config.face), config.camera, config.face)
 
     def stage(self, seed: int, split: str) -> StagedScene:
-        return self.stager.stage(seed, split)
+        return self.stager.stage(seed, split, cull=self.config.camera.cull)  # the sweep's cameras stay on its grid
 
     def run(self, plan: ScenePlan) -> SceneResult:
         config = self.config

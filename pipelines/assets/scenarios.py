@@ -28,7 +28,6 @@ from core.errors import UserError
 from core.tomlfile import read_toml
 from pipelines.assets.occluder import Occluder
 from pipelines.assets.pool import load_pool
-from pipelines.assets.urban import build_urban
 
 SCENARIO_DIR = REPO_ROOT / "configs" / "scenarios"
 SOURCES = ("pool", "urban", "humans")
@@ -110,5 +109,7 @@ def scenario_objects(pack: ScenarioPack, objects_dir: Path, seed: int) -> dict[s
     if pack.source == "pool":
         return {o.object_id: o for o in load_pool(objects_dir)}
     if pack.source == "urban":
+        from pipelines.assets.urban import build_urban  # trimesh (~1 s to import): only where props are built
+
         return {o.object_id: o for o in build_urban(np.random.default_rng([seed, 3]), pack.props)}
     return {}

@@ -16,6 +16,7 @@ importlib (that package's own import needs pkg_resources) and hashed for provena
 from __future__ import annotations
 
 import importlib.util
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -28,6 +29,10 @@ from core.files import sha256_file
 from core.registry import Registry
 
 RUNTIMES = ("torch", "dlib")  # what runs the embedding network: its weights in PyTorch, or dlib itself
+# A descriptor's last bits depend on the torch thread count (1 vs 2 threads: 1e-7). Sweep workers embed on one
+# thread; the gallery, embedded in the parent process, on this many on every machine (it took the core count
+# before, and the project's versions were made on 2 cores).
+GALLERY_THREADS = 2
 
 
 @dataclass(frozen=True)
@@ -60,6 +65,19 @@ class FaceBackend(Protocol):
 
 class FaceModelError(UserError):
     """The packaged face models cannot be found (not a disk problem: a missing install)."""
+
+
+@contextmanager
+def embedding_threads(count: int):
+    """Run the torch embedding network on `count` threads inside the block, whatever the process had."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 @cache

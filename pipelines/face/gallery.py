@@ -26,7 +26,7 @@ import numpy as np
 from core.errors import UserError
 from core.files import atomic_path
 from pipelines.assets.humans import HumanPack
-from pipelines.face.backends import backend_for
+from pipelines.face.backends import GALLERY_THREADS, backend_for, embedding_threads
 from pipelines.face.observe import Observer, View
 from pipelines.sections import CameraSection, FaceSection, GallerySection, SplitSection
 from pipelines.sim.render import Renderer
@@ -109,7 +109,8 @@ def cache_key(pack: HumanPack, human_id: int, config: GallerySettings, backend_i
         "human": pack.human_hash(human_id),
         "pose": [round(human.yaw_deg, 4)] + [round(float(v), 5) for v in human.face_center],
         "gallery": dataclasses.asdict(config.gallery),
-        "camera": dataclasses.asdict(config.camera),
+        "camera": {k: v for k, v in dataclasses.asdict(config.camera).items() if k != "cull"},  # the gallery never culls
+        "embedding_threads": GALLERY_THREADS,  # before it was fixed, a gallery's bits followed the core count
         "face": dataclasses.asdict(config.face),
         "backend": backend_info,
     }
@@ -150,7 +151,8 @@ def build_gallery(pack: HumanPack, observer: Observer, config: GallerySettings, 
                 raise ValueError(f"{path}: {emb.shape[0]} views")
         except (OSError, ValueError, EOFError):  # missing or corrupt cache entry: render it again
             try:
-                emb = render_views(pack, human_id, observer, config)
+                with embedding_threads(GALLERY_THREADS):
+                    emb = render_views(pack, human_id, observer, config)
             except GalleryError:
                 if not pack.skip_undetected:
                     raise

@@ -27,6 +27,7 @@ import numpy as np
 from pipelines.sim.scene import GROUP_BACKDROP, GROUP_FACE_MASK, GROUP_HUMAN, GROUP_OCCLUDER, Scene
 
 MAX_GEOMS = 4000
+_BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)  # a box's 8 corners
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,7 @@ class Renderer:
         if model.vis.global_.offwidth < self.width or model.vis.global_.offheight < self.height:
             raise ValueError(f"scene offscreen buffer {model.vis.global_.offwidth}x{model.vis.global_.offheight} is smaller than the renderer {self.width}x{self.height}")
         self.scene = scene
+        self._occluder_geoms = np.flatnonzero(model.geom_group == GROUP_OCCLUDER)
         self.context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
         self.vscene = mujoco.MjvScene(model, MAX_GEOMS)
@@ -167,18 +169,21 @@ class Renderer:
         ids = rgb[..., 0].astype(np.int32) | (rgb[..., 1].astype(np.int32) << 8) | (rgb[..., 2].astype(np.int32) << 16)
         return np.flipud(ids == face_segid + 1)
 
-    def _mask_pixels(self, option: str) -> tuple[int, bool]:
+    def _mask_pixels(self, option: str) -> tuple[int, bool, tuple[int, int, int, int]]:
         """(face mask pixels when `option`'s groups are drawn, whether any lies on the border of a window
-        that is not the frame's edge: then the mask may reach beyond the window)."""
+        that is not the frame's edge: then the mask may reach beyond the window, and the mask's pixel box
+        (x0, y0, x1, y1) in this window, exclusive ends)."""
         face = self.face_mask(option)
-        if face is None:
-            return 0, False
+        if face is None or not face.any():
+            return 0, False, (0, 0, 0, 0)
+        rows, cols = np.flatnonzero(face.any(axis=1)), np.flatnonzero(face.any(axis=0))
+        box = (int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1)
         if self.window is None:
-            return int(np.count_nonzero(face)), False
+            return int(np.count_nonzero(face)), False, box
         x0, y0, x1, y1 = self.window
         cut = (x0 > 0 and face[:, 0].any()) or (x1 < self.width and face[:, -1].any()) \
             or (y0 > 0 and face[0].any()) or (y1 < self.height and face[-1].any())
-        return int(np.count_nonzero(face)), bool(cut)
+        return int(np.count_nonzero(face)), bool(cut), box
 
     def _face_segid(self) -> int:
         for index in range(self.vscene.ngeom):
@@ -189,13 +194,40 @@ class Renderer:
 
     def _occlusion(self) -> tuple[float, int] | None:
         """face_occlusion() in the current window; None when the face mask reaches its border."""
-        total, cut = self._mask_pixels("face")
+        total, cut, face_box = self._mask_pixels("face")
         if cut:
             return None
         if total == 0:
             return 0.0, 0
-        visible, _ = self._mask_pixels("face_and_occluders")
+        if not self._occluders_may_cover(face_box):  # the second pass would find every face pixel visible
+            return 0.0, total
+        visible, _, _ = self._mask_pixels("face_and_occluders")
         return float(np.clip(1.0 - visible / total, 0.0, 1.0)), total
+
+    def _occluders_may_cover(self, box: tuple[int, int, int, int]) -> bool:
+        """Whether an occluder geom's bounding box projects onto the window pixels `box` (x0, y0, x1, y1,
+        exclusive ends, this window's pixels); True whenever a box corner lies behind the near plane.
+        Fragments lie inside their triangles' projection, so a projected box apart from `box` cannot
+        cover a face pixel (1 pixel of margin for rounding)."""
+        model, data = self.scene.model, self.scene.data
+        geoms = self._occluder_geoms
+        if len(geoms) == 0:
+            return False
+        center, half = model.geom_aabb[geoms, :3], model.geom_aabb[geoms, 3:]
+        corners = center[:, None, :] + half[:, None, :] * _BOX_SIGNS[None]  # (G, 8, 3), geom frame
+        world = np.einsum("gij,gkj->gki", data.geom_xmat[geoms].reshape(-1, 3, 3), corners) + data.geom_xpos[geoms][:, None, :]
+        axes = data.cam_xmat[self.scene.camera_id].reshape(3, 3)
+        rel = (world - data.cam_xpos[self.scene.camera_id]) @ axes  # camera frame: x right, y up, looking along -z
+        depth = -rel[..., 2]
+        if (depth <= model.vis.map.znear * model.stat.extent).any():
+            return True
+        focal = (self.height / 2.0) / np.tan(np.radians(model.cam_fovy[self.scene.camera_id]) / 2.0)
+        ox, oy = self._origin()
+        px = self.width / 2.0 + focal * rel[..., 0] / depth - ox
+        py = self.height / 2.0 - focal * rel[..., 1] / depth - oy
+        x0, y0, x1, y1 = box
+        apart = (px.max(1) < x0 - 1) | (px.min(1) > x1 + 1) | (py.max(1) < y0 - 1) | (py.min(1) > y1 + 1)
+        return not bool(apart.all())
 
     def face_occlusion(self, box: tuple[int, int, int, int] | None = None) -> tuple[float, int]:
         """(fraction of face pixels hidden by occluders, face pixels in view without occluders).

@@ -21,10 +21,11 @@ from pipelines.assets.occluder import Occluder
 from pipelines.assets.scenarios import ScenarioPack
 from pipelines.assets.splits import AssetPools
 from pipelines.sections import CameraSection, GridSection, SceneSection
+from pipelines.sim.culling import ViewRegion, cull_outside
 from pipelines.sim.grid import camera_position
 from pipelines.sim.placement import draw_placements, place_occluders
 from pipelines.sim.render import Renderer
-from pipelines.sim.scene import Scene, build_scene
+from pipelines.sim.scene import GROUP_HUMAN, Scene, build_scene
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class StagedScene:
     target_occlusion: float
     center_occlusion: float
     rng: np.random.Generator  # the scene's generator, after the scene's own draws
+    triangles: tuple[int, int] | None = None  # the human's (drawn, total) triangles when culled to the grid's view
 
 
 class SceneStager:
@@ -59,8 +61,11 @@ class SceneStager:
         self.pack = settings.humans
         self.renderer = renderer
 
-    def stage(self, seed: int, split: str) -> "StagedScene":
-        """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer."""
+    def stage(self, seed: int, split: str, cull: bool = False) -> "StagedScene":
+        """Draw a scene from `seed` (human, occluders, placement) and bind it to the renderer.
+
+        With `cull`, the human's triangles that no cell of the grid can see in its render window are not
+        drawn (pipelines/sim/culling.py): for the sweep, whose cameras stay on the grid."""
         config, pack = self.settings, self.scenario
         rng = np.random.default_rng(seed)
         humans, object_ids = self.pools.for_split(split)
@@ -75,6 +80,8 @@ class SceneStager:
             occluders = [self.objects[object_ids[i]] for i in sorted(picks)]
         drawn = draw_placements(occluders, human, pack, config.scene.scale_jitter, rng)
         scene = build_scene(human, [d.placement for d in drawn], config.camera)
+        region = ViewRegion.for_grid(human.face_center, human.face_height, config.grid, config.camera) if cull else None
+        triangles = cull_outside(scene, region, (GROUP_HUMAN,)) if region is not None else None
         self.renderer.bind(scene)
         center = camera_position(human.face_center, config.grid.distance, 0.0, 0.0)
         # Placement measures occlusion on the full frame whatever camera.window says: its bisection
@@ -83,4 +90,4 @@ class SceneStager:
         placed = place_occluders(scene, self.renderer, drawn, human, center, config.scene.placement_steps)
         scene.set_camera(center)
         center_occlusion, _ = self.renderer.face_occlusion()
-        return StagedScene(human, scene, placed, float(drawn[0].target) if drawn else 0.0, center_occlusion, rng)
+        return StagedScene(human, scene, placed, float(drawn[0].target) if drawn else 0.0, center_occlusion, rng, triangles)

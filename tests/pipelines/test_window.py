@@ -155,7 +155,7 @@ def test_read_depth_refuses_a_stale_buffer(smoke_config):
     ("camera.window_scale=1.9", "holds the 160x128 crop"),
     ("face.crop_margin=0.6", "holds the 160x128 crop"),
     ("camera.window_scale=4.0", "fits the 640x480 frame"),
-    ("face.roi_scale=1.2", "between 1.6"),
+    ("face.roi_scale=1.2", "between 1.42"),
     ("face.roi_scale=2.6", "and camera.window_scale 2.5"),
     ("camera.window=half", "one of \\['face', 'full'\\]"),
 ])

@@ -74,3 +74,38 @@ def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch, conve
     other = load_config(None, [f'assets.cache="{tmp_path}"', "gallery.elevation=10"])
     build_gallery(pack, observer, other.gallery_settings())
     assert sorted(calls) == pack.ids  # a different rig is a different cache entry
+
+
+def test_gallery_embeds_on_the_same_threads_whatever_the_process_has(tmp_path, monkeypatch, converted_pack):
+    """A descriptor's last bits follow torch's thread count: the gallery (embedded in the parent process) used
+    the machine's core count, so its bits, and every score, depended on the machine. It now embeds on
+    GALLERY_THREADS threads, and the process keeps its own setting."""
+    import torch
+
+    from pipelines.face.backends import GALLERY_THREADS
+
+    config = load_config(None, [f'assets.cache="{tmp_path}"', ("assets.humans", str(converted_pack))])
+    pack = HumanPack(config.humans_dir())
+    seen = []
+
+    def fake_render(pack, human_id, observer, config):
+        seen.append(torch.get_num_threads())
+        return np.full((5, 4), human_id, np.float32)
+
+    monkeypatch.setattr(gallery_module, "render_views", fake_render)
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1 if GALLERY_THREADS != 1 else 3)
+        build_gallery(pack, FakeObserver(), config.gallery_settings())
+        assert torch.get_num_threads() == (1 if GALLERY_THREADS != 1 else 3)
+    finally:
+        torch.set_num_threads(before)
+    assert seen and set(seen) == {GALLERY_THREADS}
+
+
+def test_the_gallery_cache_does_not_depend_on_culling(converted_pack):
+    from pipelines.face.gallery import cache_key
+
+    pack = HumanPack(load_config(None, [("assets.humans", str(converted_pack))]).humans_dir())
+    keys = {cache_key(pack, pack.ids[0], load_config(None, o).gallery_settings(), {"name": "fake"}) for o in ([], ["camera.cull=true"])}
+    assert len(keys) == 1  # the gallery never culls: switching culling on reuses the gallery
