@@ -21,6 +21,7 @@ GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa
 # headless Chromium and its driver: the viewer's browser test (tests/test_viewer_browser.py)
 BROWSER_PACKAGES := chromium chromium-driver
 SETUP_STAMP := $(VENV)/.setup-done
+DEV_STAMP := $(VENV)/.setup-dev-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
 SCENARIO ?=
@@ -42,20 +43,30 @@ REPLAY_CHECKPOINT ?=
 PUSH ?=
 RESEARCH_ONLY ?=
 
-.PHONY: setup assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
+.PHONY: setup setup-dev assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
 
 help:
-	@echo "make setup | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
+	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
+# what every job needs: the GL packages and the pinned dependencies (make dataset sets up no more)
 $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
-	bash scripts/setup_system.sh $(GL_PACKAGES) $(BROWSER_PACKAGES)
+	bash scripts/setup_system.sh $(GL_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
-	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, ray, stable_baselines3, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
+	$(PY) -m pip install --quiet -e .
+	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
 	$(PY) -m pipelines.humans_cli --warm
+	touch $@
+
+# and what the tests and the extras need: pytest, Ray, stable-baselines3, headless Chromium (make test, bench, ENGINE=ray)
+setup-dev: $(DEV_STAMP)
+
+$(DEV_STAMP): $(SETUP_STAMP)
+	bash scripts/setup_system.sh $(BROWSER_PACKAGES)
+	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
+	$(PY) -c "import pytest, ray, stable_baselines3, selenium; print('setup-dev ok: pytest', pytest.__version__, '| ray', ray.__version__)"
 	touch $@
 
 assets: setup $(ASSETS_STAMP)
@@ -63,7 +74,7 @@ assets: setup $(ASSETS_STAMP)
 $(ASSETS_STAMP):
 	$(PY) -m pipelines.make_assets --out $(CACHE)/objects
 
-dataset: setup assets
+dataset: setup assets $(if $(filter ray,$(ENGINE)),setup-dev)
 	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO)) $(if $(ENGINE),--engine $(ENGINE))
 
 # labels, then the card (if the version has one): it shows label statistics
@@ -107,13 +118,13 @@ replay: setup
 policy: setup assets
 	$(PY) -m training.recipe --out $(OUT) --runs $(RUNS) $(if $(RECIPE),--recipe $(RECIPE)) $(if $(EPOCHS_OVERRIDE),--epochs $(EPOCHS_OVERRIDE))
 
-test: setup assets
+test: setup-dev assets
 	$(PY) -m pytest -q
 
-test-fast: setup
+test-fast: setup-dev
 	$(PY) -m pytest -q -m "not slow"
 
-bench: setup assets
+bench: setup-dev assets
 	$(PY) -m benchmarks.labels
 	$(PY) -m benchmarks.train --data $(DATA)
 	$(PY) -m benchmarks.views --data $(DATA)

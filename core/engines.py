@@ -162,7 +162,7 @@ def _ray(workers: int):
     try:
         import ray
     except ImportError as exc:
-        raise RayUnavailable("--engine ray needs the ray extra: pip install '.[ray]' (make setup installs it)") from exc
+        raise RayUnavailable("--engine ray needs the ray extra: pip install '.[ray]' (make setup-dev installs it)") from exc
     address = os.environ.get("RAY_ADDRESS")
     if not ray.is_initialized():
         options = {"include_dashboard": False, "log_to_driver": False, "runtime_env": {"env_vars": worker_env()}}

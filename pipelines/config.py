@@ -103,7 +103,7 @@ class SweepConfig:
 
     def gallery_settings(self) -> GallerySettings:
         splits = dataclasses.replace(self.splits, known_duplicates=()) if self.generated_humans() else self.splits
-        return GallerySettings(self.camera, self.face, self.gallery, splits, self.cache_dir())
+        return GallerySettings(self.camera, self.face, self.gallery, splits, self.machine_cache_dir())
 
     def generated_humans(self) -> bool:
         return self.assets.humans == GENERATED
@@ -111,14 +111,14 @@ class SweepConfig:
     def human_pack(self, progress=None) -> HumanPack:
         """The humans, ready to load: generated ones are made first where the cache lacks them."""
         if self.generated_humans():
-            return GeneratedHumans(self.cache_dir() / "humans", self.humans).ensure(progress)
+            return GeneratedHumans(self.machine_cache_dir() / "humans", self.humans).ensure(progress)
         return HumanPack(self.humans_dir())
 
     # resolved paths
     def humans_dir(self) -> Path:
         """The folder of a human pack (generated humans: their cache folder)."""
         if self.generated_humans():
-            return GeneratedHumans(self.cache_dir() / "humans", self.humans).root
+            return GeneratedHumans(self.machine_cache_dir() / "humans", self.humans).root
         if self.assets.humans not in ("", PACK):  # "": how versions made before generated humans say "pack"
             return _resolve(self.assets.humans)
         if os.environ.get(HUMANS_ENV):
@@ -126,9 +126,18 @@ class SweepConfig:
         return REPO_ROOT.parent / "shared" / "assets" / "humans"
 
     def cache_dir(self) -> Path:
+        """assets.cache, else $ACTIVEFACE_CACHE, else <repo>/.cache: the occluder pool's folder (built by `make assets`)."""
         if self.assets.cache:
             return _resolve(self.assets.cache)
         return Path(os.environ.get(CACHE_ENV) or REPO_ROOT / ".cache").expanduser()
+
+    def machine_cache_dir(self) -> Path:
+        """Where generated humans and gallery embeddings are kept: named by what they are made from, so every
+        checkout on a machine shares them ($XDG_CACHE_HOME/activeface, else ~/.cache/activeface), unless
+        assets.cache or $ACTIVEFACE_CACHE name one folder for everything."""
+        if self.assets.cache or os.environ.get(CACHE_ENV):
+            return self.cache_dir()
+        return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache").expanduser() / "activeface"
 
     def objects_dir(self) -> Path:
         return _resolve(self.assets.objects) if self.assets.objects else self.cache_dir() / "objects"

@@ -134,7 +134,7 @@ class AssetSection:
     # at $ACTIVEFACE_HUMANS or ../shared/assets/humans (research-only); any other value: a pack folder.
     humans: str = "anny"
     objects: str = ""  # empty: <cache>/objects (built by `make assets`)
-    cache: str = ""  # empty: $ACTIVEFACE_CACHE, else <repo>/.cache
+    cache: str = ""  # empty: $ACTIVEFACE_CACHE, else <repo>/.cache for the pool and ~/.cache/activeface for humans and galleries
 
 
 @dataclass(frozen=True)

@@ -59,3 +59,21 @@ def test_recipe_ignores_paths_and_workers():
     b = load_config(None, ["engine.workers=2", "output.root=\"/tmp/b\""])
     assert a.recipe() == b.recipe()
     assert a.recipe() != load_config(None, ["grid.cols=5"]).recipe()
+
+
+def test_humans_and_galleries_are_kept_per_machine_and_the_pool_per_checkout(tmp_path, monkeypatch):
+    """Generated humans and gallery embeddings are named by what they are made from, so a fresh clone reuses
+    them from ~/.cache/activeface (issue 30: ~25 s of a fresh clone's make dataset); one folder when asked."""
+    from pipelines.config import CACHE_ENV
+
+    monkeypatch.delenv(CACHE_ENV, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    config = load_config(None)
+    assert config.machine_cache_dir() == tmp_path / "xdg" / "activeface"
+    assert config.gallery_settings().cache_dir == tmp_path / "xdg" / "activeface"
+    assert config.humans_dir().parent == tmp_path / "xdg" / "activeface" / "humans"
+    assert config.objects_dir() == REPO / ".cache" / "objects"
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "one"))
+    assert load_config(None).machine_cache_dir() == load_config(None).objects_dir().parent == tmp_path / "one"
+    monkeypatch.delenv(CACHE_ENV)
+    assert load_config(None, [f'assets.cache="{tmp_path / "mine"}"']).machine_cache_dir() == tmp_path / "mine"
