@@ -39,10 +39,10 @@ THESIS_CELLS = 1700 * 400  # 1,700 scenes x 20x20
 POLICY_CELLS = 750 * 400  # configs/policy.toml: 600 + 150 scenes x 20x20
 
 
-def probe(tree: Path, workers: int, args, cells: Path | None = None) -> dict:
+def probe(tree: Path, workers: int, args, cells: Path | None = None, this: bool = True) -> dict:
     """One probe process in `tree`: its stats as a dict."""
     command = [sys.executable, str(PROBE), "--scenes", str(args.scenes), "--grid", str(args.grid), "--workers", str(workers)]
-    command += [f"--set={s}" for s in args.set] + (["--cells", str(cells)] if cells else [])
+    command += [f"--set={s}" for s in args.set + (args.this_set if this else [])] + (["--cells", str(cells)] if cells else [])
     env = {**os.environ, "PYTHONPATH": str(tree), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     out = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
     if out.returncode != 0:
@@ -101,7 +101,7 @@ def compare_cells(old: list[dict], new: list[dict]) -> dict:
 
 
 def triangle_counts(args) -> dict:
-    """The human's triangles drawn per scene with culling, against all of them (this tree)."""
+    """The human's triangles drawn per scene with culling (`camera.cull = true`), against all of them (this tree)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from pipelines.assets.splits import split_assets
     from pipelines.config import load_config
@@ -109,7 +109,8 @@ def triangle_counts(args) -> dict:
     from pipelines.face.gallery import render_gallery
     from pipelines.sweep import SceneWorker, plan_scenes
 
-    config = load_config(None, [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"] + args.set)
+    overrides = [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"]
+    config = load_config(None, overrides + args.set + args.this_set + ["camera.cull=true"])
     inputs = resolve_inputs(config)
     gallery = render_gallery(inputs.pack, config.gallery_settings())
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
@@ -131,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=1, help="alternating rounds; the best of each is kept (default: %(default)s)")
     parser.add_argument("--baseline", type=Path, help="a checkout of older code (e.g. a git worktree of d42564a) run side by side")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override for every run, e.g. face.roi_scale=1.8")
+    parser.add_argument("--this-set", action="append", default=[], metavar="KEY=VALUE",
+                        help="config override for this tree's runs only (keys older code lacks), e.g. camera.cull=true")
     parser.add_argument("--out", type=Path, default=RESULTS / "sweep.json", help="result JSON (default: %(default)s)")
     args = parser.parse_args(argv)
     if args.baseline is not None and not (args.baseline / "pipelines" / "sweep.py").is_file():
@@ -145,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
                 for name, tree in trees.items():
                     cell_file = Path(tmp) / f"{name}.json" if workers == 1 and round_index == 0 else None
                     print(f"round {round_index + 1}: {name} ({tree}), {args.scenes} scenes x {args.grid}x{args.grid} cells, {workers} worker(s)", flush=True)
-                    runs[name][workers].append(probe(tree, workers, args, cell_file))
+                    runs[name][workers].append(probe(tree, workers, args, cell_file, this=name == "this"))
                     if cell_file:
                         cells[name] = json.loads(cell_file.read_text())
     results = {name: summary(r) for name, r in runs.items()}
@@ -153,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "sweep",
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(), "python": platform.python_version(),
                     "gl": os.environ.get("MUJOCO_GL", "egl")},
-        "setup": {"scenes": args.scenes, "grid": args.grid, "rounds": args.rounds, "overrides": args.set,
+        "setup": {"scenes": args.scenes, "grid": args.grid, "rounds": args.rounds, "overrides": args.set, "overrides_this_tree": args.this_set,
                   "baseline": str(args.baseline) if args.baseline else None},
         "goals": {"worker_per_cell": "<= 0.012", "scaling_2_over_1": ">= 1.8", "worker_startup_seconds": "<= 3",
                   "projected_core_hours_thesis_scale": "<= 2.5", "policy_version_minutes": "<= 35"},

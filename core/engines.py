@@ -11,8 +11,9 @@ becomes WorkerDied. Local workers are forked from a `forkserver` (`spawn` where 
 none): a clean process that has imported the modules of `init` and `fn` once (torch,
 MuJoCo, dlib: ~4 s), so no GL or dlib state is inherited and a worker starts in about a
 second. `start_workers(module)` starts that server early, beside the parent's own work.
-`init_args` travel through a file: a spawned child reads its pipe only after importing,
-so arguments over the pipe's 64 KiB (a gallery) made the workers start one after another. Ray is an optional extra (`pip install .[ray]`, make setup installs it): a
+`init_args` travel through a file, with the parent's environment as it is when the pool starts
+(a forked worker would otherwise have the server's): a spawned child reads its pipe only after
+importing, so arguments over the pipe's 64 KiB (a gallery) made the workers start one after another. Ray is an optional extra (`pip install .[ray]`, make setup installs it): a
 local instance by default, the cluster at RAY_ADDRESS when set; Ray yields in input order.
 """
 
@@ -67,8 +68,13 @@ def start_workers(*modules: str) -> None:
 
 
 def _init_from_file(init: Callable, path: str) -> None:
+    """A worker's start: the parent's environment as it is now (a forked worker has the server's, from when
+    the server started), then init(*init_args)."""
     with open(path, "rb") as handle:
-        init(*pickle.load(handle))
+        environment, init_args = pickle.load(handle)
+    os.environ.clear()
+    os.environ.update(environment)
+    init(*init_args)
 
 
 @ENGINES.register("local")
@@ -78,7 +84,7 @@ def process_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable,
     with tempfile.TemporaryDirectory(prefix="activeface-workers-") as folder:
         args_file = os.path.join(folder, "init_args.pickle")
         with open(args_file, "wb") as handle:
-            pickle.dump(init_args, handle, protocol=pickle.HIGHEST_PROTOCOL)
+            pickle.dump((dict(os.environ), init_args), handle, protocol=pickle.HIGHEST_PROTOCOL)
         yield from _pool_map(context, init, args_file, fn, items, workers, ordered)
 
 

@@ -138,3 +138,23 @@ def test_local_workers_get_large_init_args_intact_and_start_together():
     ready = {pid: at for _, _, at, pid in results}
     assert len(ready) == 2  # both workers took items
     assert max(ready.values()) - min(ready.values()) < 0.5, ready  # initialised side by side, not in turn
+
+
+def _environment_value(item: int) -> str | None:
+    import os
+
+    return os.environ.get("ACTIVEFACE_TEST_VALUE")
+
+
+def test_local_workers_see_the_environment_of_the_moment_the_pool_starts(monkeypatch):
+    """Workers fork from a server started earlier: they must still see the parent's environment as it is
+    when the pool starts (a cache folder set in the meantime, say), as spawned workers did."""
+    from core.engines import process_map, start_workers
+
+    start_workers("tests.core.test_core")
+    monkeypatch.setenv("ACTIVEFACE_TEST_VALUE", "set after the server started")
+    assert set(process_map(_keep_digest_free_init, (), _environment_value, range(2), workers=2)) == {"set after the server started"}
+
+
+def _keep_digest_free_init() -> None:
+    pass
