@@ -35,6 +35,7 @@ EPOCHS ?=
 MAX_STEPS ?=
 A ?=
 B ?=
+BASELINE ?=
 DIST ?= dist
 RUNS ?= runs
 RECIPE ?=
@@ -130,7 +131,7 @@ bench: setup-dev assets
 	$(PY) -m benchmarks.views --data $(DATA)
 	$(PY) -m benchmarks.replay $(if $(wildcard $(DATA)/labels.parquet),--data $(DATA))
 	$(PY) -m benchmarks.window
-	$(PY) -m benchmarks.sweep
+	$(PY) -m benchmarks.sweep $(if $(BASELINE),--baseline $(BASELINE))
 	$(PY) -m benchmarks.memory
 	$(PY) -m benchmarks.cli
 	$(PY) -m benchmarks.analytics --data $(DATA)

@@ -79,7 +79,7 @@ class CameraSection:
     # benchmarks/results/window.json); it also holds the detection window and the alignment chip.
     window_scale: float = 2.5
     # Leave out of the drawn meshes the human's triangles that no cell's window can see (pipelines/sim/culling.py):
-    # ~0.37 of them drawn, the colour render ~20 % faster. Off by default: it changes rasteriser cracks in about
+    # 37 % of them drawn, the render stage 25 % faster. Off by default: it changes rasteriser cracks in about
     # 1 cell in 3,000 (one pixel each; the realism numbers unchanged to 3 decimals), so on, the version id is another.
     cull: bool = False
 
@@ -100,7 +100,7 @@ class FaceSection:
     # The detector box reaches at most 0.71 face heights; HOG cost grows with the area: 1.8 instead of
     # 2.5 detects 4.6 instead of 7.7 ms per cell and 65.7 % instead of 66.7 % of cells
     # (benchmarks.sweep, 3 scenes x 10x10, both paths). 1.5 (the smallest window holding every box
-    # measured, 0.708 face heights) takes 0.7x the detector time but moves the default version's
+    # measured, 0.708 face heights) takes ~0.6x the detector time but moves the default version's
     # Spearman(score, occlusion) by 0.015 (issue 30, docs/benchmarks.md): not the default.
     roi_scale: float = 1.8
     crop_height: int = bounded(160, 16, 1024, 'between 16 and 1024')

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from pipelines.config import load_config
 from tests.conftest import REPO
 
 
@@ -23,7 +24,10 @@ def lone_clone(tmp_path_factory):
             shutil.copy2(REPO / name, root / name)
     assert not (root.parent / "shared").exists()
     env = {k: v for k, v in os.environ.items() if k != "ACTIVEFACE_HUMANS"}
-    env.update(PYTHONPATH=str(root), ACTIVEFACE_CACHE=str(REPO / ".cache"))  # the occluder pool and anny's humans, as built
+    env.update(PYTHONPATH=str(root))
+    if "ACTIVEFACE_CACHE" not in env:  # the occluder pool as built here; the humans come from the machine's cache
+        (root / ".cache").mkdir()
+        (root / ".cache" / "objects").symlink_to(load_config(None).objects_dir())
     return root, env
 
 
