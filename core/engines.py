@@ -13,8 +13,9 @@ MuJoCo, dlib: ~4 s), so no GL or dlib state is inherited and a worker starts in 
 second. `start_workers(module)` starts that server early, beside the parent's own work.
 `init_args` travel through a file, with the parent's environment as it is when the pool starts
 (a forked worker would otherwise have the server's): a spawned child reads its pipe only after
-importing, so arguments over the pipe's 64 KiB (a gallery) made the workers start one after another. Ray is an optional extra (`pip install .[ray]`, make setup installs it): a
-local instance by default, the cluster at RAY_ADDRESS when set; Ray yields in input order.
+importing, so arguments over the pipe's 64 KiB (a gallery) made the workers start one after another.
+Ray is an optional extra (`pip install .[ray]`, make setup-dev installs it): a local instance by
+default, the cluster at RAY_ADDRESS when set; Ray yields in input order.
 """
 
 from __future__ import annotations
@@ -89,6 +90,7 @@ def process_map(init: Callable, init_args: tuple, fn: Callable, items: Iterable,
 
 
 def _pool_map(context, init: Callable, args_file: str, fn: Callable, items: Iterable, workers: int, ordered: bool) -> Iterator:
+    """process_map's pool, its workers started by _init_from_file(init, args_file)."""
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_from_file, initargs=(init, args_file)) as pool:
         futures: list = []
         try:
