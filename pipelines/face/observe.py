@@ -26,7 +26,7 @@ from pipelines.assets.humans import Human
 from pipelines.face.backends import Detection, FaceBackend
 from pipelines.sections import CameraSection, FaceSection
 from pipelines.sim.render import Frame, Renderer
-from pipelines.sim.scene import Scene, project
+from pipelines.sim.scene import Scene, focal_length, project
 from schemas.samples import depth_millimetres, encode_depth, encode_face
 
 
@@ -58,7 +58,7 @@ class Observer:
         cx, cy, depth = project(scene, human.face_center, self.camera.fovy, self.camera.width, self.camera.height)
         if depth <= 0:
             return None
-        focal = (self.camera.height / 2.0) / np.tan(np.radians(self.camera.fovy) / 2.0)
+        focal = focal_length(self.camera.fovy, self.camera.height)
         half = 0.5 * scale * human.face_height * focal / depth
         # corners on even pixels: a window drawn on the full frame's 2x2 pixel quads rasterises like it
         # (measured: ~20 instead of ~200 pixels differ by a grey level or two)

@@ -32,6 +32,7 @@ import numpy as np
 
 from pipelines.sections import CameraSection, GridSection
 from pipelines.sim.grid import FORWARD, RIGHT, UP
+from pipelines.sim.scene import focal_length
 
 # Pixels added to the window's half-size: its corners are rounded outwards to even pixels (+2)
 # and a triangle's edge pixels are sampled at their centres; 4 is a safe bound for both.
@@ -53,7 +54,7 @@ class ViewRegion:
         bounded this way (re-aimed cameras, full-frame renders)."""
         if grid.aim != "straight" or camera.window != "face":
             return None
-        focal = (camera.height / 2.0) / np.tan(np.radians(camera.fovy) / 2.0)
+        focal = focal_length(camera.fovy, camera.height)
         half_pixels = 0.5 * camera.window_scale * face_height * focal / grid.distance + MARGIN_PIXELS
         grid_half = ((grid.cols - 1) / 2.0 * grid.spacing, (grid.rows - 1) / 2.0 * grid.spacing)
         return cls(np.asarray(face_center, np.float64), float(grid.distance), grid_half, float(half_pixels * grid.distance / focal))

@@ -24,7 +24,7 @@ from functools import cache
 import mujoco
 import numpy as np
 
-from pipelines.sim.scene import GROUP_BACKDROP, GROUP_FACE_MASK, GROUP_HUMAN, GROUP_OCCLUDER, Scene
+from pipelines.sim.scene import GROUP_BACKDROP, GROUP_FACE_MASK, GROUP_HUMAN, GROUP_OCCLUDER, Scene, focal_length
 
 MAX_GEOMS = 4000
 _BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)  # a box's 8 corners
@@ -221,7 +221,7 @@ class Renderer:
         depth = -rel[..., 2]
         if (depth <= model.vis.map.znear * model.stat.extent).any():
             return True
-        focal = (self.height / 2.0) / np.tan(np.radians(model.cam_fovy[self.scene.camera_id]) / 2.0)
+        focal = focal_length(model.cam_fovy[self.scene.camera_id], self.height)
         ox, oy = self._origin()
         px = self.width / 2.0 + focal * rel[..., 0] / depth - ox
         py = self.height / 2.0 - focal * rel[..., 1] / depth - oy

@@ -159,11 +159,16 @@ def build_scene(human: Human, placements: list[Placement], camera: CameraSection
     return Scene(model, mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "drone"), bodies)
 
 
+def focal_length(fovy_deg: float, height: int) -> float:
+    """The pinhole focal length in pixels of a camera `height` pixels tall with vertical field of view `fovy_deg`."""
+    return (height / 2.0) / np.tan(np.radians(fovy_deg) / 2.0)
+
+
 def project(scene: Scene, point: np.ndarray, fovy_deg: float, width: int, height: int) -> tuple[float, float, float]:
     """Pixel (x, y) and depth (m) of a world point seen by the scene's camera."""
     position = scene.data.cam_xpos[scene.camera_id]
     axes = scene.data.cam_xmat[scene.camera_id].reshape(3, 3)  # columns: camera x, y, z
     rel = axes.T @ (np.asarray(point, dtype=np.float64) - position)
     depth = -rel[2]
-    focal = (height / 2.0) / np.tan(np.radians(fovy_deg) / 2.0)
+    focal = focal_length(fovy_deg, height)
     return width / 2.0 + focal * rel[0] / depth, height / 2.0 - focal * rel[1] / depth, float(depth)
