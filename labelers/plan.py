@@ -3,6 +3,8 @@
     from labelers.plan import reachable, move_values, plan_labels
     values = reachable(grids, steps=10)        # (steps + 1, N, rows, cols): values[k] = best score k moves away
     q = move_values(values[9])                 # (N, rows, cols, 9): best score 9 moves after each first move
+    final, soon = move_keys(values, left=10)   # per first move: its best final score, and how soon it gets there
+    first = best_move(final, soon)             # (N, rows, cols) index into MOVES: the exact plan's first move
     h, v = plan_labels(scores, spec)           # (N, rows, cols, 3) each: the `plan` label rule (docs/method.md §3)
 
 The walker's rules are the replay's: each step moves at most one cell per axis, a move off
@@ -107,6 +109,21 @@ def plan_labels(scores: np.ndarray, spec) -> tuple[np.ndarray, np.ndarray]:
     return horizontal, vertical
 
 
+def move_keys(values: np.ndarray, left: int) -> tuple[np.ndarray, np.ndarray]:
+    """(final, soon), each (..., rows, cols, 9) in MOVES order, of every first move from every cell with `left`
+    moves to go, from `reachable` values (at least `left` + 1 budgets): `final`, the best final score after the
+    move; `soon`, the sum over budgets 0 .. left - 1 of the best score that many moves after it (higher = sooner)."""
+    after = np.stack([move_values(values[k]) for k in range(left)])
+    return after[-1], after.sum(axis=0)
+
+
+def best_move(final: np.ndarray, soon: np.ndarray) -> np.ndarray:
+    """(...,) index into MOVES of the best first move: the highest final score, then the highest `soon`,
+    then the first in MOVES order (stay first). The one tie rule of every exact plan."""
+    soon = np.where(final == final.max(axis=-1, keepdims=True), soon, -np.inf)
+    return np.argmax(soon, axis=-1)
+
+
 def optimal_moves(values: np.ndarray, s: np.ndarray, y: np.ndarray, x: np.ndarray, left: int) -> np.ndarray:
     """(W, 2) first moves of optimal walks with `left` moves to go, from cells (s, y, x) of grids whose
     `reachable` values are `values` (at least `left` + 1 budgets). Among moves whose walks end equally
@@ -116,9 +133,7 @@ def optimal_moves(values: np.ndarray, s: np.ndarray, y: np.ndarray, x: np.ndarra
     ny = np.clip(y[:, None] + MOVES[None, :, 1], 0, rows - 1)
     nx = np.clip(x[:, None] + MOVES[None, :, 0], 0, cols - 1)
     after = values[:left][:, s[:, None], ny, nx]  # (left, W, 9): budgets 0 .. left - 1 after the move
-    final = after[-1]
-    soon = np.where(final == final.max(axis=1, keepdims=True), after.sum(axis=0), -np.inf)
-    return MOVES[np.argmax(soon, axis=1)]
+    return MOVES[best_move(after[-1], after.sum(axis=0))]
 
 
 def best_walks(grids: np.ndarray, start: np.ndarray, steps: int) -> dict[str, np.ndarray]:

@@ -146,13 +146,9 @@ class SceneWorker:
         })
         if cell.match is not None:
             match = cell.match
-            x0, y0, x1, y1 = view.detection.box
-            row.update({
-                "det_confidence": float(view.detection.confidence), "box_x0": x0, "box_y0": y0, "box_x1": x1, "box_y1": y1,
-                "score": match.score, "distance": match.distance, "nearest_id": match.nearest_id,
-                "true_distance": match.true_distance, "true_score": match.true_score,
-                "correct": match.correct,
-            })
+            row.update(cell.pipeline_outputs())
+            row.update({"nearest_id": match.nearest_id, "true_distance": match.true_distance, "true_score": match.true_score,
+                        "correct": match.correct})
         return {k: _f32(v) if isinstance(v, float) else v for k, v in row.items()}
 
     def close(self) -> None:

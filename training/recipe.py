@@ -53,7 +53,34 @@ class Recipe:
                              patience=self.patience, select=self.select, workers=self.workers, views=self.views, **run)
 
 
+@dataclass(frozen=True)
+class TrialRecipe:
+    """A trial net (training/trial): cached RGB-D crops, a small CNN, exact move values; replayed as it trains."""
+
+    inputs: tuple[str, ...] = ("rgb", "depth")
+    size: tuple[int, int] = (48, 40)
+    target: str = "value"
+    epochs: int = 3
+    dagger: int = 0
+    dagger_epochs: int = 2
+    lost: bool = False
+    episodes: int = 300
+    steps: int = 10
+    eval_workers: int = 2
+    policies: str = "model,stay,random,oracle,parallax"
+
+    def trial_settings(self, data: str, out: str, seed: int, progress: bool):
+        from training.trial.fit import TrialSettings
+        from training.trial.net import TrialArgs
+
+        args = TrialArgs(inputs=self.inputs, size=self.size, target=self.target, acts_when_lost=self.lost)
+        return TrialSettings(data=data, out=out, args=args, epochs=self.epochs, dagger=self.dagger, dagger_epochs=self.dagger_epochs,
+                             steps=self.steps, seed=seed, progress=progress)
+
+
 RECIPES = {
+    # training/trial: measured against the cpu recipe and its variants in docs/results.md ("Depth in, move values out")
+    "trial": TrialRecipe(),
     # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (docs/results.md, "A policy on 2 CPU cores");
     # plan labels, one view: measured side by side against ec and two views (docs/results.md, "Past the oracle")
     "cpu": Recipe(backbone="mobilenet_v3_small", depth=False, input_size=(80, 64), batch_size=64, lr=1e-3,
@@ -135,6 +162,9 @@ def check_label_column(column: str, version_dir: Path) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     recipe = RECIPES[args.recipe]
+    trial = isinstance(recipe, TrialRecipe)
+    if trial and (args.labels is not None or args.views is not None):
+        raise RecipeError(f"--recipe {args.recipe} learns exact move values from the grids: it takes no --labels or --views")
     recipe = replace(recipe, **{k: v for k, v in (("labels", args.labels), ("epochs", args.epochs), ("episodes", args.episodes),
                                                   ("views", args.views)) if v is not None})
     check_args(args)
@@ -144,11 +174,42 @@ def execute(args: argparse.Namespace) -> int:
     version_dir = config.output_root() / config.dataset.name / "latest"
     run_dir = Path(args.runs) / args.name  # the train stage makes it
     cost: dict[str, float] = {}
-    check_label_column(recipe.labels, version_dir)
+    if not trial:
+        check_label_column(recipe.labels, version_dir)
     if not (version_dir / INFO_FILE).is_file():
         from pipelines.dataset import build_dataset
 
         run_stage("sweep", cost, lambda: build_dataset(config, progress=False) and 0)  # the library call, with the typed config
+    if trial:
+        run_trial_recipe(recipe, args, version_dir, run_dir, cost)
+    else:
+        run_label_recipe(recipe, args, version_dir, run_dir, cost)
+    previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
+    stages = {**previous.get("stages", {}), **cost}
+    write_text_atomic(run_dir / "cost.json", json_text({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
+                                                       "total_seconds": round(sum(stages.values()), 1)}))
+    print(f"policy: {run_dir} ({', '.join(f'{k} {v:.0f} s' for k, v in cost.items())})")
+    return 0
+
+
+def run_trial_recipe(recipe: TrialRecipe, args, version_dir: Path, run_dir: Path, cost: dict) -> None:
+    """train + replay (one trial; done when its trial.pt is there) -> live."""
+    from training import evaluate
+    from training.trial.fit import run_trial
+
+    settings = recipe.trial_settings(str(version_dir), str(run_dir), args.seed or 0, progress=False)
+    if not (run_dir / "trial.pt").is_file():
+        run_stage("train", cost, lambda: run_trial(settings) and 0)
+    else:
+        print(f"== train: {run_dir / 'trial.pt'} is there (delete it to train again)", flush=True)
+    if not args.no_live:
+        run_stage("live", cost, lambda: stage(evaluate, checkpoint=str(run_dir / "trial.pt"), episodes=recipe.episodes, steps=recipe.steps,
+                                              policies=recipe.policies, workers=recipe.eval_workers, out=str(run_dir / "eval"),
+                                              start="any" if recipe.lost else "center", no_progress=True))
+
+
+def run_label_recipe(recipe: Recipe, args, version_dir: Path, run_dir: Path, cost: dict) -> None:
+    """labels -> train (HydraNet) -> replay -> live."""
     from labelers import cli as labels
     from labelers.store import check_labels
     from schemas.info import open_version
@@ -168,12 +229,6 @@ def execute(args: argparse.Namespace) -> int:
         run_stage("live", cost, lambda: stage(evaluate, checkpoint=checkpoint, episodes=recipe.episodes, steps=recipe.steps,
                                               policies=recipe.policies, workers=recipe.eval_workers, out=str(run_dir / "eval"),
                                               no_progress=True))
-    previous = json.loads((run_dir / "cost.json").read_text()) if (run_dir / "cost.json").is_file() else {}
-    stages = {**previous.get("stages", {}), **cost}
-    write_text_atomic(run_dir / "cost.json", json_text({"recipe": args.recipe, "settings": asdict(recipe), "stages": stages,
-                                                       "total_seconds": round(sum(stages.values()), 1)}))
-    print(f"policy: {run_dir} ({', '.join(f'{k} {v:.0f} s' for k, v in cost.items())})")
-    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -38,6 +38,16 @@ class CellView:
         self.view.embedding, self.chip = vector, None
         return self
 
+    def pipeline_outputs(self) -> dict:
+        """What the face pipeline itself says about a matched view, as the scores table's columns (schemas.inputs.
+        CELL_FEATURES, all but `detected`): the chosen detection's confidence and box, the nearest gallery
+        embedding's distance and score. Empty without a match. The sweep's rows and the live views both read it."""
+        if self.match is None:
+            return {}
+        x0, y0, x1, y1 = self.view.detection.box
+        return {"det_confidence": float(self.view.detection.confidence), "box_x0": x0, "box_y0": y0, "box_x1": x1, "box_y1": y1,
+                "score": self.match.score, "distance": self.match.distance}
+
     def matched(self, gallery: Gallery, human_id: int) -> "CellView":
         if self.view.embedding is not None:
             self.match = gallery.match(self.view.embedding, human_id)

@@ -32,3 +32,21 @@ def test_the_cpu_recipe_runs_every_stage_and_a_rerun_resumes(smoke_labelled, tmp
 def test_a_bad_config_is_one_error_line(tmp_path, capsys):
     assert recipe.main(["--config", str(tmp_path / "missing.toml"), "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith("error: ")
+
+
+def test_the_trial_recipe_trains_replays_and_flies_and_a_rerun_keeps_the_net(smoke_run, tmp_path, capsys):
+    out, version = smoke_run
+    argv = ["--recipe", "trial", "--config", "configs/smoke.toml", "--out", str(out), "--runs", str(tmp_path / "runs"),
+            "--epochs", "1", "--episodes", "1"]
+    assert recipe.main(argv) == 0
+    run = tmp_path / "runs" / "policy"
+    cost = json.loads((run / "cost.json").read_text())
+    assert set(cost["stages"]) == {"train", "live"} and cost["settings"]["target"] == RECIPES["trial"].target
+    trial = json.loads((run / "trial.json").read_text())
+    assert trial["dataset"] == version.name and trial["iterations"][0]["interior_detected"]["walks"] > 0
+    assert json.loads((run / "eval" / "summary.json").read_text())["label_column"] == "trial:value"
+    capsys.readouterr()
+    assert recipe.main(argv + ["--no-live"]) == 0
+    assert "is there" in capsys.readouterr().out
+    assert recipe.main(argv + ["--labels", "ec"]) == 2
+    assert "takes no --labels" in capsys.readouterr().err

@@ -182,8 +182,13 @@ PERSPECTIVE_P, PERSPECTIVE_DISTORTION = 0.3, 0.15
 
 def load_crops(face_jpg: bytes, depth_png: bytes, size: tuple[int, int] = SIZE) -> tuple[np.ndarray, np.ndarray]:
     """(RGB image (H, W, 3) uint8, depth (H, W) uint16 millimetres clipped to DEPTH_MAX_M) at `size` (H, W)."""
+    return fit_crops(decode_face(face_jpg), decode_depth(depth_png), size)
+
+
+def fit_crops(rgb: np.ndarray, depth: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Decoded crops (RGB uint8, depth uint16 mm) at `size` (H, W): area-averaged colour, nearest-neighbour depth
+    clipped to DEPTH_MAX_M. Every reader of crops (training, replay, live, the trial cache) resizes here."""
     height, width = size
-    rgb, depth = decode_face(face_jpg), decode_depth(depth_png)
     if rgb.shape[:2] != size:
         rgb = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
     if depth.shape != size:  # nearest neighbour: no mixed depths at occluder edges
@@ -328,7 +333,7 @@ def crop_batches(shards: ShardIndex, keys: list[str], size: tuple[int, int] = SI
                  workers: int = 0) -> Iterator[tuple[list[str], torch.Tensor, torch.Tensor]]:
     """(keys, normalised images (B, 3, H, W), depth mm (B, H, W) int16) of recorded crops, in key order."""
     chunks = [keys[i:i + batch_size] for i in range(0, len(keys), batch_size)]
-    for names, images, depths in _stream(CropSet(shards, size), chunks, _stack_crops, workers):
+    for names, images, depths in stream(CropSet(shards, size), chunks, _stack_crops, workers):
         yield names, finish(images, depths)[0], depths
 
 
@@ -370,7 +375,7 @@ def _worker_init(_: int) -> None:
     torch.set_num_threads(1)
 
 
-def _stream(dataset, chunks: list[list], collate_fn, workers: int) -> Iterator:
+def stream(dataset, chunks: list[list], collate_fn, workers: int) -> Iterator:
     """collate_fn of each chunk's items, in chunk order: in this process, or decoded by `workers` forked processes."""
     if workers == 0 or not chunks:
         return (collate_fn([dataset[item] for item in chunk]) for chunk in chunks)
@@ -384,7 +389,7 @@ def batches(spec: DataSpec, epoch: int, skip_batches: int = 0, workers: int = 0)
     shards = split_shards(spec)  # index and integrity check once per epoch
     items = epoch_items(spec, epoch, shards)
     chunks = [items[i:i + spec.batch_size] for i in range(skip_batches * spec.batch_size, len(items), spec.batch_size)]
-    for batch in _stream(SampleSet(spec, shards), chunks, collate, workers):
+    for batch in stream(SampleSet(spec, shards), chunks, collate, workers):
         batch["image"], batch["depth"] = finish(batch["image"], batch["depth"])
         if spec.views == 2:
             batch["image"] = two_view_input(batch["image"], normalise(batch.pop("previous")), batch.pop("last_move"), batch.pop("has_previous"))

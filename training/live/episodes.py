@@ -34,6 +34,7 @@ from pipelines.sim.staging import SceneStager
 from training.media.episodes import EpisodeMedia, episode_folder
 from training.policies.moves import Context
 from training.policies.registry import make_policy
+from training.trial.cache import feature_vector
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ class LiveView:
     correct: bool
     crops: tuple[bytes, bytes] | None  # face.jpg, depth.png of a detected face
     projected: tuple[bytes, bytes] | None = None  # undetected: the crops at the projected face box (when asked for)
+    features: np.ndarray | None = None  # the face pipeline's outputs (training.trial.cache.FEATURES), as in the scores table
 
     def table_row(self) -> dict:
         """The view's columns of schemas.tables.EPISODES."""
@@ -139,7 +141,8 @@ class EpisodeWorker:
                     off_h, off_v, (float(position[0]), float(position[1]), float(position[2])), float(cell.view.occlusion),
                     match is not None, match.score if match else 0.0, match.true_score if match else 0.0,
                     match.correct if match else False, cell.crops if cell.detected else None,
-                    None if cell.detected else cell.crops)
+                    None if cell.detected else cell.crops,
+                    feature_vector(match is not None, cell.pipeline_outputs(), config.camera.width, config.camera.height))
             return cache[(ih, iv)]
 
         return staged, view
@@ -171,7 +174,7 @@ class EpisodeWorker:
                     break
                 ctx = Context(current.crops, last, policy_rng,
                               look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
-                              previous=previous)
+                              previous=previous, features=current.features)
                 previous = current.crops
                 last = policy.decide(ctx)
                 if media:

@@ -26,6 +26,7 @@ from training.media.site import write_eval_site
 from training.net.checkpoint import load_checkpoint, load_policy_model
 from training.policies.moves import none_threshold_of
 from training.policies.registry import POLICIES, is_policy_name, make_policy
+from training.trial.net import is_trial, trial_state
 
 
 def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
@@ -51,7 +52,9 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
     if "model" in policies and not args.checkpoint:
         raise ArgumentError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
     state = None
-    if args.checkpoint:  # read once; with the model policy its weights are fitted here, not first in a worker
+    if args.checkpoint and is_trial(args.checkpoint):  # a trial net: checked by loading it here, not first in a worker
+        state = trial_state(args.checkpoint)
+    elif args.checkpoint:  # read once; with the model policy its weights are fitted here, not first in a worker
         state = load_policy_model(args.checkpoint)[1] if "model" in policies else load_checkpoint(Path(args.checkpoint))
     data = args.data or (state["config"]["data"] if state else None)
     if data is None:
@@ -67,7 +70,7 @@ def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
         raise ArgumentError(f"--transfer needs a --data other than the checkpoint's own version {state['dataset_version'] if state else ''}".strip())
     info = version.info
     config, gallery, pools = val_world(info, args.scenario)
-    spec = trained.info.label_spec(state["label_column"]) if state else {}
+    spec = state.get("spec") or trained.info.label_spec(state["label_column"]) if state else {}
     threshold = none_threshold_of(spec)
     setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
                          step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,

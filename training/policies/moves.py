@@ -43,3 +43,4 @@ class Context:
     look: Callable[[int, int], float]  # true-identity score after a move (0 when the face is lost)
     projected: tuple[bytes, bytes] | None = None  # face lost: the crops at the projected face box, when asked for
     previous: tuple[bytes, bytes] | None = None  # the previous view's crops (None at the first step or where it lost the face)
+    features: np.ndarray | None = None  # the face pipeline's outputs at this view (training.trial.cache.FEATURES order)

@@ -45,6 +45,12 @@ class Oracle:
 
 
 def _model(**kwargs):
+    from training.trial.net import is_trial
+
+    if kwargs.get("checkpoint") and is_trial(kwargs["checkpoint"]):  # a trial net (python -m training.trial)
+        from training.trial.policy import TrialPolicy
+
+        return TrialPolicy(**kwargs)
     from training.policies.crop import ModelPolicy
 
     return ModelPolicy(**kwargs)

@@ -1,0 +1,202 @@
+"""One trial: fit a trial net on a version's cached crops and exact move values, replay it, iterate on-policy.
+
+    from training.trial.fit import TrialSettings, run_trial
+    record = run_trial(TrialSettings(data="/data/policy/latest", out="runs/trials/rgbd-value-s0"))
+
+Training samples are the train split's detected cells (every cell with a stored crop when
+`acts_when_lost`), each labelled by the dynamic programme over its recorded grid
+(training.trial.targets). After the first fit, each on-policy iteration (DAgger) walks the learner
+over the train grids from every start it acts on, adds a random draw of the cells it visits (once
+per visit, at most as many as the first pool held; the grids give the expert's answer there for
+free) and trains on for `dagger_epochs` passes of the first pool's size drawn from the aggregate,
+so an iteration costs what an epoch does. Every iteration is replayed on the val grids
+(training.trial.replay) and recorded.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from core.errors import UserError
+from schemas.info import DatasetVersion, open_version
+from training.offline.walks import Grids, load_grids, starts, walk
+from training.trial.cache import CropCache, crop_cache
+from training.trial.net import Inputs, TrialArgs, TrialNet, decide, save_trial
+from training.trial.replay import ReplayBench, table_policy
+from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels
+
+
+class TrialError(UserError, ValueError):
+    """A trial was asked for wrongly or its data cannot serve it (the message says which and the fix)."""
+
+
+@dataclass(frozen=True)
+class TrialSettings:
+    data: str
+    out: str
+    args: TrialArgs = field(default_factory=TrialArgs)
+    epochs: int = 3
+    batch_size: int = 256
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    seed: int = 0
+    dagger: int = 0  # on-policy iterations after the first fit
+    dagger_epochs: int = 2
+    steps: int = 10  # moves per replay walk; the targets plan for as many
+    workers: int = 2  # processes building the crop cache
+    threads: int = 2  # torch threads
+    progress: bool = True
+
+    def __post_init__(self):
+        checks = ((self.epochs, 1, 1000, "--epochs"), (self.batch_size, 8, 8192, "--batch-size"), (self.dagger, 0, 20, "--dagger"),
+                  (self.dagger_epochs, 1, 1000, "--dagger-epochs"), (self.steps, 1, 50, "--steps"), (self.workers, 0, 64, "--workers"),
+                  (self.threads, 1, 256, "--threads"), (self.seed, 0, 2**63 - 1, "--seed"))
+        for value, low, high, flag in checks:
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise TrialError(f"{flag} {value!r} is out of range; must be an integer between {low} and {high}")
+        if not (math.isfinite(self.lr) and 0 < self.lr <= 1):
+            raise TrialError(f"--lr {self.lr!r} must be a finite number in (0, 1]")
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out["args"] = self.args.to_dict()
+        return out
+
+
+class SplitData:
+    """A split's cached crops with each sample's grid cell and targets."""
+
+    def __init__(self, version: DatasetVersion, split: str, args: TrialArgs, steps: int, workers: int, progress: bool):
+        self.cache: CropCache = crop_cache(version, split, args.size, workers, progress)
+        self.grids: Grids = load_grids(version, split)
+        row = {int(s): i for i, s in enumerate(self.grids.scene_ids)}
+        cells = self.cache.cells
+        self.s = np.array([row[int(c)] for c in cells[:, 0]], np.int64)
+        self.y, self.x = cells[:, 1], cells[:, 2]
+        self.detected = self.grids.detected[self.s, self.y, self.x]
+        values = MoveValues.of(self.grids.score, steps)
+        self.best = values.best[self.s, self.y, self.x]
+        value = values.value(args.soon_weight)[self.s, self.y, self.x]
+        self.advantage = ((value - value.max(1, keepdims=True)) * VALUE_SCALE).astype(np.float32)
+        h, v = axes_labels(self.grids.score, steps)
+        self.axes = np.concatenate([h[self.s, self.y, self.x], v[self.s, self.y, self.x]], 1).astype(np.float32)
+        self.acting = np.ones(len(self.s), bool) if args.acts_when_lost else self.detected  # cells the policy decides on
+        self.index_of = {(int(s), int(y), int(x)): i for i, (s, y, x) in enumerate(zip(self.s, self.y, self.x))}
+
+    def batch(self, index: np.ndarray, inputs: Inputs) -> tuple[torch.Tensor, torch.Tensor]:
+        order = np.sort(index)  # memory-mapped rows read in file order
+        return inputs.tensors(np.asarray(self.cache.rgb[order]), np.asarray(self.cache.depth[order]), self.cache.features[order]) + (order,)
+
+
+def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray) -> torch.Tensor:
+    target = net.args.target
+    if target == "move":
+        return F.cross_entropy(out, torch.from_numpy(data.best[order]))
+    if target == "value":
+        return F.smooth_l1_loss(out, torch.from_numpy(data.advantage[order]), beta=0.1)
+    axes = torch.from_numpy(data.axes[order])
+    return F.cross_entropy(out[:, :3], axes[:, :3]) + F.cross_entropy(out[:, 3:], axes[:, 3:])
+
+
+@torch.no_grad()
+def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, batch: int = 1024) -> np.ndarray:
+    """(N, 2) the net's move on every cached sample."""
+    net.eval()
+    out = np.zeros((len(data.s), 2), np.int64)
+    for first in range(0, len(data.s), batch):
+        images, features, order = data.batch(np.arange(first, min(first + batch, len(data.s))), inputs)
+        out[order] = decide(net, net(images, features))
+    return out
+
+
+def visited(data: SplitData, moves: np.ndarray, steps: int) -> np.ndarray:
+    """Sample indices of the cells the policy visits walking the split's grids from every start it acts on
+    (steps 0 .. steps - 1: where it decides), once per visit."""
+    start = starts(data.grids, "interior")
+    if not data.acting.all():
+        start = start[data.grids.detected[start[:, 0], start[:, 1], start[:, 2]]]
+    walks = walk(data.grids, start, table_policy(data, moves, data.acting), steps)
+    s = np.repeat(start[:, 0], steps)
+    y, x = walks["gy"][:, :steps].ravel(), walks["gx"][:, :steps].ravel()
+    index = np.array([data.index_of.get((int(a), int(b), int(c)), -1) for a, b, c in zip(s, y, x)], np.int64)
+    index = index[index >= 0]
+    return index[data.acting[index]]
+
+
+def train_epochs(net: TrialNet, inputs: Inputs, data: SplitData, pool: np.ndarray, size: int, epochs: int, settings: TrialSettings,
+                 first_epoch: int, optimiser, progress_label: str) -> list[dict]:
+    """`epochs` passes of `size` samples each, drawn without replacement from `pool` (all of it when it is no larger)."""
+    from tqdm import tqdm
+
+    rows = []
+    total = epochs * math.ceil(min(size, len(pool)) / settings.batch_size)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, settings.lr, total_steps=total, pct_start=0.15)
+    for epoch in range(first_epoch, first_epoch + epochs):
+        net.train()
+        rng = np.random.default_rng([settings.seed, 11, epoch])
+        order = pool[rng.permutation(len(pool))[:size]]
+        start, seen, running = time.perf_counter(), 0, 0.0
+        chunks = range(0, len(order), settings.batch_size)
+        for first in tqdm(chunks, desc=f"{progress_label} epoch {epoch}", unit="batch", disable=not settings.progress, leave=False):
+            images, features, index = data.batch(order[first:first + settings.batch_size], inputs)
+            loss = loss_of(net, net(images, features), data, index)
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            optimiser.step()
+            schedule.step()
+            running += float(loss.detach()) * len(index)
+            seen += len(index)
+        rows.append({"epoch": epoch, "loss": running / max(seen, 1), "samples": seen, "seconds": round(time.perf_counter() - start, 1)})
+        print(f"{progress_label} epoch {epoch}: loss {rows[-1]['loss']:.4f}, {seen} samples, {rows[-1]['seconds']} s", flush=True)
+    return rows
+
+
+def run_trial(settings: TrialSettings) -> dict:
+    """Train, replay and (with `dagger`) iterate; writes <out>/trial.pt (last iteration) and <out>/trial.json."""
+    from core.files import json_text, write_text_atomic
+
+    torch.set_num_threads(settings.threads)
+    torch.manual_seed(settings.seed)
+    clock = time.perf_counter()
+    version = open_version(settings.data)
+    args = settings.args
+    train = SplitData(version, "train", args, settings.steps, settings.workers, settings.progress)
+    val = SplitData(version, "val", args, settings.steps, settings.workers, settings.progress)
+    bench = ReplayBench(val, settings.steps)
+    prepared = round(time.perf_counter() - clock, 1)
+    pool = np.flatnonzero(train.acting)
+    if not len(pool):
+        raise TrialError(f"{version.path}: the train split has no cell to learn from (no detected face with a stored crop)")
+    inputs = Inputs(args).fit_features(train.cache.features[pool])
+    net = TrialNet(args)
+    out = Path(settings.out)
+    out.mkdir(parents=True, exist_ok=True)
+    iterations, history, epoch, base = [], [], 0, len(pool)
+    for iteration in range(settings.dagger + 1):
+        started = time.perf_counter()
+        optimiser = torch.optim.AdamW(net.parameters(), lr=settings.lr, weight_decay=settings.weight_decay)
+        epochs = settings.epochs if iteration == 0 else settings.dagger_epochs
+        history += train_epochs(net, inputs, train, pool, base, epochs, settings, epoch, optimiser, f"iteration {iteration}")
+        epoch += epochs
+        trained = time.perf_counter() - started
+        replayed = bench.score(moves_on(net, inputs, val))
+        iterations.append({"iteration": iteration, "samples": int(len(pool)), "train_seconds": round(trained, 1),
+                           "seconds": round(time.perf_counter() - started, 1), **replayed})
+        print(bench.line(iteration, replayed), flush=True)
+        if iteration < settings.dagger:  # aggregate: at most as many visited states as the first pool held
+            visits = visited(train, moves_on(net, inputs, train), settings.steps)
+            drawn = np.random.default_rng([settings.seed, 12, iteration]).permutation(len(visits))[:base]
+            pool = np.concatenate([pool, visits[drawn]])
+    save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history)
+    record = {"settings": settings.to_dict(), "dataset": version.info.version, "data": str(version.path),
+              "prepare_seconds": prepared, "seconds": round(time.perf_counter() - clock, 1), "baselines": bench.baselines,
+              "iterations": iterations, "history": history}
+    write_text_atomic(out / "trial.json", json_text(record))
+    return record

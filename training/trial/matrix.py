@@ -1,0 +1,54 @@
+"""The experiment matrix: one row per trial (and per on-policy iteration), kept as JSON lines and Markdown.
+
+    add_row(Path("runs/trials/matrix"), Path("runs/trials/rgbd-value-s0"), record)   # -> matrix.jsonl, matrix.md
+
+A rerun of the same trial folder replaces its rows. The Markdown table shows, for the detected
+interior starts of the val grids, the gain over stay and the paired differences (95 % bootstrap over
+scenes) with parallax and the grid oracle, and the same difference with parallax from the centre
+starts (what the live episodes start from).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from core.files import write_text_atomic
+
+
+def _ci(d: dict | None) -> str:
+    return "-" if not d else f"{100 * d['mean']:+.2f} [{100 * d['low']:+.2f}, {100 * d['high']:+.2f}]"
+
+
+def rows_of(trial: Path, record: dict) -> list[dict]:
+    s = record["settings"]
+    a = s["args"]
+    return [{"trial": str(trial), "dataset": record["dataset"], "inputs": "+".join(a["inputs"]), "size": "x".join(map(str, a["size"])),
+             "target": a["target"], "lost": a["acts_when_lost"], "seed": s["seed"], "epochs": s["epochs"], "iteration": it["iteration"],
+             "samples": it["samples"], "seconds": record["seconds"], "replay": {k: v for k, v in it.items() if isinstance(v, dict)},
+             "baselines": record["baselines"]} for it in record["iterations"]]
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["# Trial matrix", "", "Replay on the val grids of each trial's version. Gains and paired differences in score points; "
+             "intervals are 95 % bootstrap over scenes. `center − parallax` is from the detected centre starts (as live).", "",
+             "| trial | version | inputs | size | target | lost | seed | iteration | samples | gain over stay | grid oracle's gain | "
+             "− parallax | − grid oracle | center − parallax | trial s |", "|---" * 15 + "|"]
+    for r in rows:
+        d = r["replay"]["interior_detected"]
+        c = r["replay"]["center_detected"]
+        oracle = r["baselines"]["interior_detected"]["grid-oracle"]["gain_over_stay"]
+        lines.append(f"| {Path(r['trial']).name} | {r['dataset']} | {r['inputs']} | {r['size']} | {r['target']} | {'yes' if r['lost'] else 'no'} | "
+                     f"{r['seed']} | {r['iteration']} | {r['samples']} | {100 * d['gain_over_stay']:+.2f} | {100 * oracle:+.2f} | "
+                     f"{_ci(d['paired'].get('parallax'))} | {_ci(d['paired'].get('oracle'))} | {_ci(c['paired'].get('parallax'))} | "
+                     f"{r['seconds']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def add_row(matrix: Path, trial: Path, record: dict) -> None:
+    jsonl = matrix.with_suffix(".jsonl")
+    kept = [json.loads(line) for line in jsonl.read_text().splitlines() if line.strip()] if jsonl.is_file() else []
+    kept = [r for r in kept if r["trial"] != str(trial)] + rows_of(trial, record)
+    jsonl.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(jsonl, "".join(json.dumps(r, sort_keys=True) + "\n" for r in kept))
+    write_text_atomic(matrix.with_suffix(".md"), markdown(kept))

@@ -1,0 +1,175 @@
+"""The trial net: a small CNN over the RGB-D crop (and the face pipeline's outputs), its inputs and checkpoints.
+
+    from training.trial.net import TrialArgs, TrialNet, Inputs, save_trial, load_trial, is_trial
+    args = TrialArgs(inputs=("rgb", "depth"), size=(48, 40), target="value")
+    net = TrialNet(args)
+    out = net(*Inputs(args).tensors(rgb_u8, depth_u8, features))   # (B, 9) or (B, 6) for target "axes"
+
+Inputs are named in schemas/inputs.py (privileged ones are refused there). Crops are uint8 at
+`size` (training.trial.cache); colour is scaled to about [-2, 2], depth to [0, 1], and the cell
+features are standardised with the training set's mean and spread, kept in the checkpoint.
+
+A checkpoint is plain data (torch.load weights_only): {"kind": "trial", "args", "model",
+"feature_mean", "feature_std", "dataset_version", "data", "history"}.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from core.errors import UserError
+from schemas.inputs import CELL_FEATURES, check_policy_inputs
+from training.trial.cache import FEATURES
+from training.trial.targets import TARGETS
+
+KIND = "trial"
+
+
+class TrialCheckpointError(UserError, RuntimeError):
+    """A trial checkpoint is missing, unreadable or not what the trial trainer writes."""
+
+
+@dataclass(frozen=True)
+class TrialArgs:
+    inputs: tuple[str, ...] = ("rgb", "depth")
+    size: tuple[int, int] = (48, 40)  # H x W of the cached crops
+    target: str = "value"
+    width: int = 32  # channels of the first convolution (then x2, x3, x4)
+    acts_when_lost: bool = False  # trained on undetected cells too: it decides where the face is lost
+    soon_weight: float = 0.1  # value target: final + soon_weight x mean score along the way
+
+    def __post_init__(self):
+        object.__setattr__(self, "inputs", check_policy_inputs(self.inputs))
+        object.__setattr__(self, "size", tuple(int(n) for n in self.size))
+        if self.target not in TARGETS:
+            raise ValueError(f"target {self.target!r}: choose one of {TARGETS}")
+        if not all(16 <= n <= 512 for n in self.size) or not 4 <= self.width <= 256 or not 0 <= self.soon_weight <= 10:
+            raise ValueError(f"trial args out of range: {self}")
+
+    @property
+    def channels(self) -> int:
+        return 3 * ("rgb" in self.inputs) + ("depth" in self.inputs)
+
+    @property
+    def features(self) -> tuple[str, ...]:
+        return tuple(n for n in self.inputs if n in CELL_FEATURES)
+
+    @property
+    def outputs(self) -> int:
+        return 6 if self.target == "axes" else 9
+
+    def to_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
+@dataclass
+class Inputs:
+    """uint8 crops and raw features -> the net's float tensors."""
+
+    args: TrialArgs
+    feature_mean: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
+    feature_std: np.ndarray = field(default_factory=lambda: np.ones(0, np.float32))
+
+    def __post_init__(self):
+        self.columns = [FEATURES.index(n) for n in self.args.features]
+
+    def fit_features(self, features: np.ndarray) -> "Inputs":
+        chosen = features[:, self.columns].astype(np.float64)
+        self.feature_mean = chosen.mean(0).astype(np.float32) if len(chosen) else np.zeros(len(self.columns), np.float32)
+        self.feature_std = np.maximum(chosen.std(0), 1e-6).astype(np.float32) if len(chosen) else np.ones(len(self.columns), np.float32)
+        return self
+
+    def tensors(self, rgb: np.ndarray | torch.Tensor, depth: np.ndarray | torch.Tensor, features: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, C, H, W) image planes and (B, F) standardised features of a batch: rgb (B, H, W, 3) and depth (B, H, W) uint8."""
+        planes = []
+        if "rgb" in self.args.inputs:
+            planes.append(torch.as_tensor(rgb).permute(0, 3, 1, 2).float().mul_(1 / 64.0).sub_(2.0))
+        if "depth" in self.args.inputs:
+            planes.append(torch.as_tensor(depth)[:, None].float().mul_(1 / 255.0))
+        chosen = (np.asarray(features)[:, self.columns] - self.feature_mean) / self.feature_std
+        return torch.cat(planes, 1), torch.as_tensor(chosen, dtype=torch.float32)
+
+
+def _block(cin: int, cout: int, stride: int) -> list[nn.Module]:
+    return [nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True)]
+
+
+class TrialNet(nn.Module):
+    """4 conv blocks (3 of stride 2: 48x40 -> 6x5), a 3x3 pooled map (where the occluder sits matters), then the
+    cell features, then a head. Channels-last: ~2x faster on CPU for these small convolutions (measured)."""
+
+    def __init__(self, args: TrialArgs):
+        super().__init__()
+        self.args = args
+        w = args.width
+        if args.channels == 0:
+            raise ValueError("a trial net needs a crop input (rgb and/or depth)")
+        self.body = nn.Sequential(*_block(args.channels, w, 2), *_block(w, 2 * w, 2), *_block(2 * w, 3 * w, 2),
+                                  *_block(3 * w, 4 * w, 1), nn.AdaptiveAvgPool2d(3), nn.Flatten())
+        self.head = nn.Sequential(nn.Linear(4 * w * 9 + len(args.features), 256), nn.ReLU(inplace=True), nn.Linear(256, args.outputs))
+        self.to(memory_format=torch.channels_last)
+
+    def forward(self, images: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+        return self.head(torch.cat([self.body(images.contiguous(memory_format=torch.channels_last)), features], 1))
+
+
+def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, data: str, history: list) -> Path:
+    from training.net.checkpoint import save_checkpoint
+
+    return save_checkpoint(path, {"kind": KIND, "args": net.args.to_dict(), "model": net.state_dict(),
+                                  "feature_mean": inputs.feature_mean.tolist(), "feature_std": inputs.feature_std.tolist(),
+                                  "dataset_version": dataset_version, "data": data, "history": history})
+
+
+def is_trial(path: str | Path) -> bool:
+    """Whether `path` is a trial checkpoint (a file anything else is: False; load_checkpoint says what it is)."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # not a torch file, damaged, or unsafe: not a trial checkpoint
+        return False
+    return isinstance(state, dict) and state.get("kind") == KIND
+
+
+def load_trial(path: str | Path) -> tuple[TrialNet, Inputs, dict]:
+    """(net in eval mode, its input builder, the checkpoint's state) of a trial checkpoint."""
+    path = Path(path)
+    if not path.is_file():
+        raise TrialCheckpointError(f"{path}: no trial checkpoint there; train one with `python -m training.trial`")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise TrialCheckpointError(f"{path}: unreadable checkpoint ({type(exc).__name__}); delete it or train again") from exc
+    if not isinstance(state, dict) or state.get("kind") != KIND or not {"args", "model", "feature_mean", "feature_std"} <= set(state):
+        raise TrialCheckpointError(f"{path}: not a checkpoint of `python -m training.trial`")
+    try:
+        args = TrialArgs(**state["args"])
+        net = TrialNet(args)
+        net.load_state_dict(state["model"])
+    except (TypeError, ValueError, RuntimeError, UserError) as exc:
+        raise TrialCheckpointError(f"{path}: its weights or inputs do not fit a trial net ({str(exc).splitlines()[0][:160]})") from exc
+    inputs = Inputs(args, np.array(state["feature_mean"], np.float32), np.array(state["feature_std"], np.float32))
+    return net.eval(), inputs, state
+
+
+def trial_state(path: str | Path) -> dict:
+    """What the live evaluator reads of a checkpoint, for a trial net: its data, version, a label column name
+    (`trial:<target>`) and the spec fields that say how it acts (label_undetected: it decides on lost faces)."""
+    net, _, state = load_trial(path)
+    return {"config": {"data": state["data"]}, "dataset_version": state["dataset_version"], "label_column": f"trial:{net.args.target}",
+            "spec": {"label_undetected": net.args.acts_when_lost, "rule": "trial"}}
+
+
+def decide(net: TrialNet, out: torch.Tensor) -> np.ndarray:
+    """(B, 2) moves (dh, dv) from the net's outputs: argmax of 9 moves (stay first wins exact ties), or per axis."""
+    from labelers.plan import MOVES
+
+    out = out.float()
+    if net.args.target == "axes":
+        return np.stack([out[:, :3].argmax(1).numpy() - 1, out[:, 3:].argmax(1).numpy() - 1], 1)
+    return MOVES[out.argmax(1).numpy()]
+

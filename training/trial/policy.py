@@ -1,0 +1,58 @@
+"""A trial net as a live policy: the same crops, resized and scaled as in its cache, one decision per view.
+
+    from training.trial.policy import TrialPolicy
+    policy = TrialPolicy("runs/trials/rgbd-value-s0/trial.pt")
+    move = policy.decide(context)         # context: training.policies.moves.Context
+
+`activeface-eval --checkpoint <trial.pt>` flies it as the `model` policy (training.policies.registry
+picks this class for a trial checkpoint). Face lost: a net trained with `--lost` decides on the crop
+at the projected face box; otherwise it undoes the last move, as every crop policy does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from schemas.inputs import InputError
+from schemas.samples import decode_depth, decode_face
+from training.fit.data import fit_crops
+from training.policies.moves import MOVES, Context
+from training.trial.cache import FEATURES, depth_to_u8
+from training.trial.net import decide, load_trial
+
+
+class TrialPolicy:
+    name = "model"
+
+    def __init__(self, checkpoint: str, acts_when_lost: bool | None = None, **_ignored):
+        self.net, self.inputs, state = load_trial(checkpoint)
+        self.args = self.net.args
+        self.acts_when_lost = self.args.acts_when_lost if acts_when_lost is None else acts_when_lost
+        self.label_column = f"trial:{self.args.target}"
+
+    @torch.no_grad()
+    def moves(self, rgb: np.ndarray, depth: np.ndarray, features: np.ndarray) -> np.ndarray:
+        """(B, 2) moves of a batch of uint8 crops at the net's size and raw features (B, len(FEATURES))."""
+        return decide(self.net, self.net(*self.inputs.tensors(rgb, depth, features)))
+
+    def _move(self, rgb: np.ndarray, depth_mm: np.ndarray, features) -> tuple[int, int]:
+        if self.args.features and features is None:
+            raise InputError(f"this trial net reads {list(self.args.features)}, which this caller does not pass")
+        rgb, depth_mm = fit_crops(rgb, depth_mm, self.args.size)
+        row = np.zeros((1, len(FEATURES)), np.float32) if features is None else np.asarray(features, np.float32)[None]
+        dh, dv = self.moves(rgb[None], depth_to_u8(depth_mm)[None], row)[0]
+        return int(dh), int(dv)
+
+    def decide(self, ctx: Context) -> tuple[int, int]:
+        crops = ctx.crops or (ctx.projected if self.acts_when_lost else None)
+        if crops is None:
+            return -ctx.last_move[0], -ctx.last_move[1]
+        return self._move(decode_face(crops[0]), decode_depth(crops[1]), ctx.features)
+
+    def action(self, observation: dict) -> int:
+        """The Discrete(9) action of ActiveFaceEnv (training/env.py) for one of its observations (face and depth crops):
+        the index of the net's move in MOVES. Face lost and not trained for it: 0 (stay)."""
+        if not observation["detected"] and not self.acts_when_lost:
+            return 0
+        return MOVES.index(self._move(np.asarray(observation["face"]), np.asarray(observation["depth"]), None))

@@ -1,0 +1,80 @@
+"""A trial's replay bench: the val grids' baselines walked once, then each net's decisions scored against them.
+
+    bench = ReplayBench(val, steps=10)       # val: training.trial.fit.SplitData
+    row = bench.score(moves)                 # moves: (N, 2) on every cached val sample
+    bench.baselines                          # the same numbers for stay, parallax, the oracles, a perfect follower
+
+Walks as in training/replay.py (the same `walk`, starts and paired bootstrap over scenes): from
+every detected interior cell, from the detected centre cells, and (for a net that acts where the
+face is lost) from every interior cell. `follower` is the exact plan's first move as a table: what a
+net that learned its `move` target perfectly would do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from labelers.plan import MOVES
+from training.offline.report import summarise
+from training.offline.walks import NO_DECISION, GridOptimal, GridOracle, StayReplay, TablePolicy, optimum, starts, walk
+
+GROUPS = (("interior", "detected"), ("center", "detected"), ("interior", "all"))
+SHOWN = ("final_score", "gain_over_stay", "fraction_of_oracle_gain", "regret_optimum", "final_face_lost")
+
+
+def table_policy(data, moves: np.ndarray, where: np.ndarray) -> TablePolicy:
+    """A replay table policy of per-sample moves (N, 2) of a split's cached samples, deciding where `where` (N,) holds."""
+    dh = np.full(data.grids.shape, NO_DECISION, np.int8)
+    dv = dh.copy()
+    dh[data.s[where], data.y[where], data.x[where]] = moves[where, 0]
+    dv[data.s[where], data.y[where], data.x[where]] = moves[where, 1]
+    return TablePolicy(dh, dv)
+
+
+class ReplayBench:
+    def __init__(self, val, steps: int):
+        self.val, self.steps = val, steps
+        grids = val.grids
+        self.cells = {which: starts(grids, which) for which in ("interior", "center")}
+        self.detected = {w: grids.detected[c[:, 0], c[:, 1], c[:, 2]] for w, c in self.cells.items()}
+        self.optima = {w: optimum(grids, c, steps) for w, c in self.cells.items()}
+        self.scenes = {w: grids.scene_ids[c[:, 0]] for w, c in self.cells.items()}
+        detected = val.detected
+        parallax = np.where(detected[:, None], val.cache.parallax, NO_DECISION)
+        follower = MOVES[val.best]
+        self.policies = {"stay": StayReplay(), "parallax": table_policy(val, parallax, detected), "grid-oracle": GridOracle(),
+                         "grid-optimal": GridOptimal(), "follower": table_policy(val, follower, val.acting)}
+        self.walks = {w: {name: walk(grids, c, p, steps) for name, p in self.policies.items()} for w, c in self.cells.items()}
+        self.baselines = self._summary(None)
+
+    def _summary(self, model_walks: dict | None) -> dict:
+        results = {w: {**by, **({"model": model_walks[w]} if model_walks else {})} for w, by in self.walks.items()}
+        summary = summarise(results, self.detected, self.optima, self.scenes)
+        out = {}
+        for which, group in GROUPS:
+            stats = summary[which][group]
+            out[f"{which}_{group}"] = {name: {**{k: s[k] for k in SHOWN if k in s},
+                                              "paired": {ref: {k: d[k] for k in ("mean", "low", "high")}
+                                                         for ref, d in s.get("paired", {}).items()}}
+                                       for name, s in stats.items() if s["walks"]}
+            out[f"{which}_{group}"]["walks"] = int(next(iter(stats.values()))["walks"])
+        return out
+
+    def score(self, moves: np.ndarray) -> dict:
+        """The model's replay numbers (and every baseline's, paired with it) from the net's moves on all cached samples."""
+        table = table_policy(self.val, moves, self.val.acting)
+        model = {w: walk(self.val.grids, c, table, self.steps) for w, c in self.cells.items()}
+        return {group: stats["model"] | {"walks": stats["walks"]} for group, stats in self._summary(model).items()}
+
+    def line(self, iteration: int, row: dict) -> str:
+        d = row["interior_detected"]
+        c = row["center_detected"]
+        base = self.baselines["interior_detected"]
+
+        def ci(p: dict) -> str:
+            return f"{100 * p['mean']:+.2f} [{100 * p['low']:+.2f}, {100 * p['high']:+.2f}]"
+
+        return (f"iteration {iteration}: replay, detected interior starts: gain over stay {100 * d['gain_over_stay']:+.2f} "
+                f"(grid oracle {100 * base['grid-oracle']['gain_over_stay']:+.2f}, parallax {100 * base['parallax']['gain_over_stay']:+.2f}); "
+                f"- parallax {ci(d['paired']['parallax'])}, - grid oracle {ci(d['paired']['oracle'])}; "
+                f"centre starts - parallax {ci(c['paired']['parallax'])}")
