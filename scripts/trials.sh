@@ -2,7 +2,9 @@
 # Issue 31's trial matrix on one version (README, "Where the policy stands"; docs/results.md):
 # inputs (RGB vs RGB-D), targets (9 move values vs the exact first move vs per-axis exact plan labels),
 # on-policy iterations, seeds, and the lost-face model; every trial adds its rows to $RUNS/matrix.md.
-#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|seeds|lost|all]
+#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|lost|live|all]
+# STAGE=live flies the baselines once and LIVE_TRIALS (default: the value seeds) on the same 300 episodes, then
+# pairs them (activeface-compare); LIVE_START=any flies from the centre as drawn (the lost-face model).
 # Finished trials (a trial.json in their folder) are skipped: rerun to resume. Outputs stay outside the repository.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,6 +26,9 @@ if [ "$STAGE" = targets ] || [ "$STAGE" = all ]; then
   trial rgbd-move-s0 --inputs rgb,depth --target move
   trial rgbd-axes-s0 --inputs rgb,depth --target axes
 fi
+if [ "$STAGE" = features ] || [ "$STAGE" = all ]; then
+  trial rgbd-feat-value-s0 --inputs rgb,depth,detected,det_confidence,box_x0,box_y0,box_x1,box_y1,distance,score --target value
+fi
 if [ "$STAGE" = seeds ] || [ "$STAGE" = all ]; then
   trial rgbd-value-dagger-s0 --inputs rgb,depth --target value --dagger 3 --dagger-epochs 1
   trial rgbd-value-s1 --inputs rgb,depth --target value --seed 1
@@ -31,4 +36,21 @@ if [ "$STAGE" = seeds ] || [ "$STAGE" = all ]; then
 fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
   trial rgbd-value-lost-s0 --inputs rgb,depth --target value --lost
+fi
+if [ "$STAGE" = live ]; then
+  START="${LIVE_START:-center}" EPISODES="${EPISODES:-300}"
+  LIVE_TRIALS="${LIVE_TRIALS:-rgbd-value-s0 rgbd-value-s1 rgbd-value-s2}"
+  first=$(echo $LIVE_TRIALS | cut -d' ' -f1)
+  base="$RUNS/live-$START/baselines"
+  [ -f "$base/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$first/trial.pt" --policies stay,oracle,parallax \
+      --episodes "$EPISODES" --steps 10 --start "$START" --workers 2 --out "$base" --no-progress
+  sources=("$base")
+  for name in $LIVE_TRIALS; do
+    [ -f "$RUNS/live-$START/$name/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$name/trial.pt" --policies model \
+        --episodes "$EPISODES" --steps 10 --start "$START" --workers 2 --out "$RUNS/live-$START/$name" --no-progress
+    sources+=("$name=$RUNS/live-$START/$name:model")
+  done
+  seeds=()
+  [ "$(echo $LIVE_TRIALS | wc -w)" -ge 2 ] && seeds=(--seeds "${SEEDS_NAME:-model}=$(echo $LIVE_TRIALS | tr ' ' ',')")
+  $PY -m training.compare "${sources[@]}" "${seeds[@]}" --out "$RUNS/live-$START/compare"
 fi

@@ -44,6 +44,7 @@ class Grids:
     keys: np.ndarray  # object: WebDataset sample key, "" where not detected
     border: int  # label border: interior cells are at least this far from every edge
     split: str
+    nearest: np.ndarray | None = None  # score to the nearest gallery embedding (the live evaluator's final score), 0 where undetected
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -80,11 +81,12 @@ def load_grids(version: DatasetVersion, split: str = "val", border: int | None =
         "detected": detected,
         "correct": detected & table.column("correct").fill_null(False).to_numpy(zero_copy_only=False),
         "keys": np.array([k or "" for k in table.column("key").to_pylist()], dtype=object),
+        "nearest": np.where(detected, np.nan_to_num(table.column("score").to_numpy(zero_copy_only=False)), 0.0),
     }, ReplayError, f"{version.path}: the {split} score tables")
     if border is None:
         specs = [version.info.label_spec(column) for column in version.info.labels]
         border = max((int(s.get("border", 0)) for s in specs), default=0)
-    return Grids(scene_ids, out["score"], out["detected"], out["correct"], out["keys"], border, split)
+    return Grids(scene_ids, out["score"], out["detected"], out["correct"], out["keys"], border, split, out["nearest"])
 
 
 def starts(grids: Grids, which: str) -> np.ndarray:
@@ -208,16 +210,21 @@ def detected_gain(grids: Grids, policy, steps: int = 10) -> float:
 # ---- walking
 
 def walk(grids: Grids, start: np.ndarray, policy, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
-    """Walk every start for `steps` moves; (W, steps + 1) arrays of gx, gy, score, detected, correct."""
+    """Walk every start for `steps` moves; (W, steps + 1) arrays of gx, gy, score (the true identity's), detected,
+    correct, and nearest (the nearest gallery embedding's score, what live episodes report) where the grids have it."""
     rng = np.random.default_rng(seed)
     n, rows, cols = grids.shape
     s, y, x = start[:, 0].copy(), start[:, 1].copy(), start[:, 2].copy()
     last = np.zeros((len(s), 2), np.int64)
     out = {k: np.zeros((len(s), steps + 1), dtype) for k, dtype in
            (("gx", np.int16), ("gy", np.int16), ("score", np.float64), ("detected", bool), ("correct", bool))}
+    if grids.nearest is not None:
+        out["nearest"] = np.zeros((len(s), steps + 1), np.float64)
     for step in range(steps + 1):
         out["gx"][:, step], out["gy"][:, step] = x, y
         out["score"][:, step], out["detected"][:, step], out["correct"][:, step] = grids.score[s, y, x], grids.detected[s, y, x], grids.correct[s, y, x]
+        if grids.nearest is not None:
+            out["nearest"][:, step] = grids.nearest[s, y, x]
         if step == steps:
             break
         planned = getattr(policy, "moves_at", None)

@@ -6,7 +6,8 @@
 
 Walks as in training/replay.py (the same `walk`, starts and paired bootstrap over scenes): from
 every detected interior cell, from the detected centre cells, and (for a net that acts where the
-face is lost) from every interior cell. `follower` is the exact plan's first move as a table: what a
+face is lost) from every interior cell. Scores are the true identity's (what the DP plans for); under
+`nearest`, the same walks are scored as live episodes report them, by the nearest gallery embedding. `follower` is the exact plan's first move as a table: what a
 net that learned its `move` target perfectly would do.
 """
 
@@ -49,7 +50,13 @@ class ReplayBench:
 
     def _summary(self, model_walks: dict | None) -> dict:
         results = {w: {**by, **({"model": model_walks[w]} if model_walks else {})} for w, by in self.walks.items()}
-        summary = summarise(results, self.detected, self.optima, self.scenes)
+        out = self._groups(summarise(results, self.detected, self.optima, self.scenes))
+        if self.val.grids.nearest is not None:  # the same walks scored as live episodes are: the nearest gallery embedding's score
+            nearest = {w: {name: {**walks, "score": walks["nearest"]} for name, walks in by.items()} for w, by in results.items()}
+            out["nearest"] = self._groups(summarise(nearest, self.detected, self.optima, self.scenes))
+        return out
+
+    def _groups(self, summary: dict) -> dict:
         out = {}
         for which, group in GROUPS:
             stats = summary[which][group]
@@ -64,7 +71,11 @@ class ReplayBench:
         """The model's replay numbers (and every baseline's, paired with it) from the net's moves on all cached samples."""
         table = table_policy(self.val, moves, self.val.acting)
         model = {w: walk(self.val.grids, c, table, self.steps) for w, c in self.cells.items()}
-        return {group: stats["model"] | {"walks": stats["walks"]} for group, stats in self._summary(model).items()}
+        summary = self._summary(model)
+        out = {group: stats["model"] | {"walks": stats["walks"]} for group, stats in summary.items() if group != "nearest"}
+        if "nearest" in summary:
+            out["nearest"] = {group: stats["model"] for group, stats in summary["nearest"].items()}
+        return out
 
     def line(self, iteration: int, row: dict) -> str:
         d = row["interior_detected"]
