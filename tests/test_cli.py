@@ -68,6 +68,8 @@ FAST_ERRORS = [
     ("activeface-replay", ["--data", "{tmp}/none"], "make dataset"),  # schemas
     ("activeface-policy", ["--config", "{tmp}/none.toml", "--out", "{tmp}", "--runs", "{tmp}"], "not found"),  # pipelines: config
     ("activeface-experiments", ["--data", "{tmp}/none", "--episodes", "0", "--out", "{tmp}/x"], "make dataset"),  # a stage's user error
+    ("activeface-trial", ["--data", "{tmp}/none", "--out", "{tmp}/x"], "make dataset"),  # schemas
+    ("activeface-trial", ["--data", "{tmp}", "--out", "{tmp}/x", "--inputs", "rgb,true_score"], "privileged"),  # schemas: inputs
 ]
 
 

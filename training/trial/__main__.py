@@ -1,4 +1,4 @@
-"""`python -m training.trial`: one policy trial in minutes: cached crops -> small net -> replay, recorded in a matrix.
+"""`activeface-trial` (or `python -m training.trial`): one policy trial in minutes: cached crops -> small net -> replay, recorded in a matrix.
 
     python -m training.trial --data /data/policy/latest --out runs/trials/rgbd-value-s0
     python -m training.trial --data … --inputs rgb --target move --seed 1 --out runs/trials/rgb-move-s1
