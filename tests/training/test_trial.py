@@ -261,3 +261,22 @@ def test_live_features_match_the_cached_table_features(smoke_run):
         outputs = {k: row[k] for k in FEATURES if k != "detected"} if row["detected"] else {}
         assert np.array_equal(feature_vector(row["detected"], outputs, 640, 480), cached[i])
     assert cached[:, FEATURES.index("box_x1")].max() <= 1.0 and cached[:, FEATURES.index("detected")].sum() > 0
+
+
+def test_agreement_says_whether_replay_lies_inside_the_live_interval():
+    from training.trial.matrix import agreement_markdown
+
+    def d(mean, low=None, high=None):
+        return {"mean": mean, "low": mean if low is None else low, "high": mean if high is None else high}
+
+    compare = {"paired": {"model": {"parallax": d(0.01, -0.002, 0.02)}, "stay": {"parallax": d(-0.1, -0.12, -0.08)}, "parallax": {}}}
+    replays = {"model": {"center_detected": {"paired": {"parallax": d(0.005)}},
+                         "nearest": {"center_detected": {"paired": {"parallax": d(0.03)}}}}}
+    baselines = {"center_detected": {"stay": {"paired": {"parallax": d(-0.2)}}},
+                 "nearest": {"center_detected": {"stay": {"paired": {"parallax": d(-0.09)}}}}}
+    table = agreement_markdown(compare, replays, baselines)
+    model = next(line for line in table.splitlines() if line.startswith("| model"))
+    stay = next(line for line in table.splitlines() if line.startswith("| stay"))
+    assert model.split("|")[4].strip() == "yes" and model.split("|")[6].strip() == "no"
+    assert stay.split("|")[4].strip() == "no" and stay.split("|")[6].strip() == "yes"
+    assert "| parallax |" not in table

@@ -29,7 +29,7 @@ from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
 from training.trial.net import Inputs, TrialArgs, TrialNet, decide, save_trial
-from training.trial.replay import ReplayBench, table_policy
+from training.trial.replay import REPLAY_BORDER, ReplayBench, table_policy
 from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels
 
 
@@ -73,9 +73,9 @@ class TrialSettings:
 class SplitData:
     """A split's cached crops with each sample's grid cell and targets."""
 
-    def __init__(self, version: DatasetVersion, split: str, args: TrialArgs, steps: int, workers: int, progress: bool):
+    def __init__(self, version: DatasetVersion, split: str, args: TrialArgs, steps: int, workers: int, progress: bool, border: int = 0):
         self.cache: CropCache = crop_cache(version, split, args.size, workers, progress)
-        self.grids: Grids = load_grids(version, split)
+        self.grids: Grids = load_grids(version, split, border)
         row = {int(s): i for i, s in enumerate(self.grids.scene_ids)}
         cells = self.cache.cells
         self.s = np.array([row[int(c)] for c in cells[:, 0]], np.int64)
@@ -168,7 +168,7 @@ def run_trial(settings: TrialSettings) -> dict:
     version = open_version(settings.data)
     args = settings.args
     train = SplitData(version, "train", args, settings.steps, settings.workers, settings.progress)
-    val = SplitData(version, "val", args, settings.steps, settings.workers, settings.progress)
+    val = SplitData(version, "val", args, settings.steps, settings.workers, settings.progress, REPLAY_BORDER)
     bench = ReplayBench(val, settings.steps)
     prepared = round(time.perf_counter() - clock, 1)
     pool = np.flatnonzero(train.acting)

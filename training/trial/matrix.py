@@ -52,3 +52,26 @@ def add_row(matrix: Path, trial: Path, record: dict) -> None:
     jsonl.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(jsonl, "".join(json.dumps(r, sort_keys=True) + "\n" for r in kept))
     write_text_atomic(matrix.with_suffix(".md"), markdown(kept))
+
+
+def agreement_markdown(compare: dict, replays: dict[str, dict], baselines: dict) -> str:
+    """Does replay predict live? Per policy, its replay difference from parallax (detected centre starts of the val
+    grids, true and nearest-gallery score) beside its live paired 95 % interval (`compare`: activeface-compare's
+    summary.json). `replays`: {live policy name: a trial iteration's replay dict}; `baselines`: a trial's baselines."""
+    rows = []
+    for name, live in compare["paired"].items():
+        versus = live.get("parallax")
+        if versus is None:
+            continue
+        if name in replays:
+            replay = replays[name]
+            true, near = replay["center_detected"]["paired"].get("parallax"), replay.get("nearest", {}).get("center_detected", {}).get("paired", {}).get("parallax")
+        else:
+            base = {"oracle": "grid-oracle"}.get(name, name)
+            true = baselines["center_detected"].get(base, {}).get("paired", {}).get("parallax")
+            near = baselines.get("nearest", {}).get("center_detected", {}).get(base, {}).get("paired", {}).get("parallax")
+        inside = [None if d is None else versus["low"] <= d["mean"] <= versus["high"] for d in (true, near)]
+        rows.append(f"| {name} | {_ci(versus)} | {_ci(true)} | {'-' if inside[0] is None else 'yes' if inside[0] else 'no'} | "
+                    f"{_ci(near)} | {'-' if inside[1] is None else 'yes' if inside[1] else 'no'} |")
+    return "\n".join(["| policy | live − parallax (95 % CI) | replay − parallax (true score) | inside | replay − parallax "
+                      "(nearest score, as live) | inside |", "|---|---|---|---|---|---|"] + rows) + "\n"

@@ -5,10 +5,12 @@
     bench.baselines                          # the same numbers for stay, parallax, the oracles, a perfect follower
 
 Walks as in training/replay.py (the same `walk`, starts and paired bootstrap over scenes): from
-every detected interior cell, from the detected centre cells, and (for a net that acts where the
-face is lost) from every interior cell. Scores are the true identity's (what the DP plans for); under
-`nearest`, the same walks are scored as live episodes report them, by the nearest gallery embedding. `follower` is the exact plan's first move as a table: what a
-net that learned its `move` target perfectly would do.
+every detected interior cell (at least REPLAY_BORDER cells from every edge, whatever labels the
+version holds), from the detected centre cells, and (for a net that acts where the face is lost)
+from every interior cell. Scores are the true identity's (what the DP plans for); under `nearest`,
+the same walks are scored as live episodes report them, by the nearest gallery embedding.
+`follower` is the exact plan's first move as a table: what a net that learned its `move` target
+perfectly would do.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from labelers.plan import MOVES
 from training.offline.report import summarise
 from training.offline.walks import NO_DECISION, GridOptimal, GridOracle, StayReplay, TablePolicy, optimum, starts, walk
 
+REPLAY_BORDER = 3  # interior starts as activeface-replay has them on a version with the thesis label columns (border 3)
 GROUPS = (("interior", "detected"), ("center", "detected"), ("interior", "all"))
 SHOWN = ("final_score", "gain_over_stay", "fraction_of_oracle_gain", "regret_optimum", "final_face_lost")
 
