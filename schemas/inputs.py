@@ -2,6 +2,7 @@
 
     from schemas.inputs import check_policy_inputs, CROP_INPUTS, CELL_FEATURES, PRIVILEGED
     check_policy_inputs(["rgb", "depth", "det_confidence"])      # fine
+    check_policy_inputs(["rgb", "depth", "cell"])                 # the crops and every cell feature
     check_policy_inputs(["rgb", "true_score"])                    # InputError: privileged
 
 A drone has its camera (the RGB and depth crops) and its own face pipeline's outputs at the
@@ -60,9 +61,12 @@ class InputError(UserError, ValueError):
     """A policy was asked to read an input it must not, or one that does not exist."""
 
 
+CELL = "cell"  # shorthand for every CELL_FEATURES name, in their order
+
+
 def check_policy_inputs(names) -> tuple[str, ...]:
-    """The names, checked: each a crop or a cell feature. A privileged name is refused saying why."""
-    names = tuple(names)
+    """The names, checked: each a crop or a cell feature (`cell`: all of them). A privileged name is refused saying why."""
+    names = tuple(n for name in names for n in (CELL_FEATURES if name == CELL else (name,)))
     if not names:
         raise InputError("a policy reads no input; name at least one of " + ", ".join(sorted(CROP_INPUTS) + sorted(CELL_FEATURES)))
     for name in names:

@@ -2,7 +2,7 @@
 
     import gymnasium as gym
     env = gym.make("training.env:ActiveFace-v0", data="data/smoke/latest", steps=10)
-    obs, info = env.reset(seed=0)           # obs: {"face": (H, W, 3) uint8, "depth": (H, W) uint16 mm, "detected": 0/1}
+    obs, info = env.reset(seed=0)           # obs: {"face": (H, W, 3) uint8, "depth": (H, W) uint16 mm, "detected": 0/1, "features"}
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     frame = env.render()                    # the drone camera's RGB frame (render_mode="rgb_array")
     env = gym.make(..., render_mode="rgb_array", annotate=True)   # frames with step, last move, score, detected drawn
@@ -21,6 +21,9 @@
 **Observation:**
 - With a detected face: the face crop and depth crop the sweep would store for that view.
 - Without one: the crops at the projected face box, with `detected` 0 (zeros when the face is out of view).
+- `features`: the face pipeline's own outputs at the view (`training.trial.cache.FEATURES`: detected, detector
+  confidence, face box as fractions of the frame, nearest-gallery distance and score; 0 without a detection), as a
+  trial net reads them from the scores table. No ground truth: `info` has that, for rewards and logging only.
 - With `views=2` (for two-view policies): also `previous_face`, `previous_depth` and `previous_detected` (the
   view before the last move; at the first step, the current view with `previous_detected` 0) and `last_move`
   ((dh, dv) in {-1, 0, 1}, (0, 0) at the first step).
@@ -45,6 +48,7 @@ from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
 from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, redraw_seed, val_world
 from training.policies.moves import MOVES
+from training.trial.cache import FEATURES
 
 ENV_ID = "ActiveFace-v0"
 REWARDS = ("delta", "score")
@@ -82,6 +86,7 @@ class ActiveFaceEnv(gym.Env):
             "face": spaces.Box(0, 255, (height, width, 3), np.uint8),
             "depth": spaces.Box(0, np.iinfo(np.uint16).max, (height, width), np.uint16),
             "detected": spaces.Discrete(2),
+            "features": spaces.Box(-np.inf, np.inf, (len(FEATURES),), np.float32),
         }
         if views == 2:
             view_space |= {f"previous_{k}": v for k, v in view_space.items()} | {"last_move": spaces.Box(-1, 1, (2,), np.int8)}
@@ -168,7 +173,7 @@ class ActiveFaceEnv(gym.Env):
             face, depth = np.zeros(face_space.shape, np.uint8), np.zeros(self.observation_space["depth"].shape, np.uint16)
         else:
             face, depth = decode_face(crops[0]), decode_depth(crops[1])
-        return {"face": face, "depth": depth, "detected": int(row.detected)}
+        return {"face": face, "depth": depth, "detected": int(row.detected), "features": row.features.copy()}
 
     def _info(self, row: LiveView) -> dict:
         return {"true_score": row.true_score, "score": row.score, "correct": row.correct, "detected": row.detected,

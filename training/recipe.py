@@ -57,9 +57,9 @@ class Recipe:
 class TrialRecipe:
     """A trial net (training/trial): cached RGB-D crops, a small CNN, exact move values; replayed as it trains."""
 
-    inputs: tuple[str, ...] = ("rgb", "depth")
+    inputs: tuple[str, ...] = ("rgb", "depth", "cell")  # the crops and the face pipeline's outputs (schemas/inputs.py)
     size: tuple[int, int] = (48, 40)
-    target: str = "value"
+    target: str = "move"
     epochs: int = 3
     dagger: int = 0
     dagger_epochs: int = 2

@@ -44,7 +44,7 @@ def test_the_trial_recipe_trains_replays_and_flies_and_a_rerun_keeps_the_net(smo
     assert set(cost["stages"]) == {"train", "live"} and cost["settings"]["target"] == RECIPES["trial"].target
     trial = json.loads((run / "trial.json").read_text())
     assert trial["dataset"] == version.name and trial["iterations"][0]["interior_detected"]["walks"] > 0
-    assert json.loads((run / "eval" / "summary.json").read_text())["label_column"] == "trial:value"
+    assert json.loads((run / "eval" / "summary.json").read_text())["label_column"] == "trial:move"
     capsys.readouterr()
     assert recipe.main(argv + ["--no-live"]) == 0
     assert "is there" in capsys.readouterr().out

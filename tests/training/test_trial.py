@@ -31,6 +31,7 @@ def test_privileged_inputs_are_refused(name):
 
 def test_allowed_inputs_pass_and_unknown_ones_do_not():
     assert check_policy_inputs(["rgb", "depth", "det_confidence"]) == ("rgb", "depth", "det_confidence")
+    assert check_policy_inputs(["depth", "cell"]) == ("depth",) + tuple(CELL_FEATURES)
     with pytest.raises(InputError, match="unknown policy input 'colour'"):
         check_policy_inputs(["colour"])
     with pytest.raises(InputError, match="twice"):
@@ -137,6 +138,7 @@ def smoke_trial(smoke_run, tmp_path_factory):
         patch.setenv("XDG_CACHE_HOME", str(cache))
         patch.delenv("ACTIVEFACE_CACHE", raising=False)
         code = main(["--data", str(version), "--out", str(out / "t"), "--size", "32x24", "--width", "8", "--epochs", "2",
+                     "--inputs", "rgb,depth,det_confidence,distance",
                      "--dagger", "1", "--dagger-epochs", "1", "--workers", "0", "--threads", "1", "--matrix", str(out / "matrix"),
                      "--no-progress"])
     assert code == 0
@@ -177,7 +179,7 @@ def test_trial_records_iterations_and_matrix(smoke_trial):
     assert base["grid-optimal"]["final_score"] >= base["grid-oracle"]["final_score"] - 1e-12
     assert base["follower"]["final_score"] == pytest.approx(base["grid-optimal"]["final_score"])  # the exact plan, as a table
     matrix = (out / "matrix.md").read_text()
-    assert matrix.count("| t |") == 2 and "rgb+depth" in matrix
+    assert matrix.count("| t |") == 2 and "rgb+depth+det_confidence+distance" in matrix
 
 
 def test_trial_checkpoint_flies_as_the_model_policy(smoke_trial):
@@ -193,8 +195,11 @@ def test_trial_checkpoint_flies_as_the_model_policy(smoke_trial):
     version = open_version(version_dir)
     shards = shard_index([str(p) for p in version.shard_files("val")])
     crops = shards.read(shards.keys()[0])
-    move = policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0))
+    features = np.zeros(len(CELL_FEATURES), np.float32)
+    move = policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0, features=features))
     assert move in [tuple(m) for m in MOVES.tolist()]
+    with pytest.raises(InputError, match="det_confidence"):  # the net reads cell features: a caller without them is refused
+        policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0))
     assert policy.decide(Context(None, (1, -1), np.random.default_rng(0), look=lambda dh, dv: 0.0)) == (-1, 1)  # lost: undo
 
 
@@ -221,6 +226,7 @@ def test_trial_net_acts_on_the_gymnasium_env_s_rgbd_observations(smoke_trial):
     try:
         obs, _ = env.reset(seed=0)
         assert obs["depth"].dtype == np.uint16 and obs["face"].shape[:2] == obs["depth"].shape
+        assert obs["features"].shape == (len(CELL_FEATURES),) and obs["features"][0] == 1.0  # detected at the start
         for _ in range(3):
             action = policy.action(obs)
             assert 0 <= action < 9
@@ -241,7 +247,7 @@ def test_the_evaluator_flies_a_trial_checkpoint_live(smoke_trial, tmp_path):
     table = pq.read_table(tmp_path / "eval" / "episodes.parquet")
     assert sorted(set(table.column("policy").to_pylist())) == ["model", "stay"] and table.num_rows == 2 * 2 * 3
     summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
-    assert summary["label_column"] == "trial:value"
+    assert summary["label_column"] == "trial:move"
 
 
 def test_live_features_match_the_cached_table_features(smoke_run):

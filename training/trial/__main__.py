@@ -1,8 +1,8 @@
 """`activeface-trial` (or `python -m training.trial`): one policy trial in minutes: cached crops -> small net -> replay, recorded in a matrix.
 
-    python -m training.trial --data /data/policy/latest --out runs/trials/rgbd-value-s0
-    python -m training.trial --data … --inputs rgb --target move --seed 1 --out runs/trials/rgb-move-s1
-    python -m training.trial --data … --dagger 3 --lost --out runs/trials/any-value-dagger
+    python -m training.trial --data /data/policy/latest --out runs/trials/rgbd-move-s0
+    python -m training.trial --data … --inputs rgb --target value --seed 1 --out runs/trials/rgb-value-s1
+    python -m training.trial --data … --dagger 3 --lost --out runs/trials/any-move-dagger
 
 The first trial on a version caches its crops (decoded and resized once, uint8, memory-mapped,
 in the machine cache: training/trial/cache.py); later trials open them in a second. The net reads
@@ -29,11 +29,14 @@ def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-trial", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, help="dataset version folder")
     p.add_argument("--out", required=True, help="trial folder (trial.pt, trial.json)")
-    p.add_argument("--inputs", default="rgb,depth", help="comma list of policy inputs (schemas/inputs.py; default: %(default)s)")
+    p.add_argument("--inputs", default="rgb,depth,cell", help="comma list of policy inputs (schemas/inputs.py; `cell`: every "
+                   "cell feature; default: %(default)s)")
     p.add_argument("--size", default="48x40", help="crop size H x W the net reads (default: %(default)s)")
-    p.add_argument("--target", choices=TARGETS, default="value", help="(default: %(default)s)")
+    p.add_argument("--target", choices=TARGETS, default="move", help="(default: %(default)s)")
     p.add_argument("--soon-weight", type=float, default=0.1, help="value target: weight of the mean score along the way "
                    "(ties toward sooner gains; default: %(default)s)")
+    p.add_argument("--temperature", type=float, default=0.01, help="rank target: softmax temperature in score units "
+                   "(default: %(default)s)")
     p.add_argument("--width", type=int, default=32, help="channels of the first convolution (default: %(default)s)")
     p.add_argument("--lost", action="store_true", help="also learn and act where the face is lost (needs a version with "
                    "undetected crops, e.g. configs/policy.toml)")
@@ -70,7 +73,8 @@ def execute(args: argparse.Namespace) -> int:
     check_output(args.out, "--out")
     try:
         trial_args = TrialArgs(inputs=tuple(n.strip() for n in args.inputs.split(",") if n.strip()), size=parse_size(args.size),
-                               target=args.target, width=args.width, acts_when_lost=args.lost, soon_weight=args.soon_weight)
+                               target=args.target, width=args.width, acts_when_lost=args.lost, soon_weight=args.soon_weight,
+                               temperature=args.temperature)
     except ValueError as exc:
         if isinstance(exc, TrialError) or type(exc).__name__ == "InputError":
             raise

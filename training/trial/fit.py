@@ -101,6 +101,9 @@ def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray
         return F.cross_entropy(out, torch.from_numpy(data.best[order]))
     if target == "value":
         return F.smooth_l1_loss(out, torch.from_numpy(data.advantage[order]), beta=0.1)
+    if target == "rank":
+        soft = torch.softmax(torch.from_numpy(data.advantage[order]) / (VALUE_SCALE * net.args.temperature), 1)
+        return F.cross_entropy(out, soft)
     axes = torch.from_numpy(data.axes[order])
     return F.cross_entropy(out[:, :3], axes[:, :3]) + F.cross_entropy(out[:, 3:], axes[:, 3:])
 

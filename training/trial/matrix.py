@@ -17,13 +17,27 @@ from core.files import write_text_atomic
 
 
 def _ci(d: dict | None) -> str:
-    return "-" if not d else f"{100 * d['mean']:+.2f} [{100 * d['low']:+.2f}, {100 * d['high']:+.2f}]"
+    if not d:
+        return "-"
+    if "low" not in d:  # a mean without an interval (seeds pooled)
+        return f"{100 * d['mean']:+.2f}"
+    return f"{100 * d['mean']:+.2f} [{100 * d['low']:+.2f}, {100 * d['high']:+.2f}]"
+
+
+def inputs_text(inputs: list[str]) -> str:
+    """'rgb+depth+cell' for the crops and every cell feature; the names joined otherwise."""
+    from schemas.inputs import CELL, CELL_FEATURES
+
+    names = list(inputs)
+    if all(n in names for n in CELL_FEATURES):
+        names = [n for n in names if n not in CELL_FEATURES] + [CELL]
+    return "+".join(names)
 
 
 def rows_of(trial: Path, record: dict) -> list[dict]:
     s = record["settings"]
     a = s["args"]
-    return [{"trial": str(trial), "dataset": record["dataset"], "inputs": "+".join(a["inputs"]), "size": "x".join(map(str, a["size"])),
+    return [{"trial": str(trial), "dataset": record["dataset"], "inputs": inputs_text(a["inputs"]), "size": "x".join(map(str, a["size"])),
              "target": a["target"], "lost": a["acts_when_lost"], "seed": s["seed"], "epochs": s["epochs"], "iteration": it["iteration"],
              "samples": it["samples"], "seconds": record["seconds"], "replay": {k: v for k, v in it.items() if isinstance(v, dict)},
              "baselines": record["baselines"]} for it in record["iterations"]]
@@ -54,16 +68,26 @@ def add_row(matrix: Path, trial: Path, record: dict) -> None:
     write_text_atomic(matrix.with_suffix(".md"), markdown(kept))
 
 
+def _centre_parallax(replay: dict, score: str) -> dict:
+    """A replay dict's paired difference from parallax on the detected centre starts, by the true or the nearest score."""
+    return (replay if score == "true" else replay["nearest"])["center_detected"]["paired"]["parallax"]
+
+
 def agreement_markdown(compare: dict, replays: dict[str, dict], baselines: dict) -> str:
     """Does replay predict live? Per policy, its replay difference from parallax (detected centre starts of the val
     grids, true and nearest-gallery score) beside its live paired 95 % interval (`compare`: activeface-compare's
-    summary.json). `replays`: {live policy name: a trial iteration's replay dict}; `baselines`: a trial's baselines."""
+    summary.json). `replays`: {live policy name: a trial iteration's replay dict}; `baselines`: a trial's baselines.
+    A pooled name of the comparison (`--seeds`) gets the mean of its members' replay differences."""
     rows = []
     for name, live in compare["paired"].items():
         versus = live.get("parallax")
         if versus is None:
             continue
-        if name in replays:
+        members = compare.get("seeds", {}).get(name, {}).get("members")
+        if members and all(m in replays for m in members):
+            true, near = ({"mean": sum(_centre_parallax(replays[m], score)["mean"] for m in members) / len(members)}
+                          for score in ("true", "nearest"))
+        elif name in replays:
             replay = replays[name]
             true, near = replay["center_detected"]["paired"].get("parallax"), replay.get("nearest", {}).get("center_detected", {}).get("paired", {}).get("parallax")
         else:

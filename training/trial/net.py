@@ -36,19 +36,21 @@ class TrialCheckpointError(UserError, RuntimeError):
 
 @dataclass(frozen=True)
 class TrialArgs:
-    inputs: tuple[str, ...] = ("rgb", "depth")
+    inputs: tuple[str, ...] = ("rgb", "depth", "cell")
     size: tuple[int, int] = (48, 40)  # H x W of the cached crops
-    target: str = "value"
+    target: str = "move"
     width: int = 32  # channels of the first convolution (then x2, x3, x4)
     acts_when_lost: bool = False  # trained on undetected cells too: it decides where the face is lost
-    soon_weight: float = 0.1  # value target: final + soon_weight x mean score along the way
+    soon_weight: float = 0.1  # value and rank targets: final + soon_weight x mean score along the way
+    temperature: float = 0.01  # rank target: softmax temperature, in score units (0.01: one point lower -> e^-1 the weight)
 
     def __post_init__(self):
         object.__setattr__(self, "inputs", check_policy_inputs(self.inputs))
         object.__setattr__(self, "size", tuple(int(n) for n in self.size))
         if self.target not in TARGETS:
             raise ValueError(f"target {self.target!r}: choose one of {TARGETS}")
-        if not all(16 <= n <= 512 for n in self.size) or not 4 <= self.width <= 256 or not 0 <= self.soon_weight <= 10:
+        if not all(16 <= n <= 512 for n in self.size) or not 4 <= self.width <= 256 or not 0 <= self.soon_weight <= 10 \
+                or not 1e-4 <= self.temperature <= 10:
             raise ValueError(f"trial args out of range: {self}")
 
     @property

@@ -51,8 +51,8 @@ class TrialPolicy:
         return self._move(decode_face(crops[0]), decode_depth(crops[1]), ctx.features)
 
     def action(self, observation: dict) -> int:
-        """The Discrete(9) action of ActiveFaceEnv (training/env.py) for one of its observations (face and depth crops):
-        the index of the net's move in MOVES. Face lost and not trained for it: 0 (stay)."""
+        """The Discrete(9) action of ActiveFaceEnv (training/env.py) for one of its observations (face and depth crops,
+        cell features): the index of the net's move in MOVES. Face lost and not trained for it: 0 (stay)."""
         if not observation["detected"] and not self.acts_when_lost:
             return 0
-        return MOVES.index(self._move(np.asarray(observation["face"]), np.asarray(observation["depth"]), None))
+        return MOVES.index(self._move(np.asarray(observation["face"]), np.asarray(observation["depth"]), observation.get("features")))

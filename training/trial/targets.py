@@ -14,6 +14,8 @@ final, then soonest, then stay). Many moves tie on `final` (the same best cell i
 Targets a trial net learns (training.trial.fit):
   move   the exact plan's first move, one of 9 classes (cross-entropy)
   value  the 9 move values, as advantages over the best (smooth L1); the policy acts on the argmax
+  rank   the 9 move values as a ranking: cross-entropy with softmax(value / temperature), argmax acts
+         (temperature -> 0 is `move` with exact ties shared)
   axes   per axis, the exact plan labels (the `plan` rule unsmoothed, margin 0): two 3-class heads
 """
 
@@ -27,7 +29,7 @@ import numpy as np
 from labelers.plan import best_move, move_keys, plan_labels, reachable
 from labelers.spec import load_spec
 
-TARGETS = ("move", "value", "axes")
+TARGETS = ("move", "value", "rank", "axes")
 VALUE_SCALE = 10.0  # advantages are regressed x 10: a gap of 0.1 in score is 1
 
 
