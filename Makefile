@@ -44,10 +44,10 @@ REPLAY_CHECKPOINT ?=
 PUSH ?=
 RESEARCH_ONLY ?=
 
-.PHONY: setup setup-dev assets dataset labels labels-check card verify versions diff publish train experiments eval replay policy test test-fast bench clean help
+.PHONY: setup setup-dev assets dataset labels labels-check card verify versions diff publish train experiments trials eval replay policy test test-fast bench clean help
 
 help:
-	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | policy [OUT= RUNS= RECIPE=cpu|thesis] | test | test-fast | bench | clean"
+	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | trials [DATA= RUNS= STAGE=] | policy [OUT= RUNS= RECIPE=cpu|thesis|trial] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -108,6 +108,10 @@ train: setup
 experiments: setup
 	$(PY) -m training.experiments --data $(DATA) $(if $(MAX_STEPS),--max-steps $(MAX_STEPS))
 
+# issue 31's trial matrix (activeface-trial: cached RGB-D crops, exact move targets, minutes per trial), then STAGE=live
+trials: setup
+	bash scripts/trials.sh PY=$(PY) DATA=$(DATA) RUNS=$(RUNS)/trials $(if $(STAGE),STAGE=$(STAGE))
+
 eval: setup
 	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS)) $(if $(MEDIA),--media $(MEDIA))
 
@@ -115,7 +119,7 @@ eval: setup
 replay: setup
 	$(PY) -m training.replay --data $(DATA) $(if $(STEPS),--steps $(STEPS)) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT)) $(if $(MEDIA),--media $(MEDIA))
 
-# sweep configs/policy.toml if missing -> labels -> train (CPU recipe) -> replay -> live eval, into $(RUNS)/policy
+# sweep configs/policy.toml if missing -> trial net (RGB-D + cell features, exact moves; RECIPE=cpu|thesis: labels -> HydraNet) -> replay -> live eval, into $(RUNS)/policy
 policy: setup assets
 	$(PY) -m training.recipe --out $(OUT) --runs $(RUNS) $(if $(RECIPE),--recipe $(RECIPE)) $(if $(EPOCHS_OVERRIDE),--epochs $(EPOCHS_OVERRIDE))
 

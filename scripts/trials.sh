@@ -3,7 +3,7 @@
 # inputs (RGB vs RGB-D), targets (9 move values vs the exact first move vs per-axis exact plan labels),
 # on-policy iterations, seeds, and the lost-face model; every trial adds its rows to $RUNS/matrix.md.
 #   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|lost|live|all]
-# STAGE=live flies the baselines once and LIVE_TRIALS (default: the value seeds) on the same 300 episodes, then
+# STAGE=live flies the baselines once and LIVE_TRIALS (default: the winner's 3 seeds) on the same 300 episodes, then
 # pairs them (activeface-compare); LIVE_START=any flies from the centre as drawn (the lost-face model).
 # Finished trials (a trial.json in their folder) are skipped: rerun to resume. Outputs stay outside the repository.
 set -euo pipefail
@@ -25,21 +25,22 @@ if [ "$STAGE" = targets ] || [ "$STAGE" = all ]; then
   trial rgb-value-s0 --inputs rgb --target value
   trial rgbd-move-s0 --inputs rgb,depth --target move
   trial rgbd-axes-s0 --inputs rgb,depth --target axes
+  trial rgbd-rank-s0 --inputs rgb,depth --target rank
 fi
 if [ "$STAGE" = features ] || [ "$STAGE" = all ]; then
-  trial rgbd-feat-value-s0 --inputs rgb,depth,detected,det_confidence,box_x0,box_y0,box_x1,box_y1,distance,score --target value
+  trial rgbd-feat-move-s0 --inputs rgb,depth,cell --target move
 fi
 if [ "$STAGE" = seeds ] || [ "$STAGE" = all ]; then
-  trial rgbd-value-dagger-s0 --inputs rgb,depth --target value --dagger 3 --dagger-epochs 1
-  trial rgbd-value-s1 --inputs rgb,depth --target value --seed 1
-  trial rgbd-value-s2 --inputs rgb,depth --target value --seed 2
+  trial rgbd-feat-move-s1 --inputs rgb,depth,cell --target move --seed 1
+  trial rgbd-feat-move-s2 --inputs rgb,depth,cell --target move --seed 2
+  trial rgbd-feat-move-dagger-s0 --inputs rgb,depth,cell --target move --dagger 3 --dagger-epochs 1
 fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
-  trial rgbd-value-lost-s0 --inputs rgb,depth --target value --lost
+  trial rgbd-feat-move-lost-s0 --inputs rgb,depth,cell --target move --lost
 fi
 if [ "$STAGE" = live ]; then
   START="${LIVE_START:-center}" EPISODES="${EPISODES:-300}"
-  LIVE_TRIALS="${LIVE_TRIALS:-rgbd-value-s0 rgbd-value-s1 rgbd-value-s2}"
+  LIVE_TRIALS="${LIVE_TRIALS:-rgbd-feat-move-s0 rgbd-feat-move-s1 rgbd-feat-move-s2}"
   first=$(echo $LIVE_TRIALS | cut -d' ' -f1)
   base="$RUNS/live-$START/baselines"
   [ -f "$base/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$first/trial.pt" --policies stay,oracle,parallax \

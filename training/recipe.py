@@ -1,12 +1,16 @@
 """`make policy`: from a dataset config to a flown policy, each stage resumed or skipped when done.
 
-    python -m training.recipe                                   # CPU recipe on configs/policy.toml, data under data/
+    python -m training.recipe                                   # the trial recipe on configs/policy.toml, data under data/
     python -m training.recipe --out /tmp/policy-data --runs /tmp/runs
+    python -m training.recipe --recipe cpu                      # HydraNet on plan labels (the recipe before issue 31)
     python -m training.recipe --recipe thesis --epochs 100      # the thesis configuration (a GPU job)
 
-Stages: sweep (only if the version is missing; an unfinished sweep resumes) -> labels
-(only if a column is missing or stale) -> train (resumes runs/<name>/last.pt) -> replay
-on the val grids -> live closed-loop evaluation. Each stage's wall time goes to
+Stages of `trial` (the default, measured best in docs/results.md, "Depth in, move values out"):
+sweep (only if the version is missing; an unfinished sweep resumes) -> train + replay (a trial net
+on the RGB-D crop and the face pipeline's outputs, exact first-move targets; skipped when
+runs/<name>/trial.pt is there) -> live closed-loop evaluation. Stages of `cpu` and `thesis`:
+sweep -> labels (only if a column is missing or stale) -> train (resumes runs/<name>/last.pt)
+-> replay on the val grids -> live closed-loop evaluation. Each stage's wall time goes to
 runs/<name>/cost.json, so the cost table of docs/results.md can be re-measured with one command.
 """
 
@@ -97,12 +101,13 @@ class RecipeError(UserError, ValueError):
 
 def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-policy", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="(default: %(default)s)")
+    p.add_argument("--recipe", choices=sorted(RECIPES), default="trial", help="(default: %(default)s)")
     p.add_argument("--config", default="configs/policy.toml", help="dataset config to sweep if missing (default: %(default)s)")
     p.add_argument("--out", default="data", help="dataset root (default: %(default)s)")
     p.add_argument("--runs", default="runs", help="runs root (default: %(default)s)")
     p.add_argument("--name", default="policy", help="run folder name (default: %(default)s)")
-    p.add_argument("--labels", default=None, help="label column (default: the recipe's; cpu: plan, thesis: ec)")
+    p.add_argument("--labels", default=None, help="label column of the cpu and thesis recipes (default: the recipe's; cpu: plan, "
+                   "thesis: ec)")
     p.add_argument("--views", type=int, choices=(1, 2), default=None, help="override the recipe's input views")
     p.add_argument("--seed", type=int, default=None, help="training seed (default: 0)")
     p.add_argument("--epochs", type=int, default=None, help="override the recipe's epochs")

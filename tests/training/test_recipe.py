@@ -15,7 +15,7 @@ def test_the_cpu_recipe_runs_every_stage_and_a_rerun_resumes(smoke_labelled, tmp
     root = tmp_path / "data" / "smoke"
     shutil.copytree(smoke_labelled, root / smoke_labelled.name)
     (root / "latest").symlink_to(smoke_labelled.name)
-    argv = ["--config", "configs/smoke.toml", "--out", str(tmp_path / "data"), "--runs", str(tmp_path / "runs"),
+    argv = ["--recipe", "cpu", "--config", "configs/smoke.toml", "--out", str(tmp_path / "data"), "--runs", str(tmp_path / "runs"),
             "--epochs", "1", "--episodes", "1"]
     assert recipe.main(argv) == 0
     run = tmp_path / "runs" / "policy"
@@ -34,9 +34,9 @@ def test_a_bad_config_is_one_error_line(tmp_path, capsys):
     assert capsys.readouterr().err.startswith("error: ")
 
 
-def test_the_trial_recipe_trains_replays_and_flies_and_a_rerun_keeps_the_net(smoke_run, tmp_path, capsys):
+def test_the_default_trial_recipe_trains_replays_and_flies_and_a_rerun_keeps_the_net(smoke_run, tmp_path, capsys):
     out, version = smoke_run
-    argv = ["--recipe", "trial", "--config", "configs/smoke.toml", "--out", str(out), "--runs", str(tmp_path / "runs"),
+    argv = ["--config", "configs/smoke.toml", "--out", str(out), "--runs", str(tmp_path / "runs"),
             "--epochs", "1", "--episodes", "1"]
     assert recipe.main(argv) == 0
     run = tmp_path / "runs" / "policy"
