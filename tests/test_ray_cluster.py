@@ -146,7 +146,9 @@ def test_killing_a_worker_node_mid_sweep_gives_the_same_version(cluster, smoke_r
     seconds = time.monotonic() - started
     assert sweep.returncode == 0, stderr
     assert "a worker was lost" in stderr, f"the killed node held no scene in flight: {stderr}"
-    version = Path(stdout.strip().splitlines()[-1])
+    # the version path is the last line the sweep prints; Ray's own raylet may log after it at shutdown (seen once in 2026-12)
+    ours_lines = [line for line in stdout.strip().splitlines() if "(raylet)" not in line]
+    version = Path(ours_lines[-1])
     assert version.name == reference.name  # same version id
     ours, theirs = (json.loads((v / "info.json").read_text()) for v in (version, reference))
     assert {f["path"]: f["sha256"] for f in ours["files"]} == {f["path"]: f["sha256"] for f in theirs["files"]}
