@@ -34,6 +34,7 @@ if [ "$STAGE" = seeds ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-move-s1 --inputs rgb,depth,cell --target move --seed 1
   trial rgbd-feat-move-s2 --inputs rgb,depth,cell --target move --seed 2
   trial rgbd-feat-move-dagger-s0 --inputs rgb,depth,cell --target move --dagger 3 --dagger-epochs 1
+  trial rgbd-feat-move-e6-s0 --inputs rgb,depth,cell --target move --epochs 6
 fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-move-lost-s0 --inputs rgb,depth,cell --target move --lost
