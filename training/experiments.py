@@ -27,8 +27,10 @@ from core.errors import ArgumentError, UserError
 from core.files import json_text, write_text_atomic
 from training import evaluate, replay, train
 from training.compare import merge
-from training.recipe import RECIPES, stage
+from training.recipe import RECIPES, Recipe, stage
 from training.stats import interval_text, paired_rows
+
+LABEL_RECIPES = [name for name, recipe in RECIPES.items() if isinstance(recipe, Recipe)]  # the ones that train on label columns
 
 METHODS = ("ds", "ir", "ss", "ec", "plan")
 THESIS = {  # docs/method.md §6: final verification score (%) after 10 steps, ref's filtered episodes
@@ -43,7 +45,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", default=",".join(METHODS), help="comma list of label columns (default: %(default)s)")
     p.add_argument("--two-view", default="ec,plan", help="comma list of label columns also trained with two views, no depth "
                    "head ('' for none; default: %(default)s)")
-    p.add_argument("--recipe", choices=sorted(RECIPES), default="cpu", help="training recipe (default: %(default)s)")
+    p.add_argument("--recipe", choices=sorted(LABEL_RECIPES), default="cpu", help="HydraNet training recipe (default: %(default)s; "
+                   "trial nets have their own matrix: scripts/trials.sh)")
     p.add_argument("--backbone", default=None, help="override the recipe's backbone")
     p.add_argument("--max-steps", type=int, default=600, help="optimiser steps per configuration (default: %(default)s)")
     p.add_argument("--batch-size", type=int, default=None, help="override the recipe's batch size")
