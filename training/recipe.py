@@ -199,7 +199,6 @@ def execute(args: argparse.Namespace) -> int:
 
 def run_trial_recipe(recipe: TrialRecipe, args, version_dir: Path, run_dir: Path, cost: dict) -> None:
     """train + replay (one trial; done when its trial.pt is there) -> live."""
-    from training import evaluate
     from training.trial.fit import run_trial
 
     settings = recipe.trial_settings(str(version_dir), str(run_dir), args.seed or 0, progress=False)
@@ -208,9 +207,7 @@ def run_trial_recipe(recipe: TrialRecipe, args, version_dir: Path, run_dir: Path
     else:
         print(f"== train: {run_dir / 'trial.pt'} is there (delete it to train again)", flush=True)
     if not args.no_live:
-        run_stage("live", cost, lambda: stage(evaluate, checkpoint=str(run_dir / "trial.pt"), episodes=recipe.episodes, steps=recipe.steps,
-                                              policies=recipe.policies, workers=recipe.eval_workers, out=str(run_dir / "eval"),
-                                              start="any" if recipe.lost else "center", no_progress=True))
+        fly(recipe, run_dir / "trial.pt", run_dir, cost, start="any" if recipe.lost else "center")
 
 
 def run_label_recipe(recipe: Recipe, args, version_dir: Path, run_dir: Path, cost: dict) -> None:
@@ -222,7 +219,7 @@ def run_label_recipe(recipe: Recipe, args, version_dir: Path, run_dir: Path, cos
     version = open_version(version_dir)
     if recipe.labels not in version.info.labels or check_labels(version):
         run_stage("labels", cost, lambda: stage(labels, data=str(version_dir), method="all"))
-    from training import evaluate, replay, train
+    from training import replay, train
 
     settings = recipe.train_settings(data=str(version_dir), out=args.runs, name=args.name, no_progress=True,
                                      resume=(run_dir / "last.pt").is_file(), seed=args.seed or 0)
@@ -231,9 +228,16 @@ def run_label_recipe(recipe: Recipe, args, version_dir: Path, run_dir: Path, cos
     run_stage("replay", cost, lambda: stage(replay, checkpoint=checkpoint, out=str(run_dir / "replay"), workers=recipe.workers,
                                             no_progress=True))
     if not args.no_live:
-        run_stage("live", cost, lambda: stage(evaluate, checkpoint=checkpoint, episodes=recipe.episodes, steps=recipe.steps,
-                                              policies=recipe.policies, workers=recipe.eval_workers, out=str(run_dir / "eval"),
-                                              no_progress=True))
+        fly(recipe, checkpoint, run_dir, cost)
+
+
+def fly(recipe, checkpoint, run_dir: Path, cost: dict, start: str = "center") -> None:
+    """The live stage of every recipe: the checkpoint and the baselines on the recipe's episodes, into <run>/eval."""
+    from training import evaluate
+
+    run_stage("live", cost, lambda: stage(evaluate, checkpoint=str(checkpoint), episodes=recipe.episodes, steps=recipe.steps,
+                                          policies=recipe.policies, workers=recipe.eval_workers, out=str(run_dir / "eval"),
+                                          start=start, no_progress=True))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,8 +80,11 @@ def feature_vector(detected: bool, outputs: dict, width: int, height: int) -> np
 def cache_folder(version: DatasetVersion, split: str, size: tuple[int, int]) -> Path:
     from pipelines.config import config_from_dict
 
-    root = config_from_dict(version.info.config).machine_cache_dir()
-    return root / "crops" / version.info.version / f"{split}-{size[0]}x{size[1]}"
+    return _folder(config_from_dict(version.info.config), version, split, size)
+
+
+def _folder(config, version: DatasetVersion, split: str, size: tuple[int, int]) -> Path:
+    return config.machine_cache_dir() / "crops" / version.info.version / f"{split}-{size[0]}x{size[1]}"
 
 
 def _stamp(version: DatasetVersion, split: str) -> list:
@@ -117,7 +120,7 @@ class _Decode:
         return rgb, depth, np.stack([dh, dv], 1).astype(np.int8)
 
 
-def _build(version: DatasetVersion, split: str, size: tuple[int, int], folder: Path, workers: int, progress: bool) -> None:
+def _build(version: DatasetVersion, camera, split: str, size: tuple[int, int], folder: Path, workers: int, progress: bool) -> None:
     import torch
     from tqdm import tqdm
 
@@ -126,8 +129,7 @@ def _build(version: DatasetVersion, split: str, size: tuple[int, int], folder: P
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files(split)])
     keyed = scores.filter(pc.is_valid(scores.column("key")))
     keys = keyed.column("key").to_pylist()
-    config = version.info.config.get("camera", {})
-    features = cell_features(keyed, int(config.get("width", 640)), int(config.get("height", 480)))
+    features = cell_features(keyed, camera.width, camera.height)
     cells = np.array([parse_key(k) for k in keys], np.int64).reshape(-1, 3)
     tmp = folder.with_name(folder.name + f".tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -170,9 +172,12 @@ def _current(folder: Path, version: DatasetVersion, split: str, size: tuple[int,
 
 def crop_cache(version: DatasetVersion, split: str, size: tuple[int, int], workers: int = 2, progress: bool = True) -> CropCache:
     """The split's crop cache at `size` (H, W): opened, or built first when missing or stale."""
-    folder = cache_folder(version, split, size)
+    from pipelines.config import config_from_dict
+
+    config = config_from_dict(version.info.config)
+    folder = _folder(config, version, split, size)
     if not _current(folder, version, split, size):
-        _build(version, split, tuple(size), folder, workers, progress)
+        _build(version, config.camera, split, tuple(size), folder, workers, progress)
     return CropCache(folder, np.array(json.loads((folder / "keys.json").read_text()), dtype=object),
                      np.load(folder / "cells.npy"), np.load(folder / "rgb.npy", mmap_mode="r"),
                      np.load(folder / "depth.npy", mmap_mode="r"), np.load(folder / "parallax.npy"),

@@ -82,15 +82,20 @@ class SplitData:
         self.y, self.x = cells[:, 1], cells[:, 2]
         self.detected = self.grids.detected[self.s, self.y, self.x]
         values = MoveValues.of(self.grids.score, steps)
-        self.best = values.best[self.s, self.y, self.x]
-        value = values.value(args.soon_weight)[self.s, self.y, self.x]
-        self.advantage = ((value - value.max(1, keepdims=True)) * VALUE_SCALE).astype(np.float32)
-        h, v = axes_labels(self.grids.score, steps)
-        self.axes = np.concatenate([h[self.s, self.y, self.x], v[self.s, self.y, self.x]], 1).astype(np.float32)
+        self.best = values.best[self.s, self.y, self.x]  # the `move` target, and the replay's perfect follower
+        self.advantage = self.axes = None  # the other targets, made only when trained on
+        if args.target in ("value", "rank"):
+            value = values.value(args.soon_weight)[self.s, self.y, self.x]
+            self.advantage = ((value - value.max(1, keepdims=True)) * VALUE_SCALE).astype(np.float32)
+        if args.target == "axes":
+            h, v = axes_labels(self.grids.score, steps)
+            self.axes = np.concatenate([h[self.s, self.y, self.x], v[self.s, self.y, self.x]], 1).astype(np.float32)
         self.acting = np.ones(len(self.s), bool) if args.acts_when_lost else self.detected  # cells the policy decides on
-        self.index_of = {(int(s), int(y), int(x)): i for i, (s, y, x) in enumerate(zip(self.s, self.y, self.x))}
+        self.index = np.full(self.grids.shape, -1, np.int64)  # (S, rows, cols) -> sample index, -1 without a stored crop
+        self.index[self.s, self.y, self.x] = np.arange(len(self.s))
 
-    def batch(self, index: np.ndarray, inputs: Inputs) -> tuple[torch.Tensor, torch.Tensor]:
+    def batch(self, index: np.ndarray, inputs: Inputs) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+        """(images, features, the sample indices in the order of those rows) of the samples `index`."""
         order = np.sort(index)  # memory-mapped rows read in file order
         return inputs.tensors(np.asarray(self.cache.rgb[order]), np.asarray(self.cache.depth[order]), self.cache.features[order]) + (order,)
 
@@ -126,9 +131,7 @@ def visited(data: SplitData, moves: np.ndarray, steps: int) -> np.ndarray:
     if not data.acting.all():
         start = start[data.grids.detected[start[:, 0], start[:, 1], start[:, 2]]]
     walks = walk(data.grids, start, table_policy(data, moves, data.acting), steps)
-    s = np.repeat(start[:, 0], steps)
-    y, x = walks["gy"][:, :steps].ravel(), walks["gx"][:, :steps].ravel()
-    index = np.array([data.index_of.get((int(a), int(b), int(c)), -1) for a, b, c in zip(s, y, x)], np.int64)
+    index = data.index[np.repeat(start[:, 0], steps), walks["gy"][:, :steps].ravel(), walks["gx"][:, :steps].ravel()]
     index = index[index >= 0]
     return index[data.acting[index]]
 

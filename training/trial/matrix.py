@@ -68,9 +68,16 @@ def add_row(matrix: Path, trial: Path, record: dict) -> None:
     write_text_atomic(matrix.with_suffix(".md"), markdown(kept))
 
 
-def _centre_parallax(replay: dict, score: str) -> dict:
+def _centre_parallax(replay: dict, score: str) -> dict | None:
     """A replay dict's paired difference from parallax on the detected centre starts, by the true or the nearest score."""
-    return (replay if score == "true" else replay["nearest"])["center_detected"]["paired"]["parallax"]
+    group = replay if score == "true" else replay.get("nearest", {})
+    return group.get("center_detected", {}).get("paired", {}).get("parallax")
+
+
+def _baseline_replay(baselines: dict, name: str) -> dict:
+    """A baseline policy's numbers of a trial's `baselines`, laid out as a model's replay dict."""
+    return {"center_detected": baselines["center_detected"].get(name, {}),
+            "nearest": {"center_detected": baselines.get("nearest", {}).get("center_detected", {}).get(name, {})}}
 
 
 def agreement_markdown(compare: dict, replays: dict[str, dict], baselines: dict) -> str:
@@ -87,13 +94,9 @@ def agreement_markdown(compare: dict, replays: dict[str, dict], baselines: dict)
         if members and all(m in replays for m in members):
             true, near = ({"mean": sum(_centre_parallax(replays[m], score)["mean"] for m in members) / len(members)}
                           for score in ("true", "nearest"))
-        elif name in replays:
-            replay = replays[name]
-            true, near = replay["center_detected"]["paired"].get("parallax"), replay.get("nearest", {}).get("center_detected", {}).get("paired", {}).get("parallax")
         else:
-            base = {"oracle": "grid-oracle"}.get(name, name)
-            true = baselines["center_detected"].get(base, {}).get("paired", {}).get("parallax")
-            near = baselines.get("nearest", {}).get("center_detected", {}).get(base, {}).get("paired", {}).get("parallax")
+            replay = replays.get(name) or _baseline_replay(baselines, {"oracle": "grid-oracle"}.get(name, name))
+            true, near = (_centre_parallax(replay, score) for score in ("true", "nearest"))
         inside = [None if d is None else versus["low"] <= d["mean"] <= versus["high"] for d in (true, near)]
         rows.append(f"| {name} | {_ci(versus)} | {_ci(true)} | {'-' if inside[0] is None else 'yes' if inside[0] else 'no'} | "
                     f"{_ci(near)} | {'-' if inside[1] is None else 'yes' if inside[1] else 'no'} |")

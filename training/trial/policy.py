@@ -26,7 +26,7 @@ class TrialPolicy:
     name = "model"
 
     def __init__(self, checkpoint: str, acts_when_lost: bool | None = None, **_ignored):
-        self.net, self.inputs, state = load_trial(checkpoint)
+        self.net, self.inputs, _ = load_trial(checkpoint)
         self.args = self.net.args
         self.acts_when_lost = self.args.acts_when_lost if acts_when_lost is None else acts_when_lost
         self.label_column = f"trial:{self.args.target}"
