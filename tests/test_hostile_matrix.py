@@ -265,7 +265,8 @@ MATRIX = [
            ("runs-in-version", ["--config", str(SMOKE), "--out", f"{T}/data", "--runs", f"{V}/runs"], "inside the dataset version"),
            ("out-in-version", ["--config", str(SMOKE), "--out", f"{V}/data", "--runs", f"{T}/runs"], "inside the dataset version"),
            ("config-binary", ["--config", f"{F}/binary.toml", "--out", f"{T}/data", "--runs", f"{T}/runs"], "binary file"),
-           ("labels-unknown", [*POLICY, "--labels", "nosuch"], "no such label column")),
+           ("labels-unknown", [*POLICY, "--recipe", "cpu", "--labels", "nosuch"], "no such label column"),  # a label recipe
+           ("labels-trial", [*POLICY, "--labels", "ec"], "takes no --labels")),  # the default trial recipe reads no labels
     *cases("experiments", ("unknown-flag", ["--bogus"], "unrecognized arguments"), ("bad-int", ["--max-steps", "x"], "invalid int"),
            ("bad-choice", ["--recipe", "x"], "invalid choice"),
            *[(f"{flag}-{value}", [*EXPERIMENTS, flag, value], re.escape(flag)) for flag, value in (
