@@ -3,10 +3,11 @@
     from schemas.inputs import check_policy_inputs, CROP_INPUTS, CELL_FEATURES, PRIVILEGED
     check_policy_inputs(["rgb", "depth", "det_confidence"])      # fine
     check_policy_inputs(["rgb", "depth", "cell"])                 # the crops and every cell feature
+    check_policy_inputs(["rgb", "depth", "cell", "left"])         # ... and the moves left in the episode
     check_policy_inputs(["rgb", "true_score"])                    # InputError: privileged
 
-A drone has its camera (the RGB and depth crops) and its own face pipeline's outputs at the
-cell where it is. It does not have ground truth: who the person is, how well the true
+A drone has its camera (the RGB and depth crops), its own face pipeline's outputs at the
+cell where it is, and its own clock (the moves left in its budget). It does not have ground truth: who the person is, how well the true
 identity matches, how much of the face is hidden, or any other cell's anything. Every
 column of the scores table is classified here once (a test checks that none is left out),
 so a new column has to be declared before a policy can read it.
@@ -32,6 +33,11 @@ CELL_FEATURES = {
     "box_y1": "face box bottom, as a fraction of the frame height",
     "distance": "distance to the nearest gallery embedding (whoever it belongs to)",
     "score": "exp(-distance): the thesis score of the nearest gallery embedding",
+}
+
+# What the drone knows of its own episode, not of the scene.
+EPISODE_INPUTS = {
+    "left": "the moves left in the episode's budget (the drone's own clock): a walk of fixed length ends differently",
 }
 
 # Ground truth, or facts a drone cannot have: a policy that read them would be an oracle.
@@ -65,16 +71,17 @@ CELL = "cell"  # shorthand for every CELL_FEATURES name, in their order
 
 
 def check_policy_inputs(names) -> tuple[str, ...]:
-    """The names, checked: each a crop or a cell feature (`cell`: all of them). A privileged name is refused saying why."""
+    """The names, checked: each a crop, a cell feature (`cell`: all of them) or an episode input. A privileged name is
+    refused saying why."""
     names = tuple(n for name in names for n in (CELL_FEATURES if name == CELL else (name,)))
+    allowed = f"{sorted(CROP_INPUTS)}, {sorted(CELL_FEATURES)} and {sorted(EPISODE_INPUTS)}"
     if not names:
-        raise InputError("a policy reads no input; name at least one of " + ", ".join(sorted(CROP_INPUTS) + sorted(CELL_FEATURES)))
+        raise InputError(f"a policy reads no input; name at least one of {allowed}")
     for name in names:
         if name in PRIVILEGED:
-            raise InputError(f"policy input {name!r} is privileged ({PRIVILEGED[name]}); a policy may read "
-                             f"{sorted(CROP_INPUTS)} and {sorted(CELL_FEATURES)}")
-        if name not in CROP_INPUTS and name not in CELL_FEATURES:
-            raise InputError(f"unknown policy input {name!r}; choose from {sorted(CROP_INPUTS)} and {sorted(CELL_FEATURES)}")
+            raise InputError(f"policy input {name!r} is privileged ({PRIVILEGED[name]}); a policy may read {allowed}")
+        if name not in CROP_INPUTS and name not in CELL_FEATURES and name not in EPISODE_INPUTS:
+            raise InputError(f"unknown policy input {name!r}; choose from {allowed}")
     if len(set(names)) != len(names):
         raise InputError(f"policy inputs {list(names)} name one input twice")
     return names

@@ -1,8 +1,9 @@
 #!/bin/bash
 # Issue 31's trial matrix on one version (README, "Where the policy stands"; docs/results.md):
 # inputs (RGB vs RGB-D), targets (9 move values vs the exact first move vs per-axis exact plan labels),
-# on-policy iterations, seeds, and the lost-face model; every trial adds its rows to $RUNS/matrix.md.
-#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|lost|live|all]
+# on-policy iterations, seeds, the moves left as an input (the winner), and the lost-face model; every trial adds its
+# rows to $RUNS/matrix.md.
+#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|left|lost|live|all]
 # STAGE=live flies the baselines once and LIVE_TRIALS (default: the winner's 3 seeds) on the same 300 episodes, then
 # pairs them (activeface-compare); LIVE_START=any flies from the centre as drawn (the lost-face model).
 # Finished trials (a trial.json in their folder) are skipped: rerun to resume. Outputs stay outside the repository.
@@ -36,12 +37,17 @@ if [ "$STAGE" = seeds ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-move-dagger-s0 --inputs rgb,depth,cell --target move --dagger 3 --dagger-epochs 1
   trial rgbd-feat-move-e6-s0 --inputs rgb,depth,cell --target move --epochs 6
 fi
+if [ "$STAGE" = left ] || [ "$STAGE" = all ]; then
+  for seed in 0 1 2; do
+    trial rgbd-feat-left-move-s$seed --inputs rgb,depth,cell,left --target move --seed $seed
+  done
+fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-move-lost-s0 --inputs rgb,depth,cell --target move --lost
 fi
 if [ "$STAGE" = live ]; then
   START="${LIVE_START:-center}" EPISODES="${EPISODES:-300}"
-  LIVE_TRIALS="${LIVE_TRIALS:-rgbd-feat-move-s0 rgbd-feat-move-s1 rgbd-feat-move-s2}"
+  LIVE_TRIALS="${LIVE_TRIALS:-rgbd-feat-left-move-s0 rgbd-feat-left-move-s1 rgbd-feat-left-move-s2}"
   first=$(echo $LIVE_TRIALS | cut -d' ' -f1)
   base="$RUNS/live-$START/baselines"
   [ -f "$base/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$first/trial.pt" --policies stay,oracle,parallax \

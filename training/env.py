@@ -24,6 +24,7 @@
 - `features`: the face pipeline's own outputs at the view (`training.trial.cache.FEATURES`: detected, detector
   confidence, face box as fractions of the frame, nearest-gallery distance and score; 0 without a detection), as a
   trial net reads them from the scores table. No ground truth: `info` has that, for rewards and logging only.
+- `left`: the moves left before the episode is truncated (`steps` at reset, 1 before the last move).
 - With `views=2` (for two-view policies): also `previous_face`, `previous_depth` and `previous_detected` (the
   view before the last move; at the first step, the current view with `previous_detected` 0) and `last_move`
   ((dh, dv) in {-1, 0, 1}, (0, 0) at the first step).
@@ -90,7 +91,7 @@ class ActiveFaceEnv(gym.Env):
         }
         if views == 2:
             view_space |= {f"previous_{k}": v for k, v in view_space.items()} | {"last_move": spaces.Box(-1, 1, (2,), np.int8)}
-        self.observation_space = spaces.Dict(view_space)
+        self.observation_space = spaces.Dict(view_space | {"left": spaces.Discrete(steps + 1)})
         self.views, self.annotate = views, bool(annotate)
         self._last_move: tuple[int, int] | None = None
         self.action_space = spaces.Discrete(len(MOVES)) if actions == "discrete" else spaces.MultiDiscrete([3, 3])
@@ -164,7 +165,7 @@ class ActiveFaceEnv(gym.Env):
             if self._previous is None:
                 previous["detected"] = 0
             obs |= {f"previous_{k}": v for k, v in previous.items()} | {"last_move": np.array(move, np.int8)}
-        return obs
+        return obs | {"left": self.steps - self._step}
 
     def _view_observation(self, row: LiveView) -> dict:
         crops = row.crops or row.projected

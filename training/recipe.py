@@ -61,7 +61,7 @@ class Recipe:
 class TrialRecipe:
     """A trial net (training/trial): cached RGB-D crops, a small CNN, exact move values; replayed as it trains."""
 
-    inputs: tuple[str, ...] = ("rgb", "depth", "cell")  # the crops and the face pipeline's outputs (schemas/inputs.py)
+    inputs: tuple[str, ...] = ("rgb", "depth", "cell", "left")  # crops, the face pipeline's outputs, the moves left (schemas/inputs.py)
     size: tuple[int, int] = (48, 40)
     target: str = "move"
     epochs: int = 3

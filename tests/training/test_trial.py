@@ -11,7 +11,7 @@ import torch
 from labelers.plan import MOVES, best_walks, reachable
 from schemas.inputs import BOOKKEEPING, CELL_FEATURES, CROP_INPUTS, PRIVILEGED, InputError, check_policy_inputs
 from schemas.tables import SCENES, SCORES
-from training.trial.targets import MoveValues, axes_labels
+from training.trial.targets import MoveValues, axes_labels, best_by_left
 
 # ---- what a policy may read
 
@@ -39,6 +39,7 @@ def test_allowed_inputs_pass_and_unknown_ones_do_not():
     with pytest.raises(InputError, match="no input"):
         check_policy_inputs([])
     assert set(CROP_INPUTS) == {"rgb", "depth"}
+    assert check_policy_inputs(["rgb", "cell", "left"])[-1] == "left"  # the drone's own clock is no ground truth
 
 
 def test_trial_args_refuse_privileged_inputs():
@@ -46,6 +47,8 @@ def test_trial_args_refuse_privileged_inputs():
 
     with pytest.raises(InputError, match="privileged"):
         TrialArgs(inputs=("rgb", "true_score"))
+    with pytest.raises(ValueError, match="move target only"):
+        TrialArgs(inputs=("rgb", "left"), target="value")
 
 
 # ---- targets
@@ -86,6 +89,23 @@ def test_ties_go_to_staying_and_value_prefers_sooner_gains():
     assert (flat.best == 0).all()  # nothing to gain: stay
 
 
+def test_a_follower_of_the_plan_per_moves_to_go_reaches_the_optimum_from_every_start():
+    score = _grids(2, rows=9, cols=8)
+    steps = 6
+    best = best_by_left(score, steps)
+    assert (best[steps] == MoveValues.of(score, steps).best).all() and (best[0] == 0).all()
+    n, rows, cols = score.shape
+    s, y, x = (a.ravel() for a in np.meshgrid(np.arange(n), np.arange(rows), np.arange(cols), indexing="ij"))
+    start = (s, y.copy(), x.copy())
+    for left in range(steps, 0, -1):
+        dh, dv = MOVES[best[left, s, y, x]].T
+        x, y = np.clip(x + dh, 0, cols - 1), np.clip(y + dv, 0, rows - 1)
+    assert np.array_equal(score[s, y, x], reachable(score, steps)[steps][start])  # every walk ends at its exact optimum
+    stationary = MoveValues.of(score, steps).best  # while the first move of the longest plan, repeated, need not
+    one_left = best[1]
+    assert (one_left != stationary).any()
+
+
 def test_axes_labels_follow_the_exact_plan_spec():
     score = _grids(1)
     h, v = axes_labels(score, 10)
@@ -117,6 +137,15 @@ def test_trial_net_shapes_and_checkpoint_round_trip(tmp_path):
     loaded, again, state = load_trial(path)
     assert state["dataset_version"] == "v1.0.0-x"
     torch.testing.assert_close(loaded(*again.tensors(rgb, depth, features)), out)
+    timed = TrialArgs(inputs=("depth", "left"), size=(32, 24), width=8)
+    with pytest.raises(InputError, match="'left'"):  # a net that reads the moves left needs them
+        Inputs(timed).tensors(rgb, depth, features)
+    images, chosen = Inputs(timed).tensors(rgb, depth, features, np.arange(5))
+    assert images.shape == (5, 1, 32, 24) and torch.allclose(chosen[:, 0], torch.arange(5) / 10.0)
+    timed_net = TrialNet(timed).eval()
+    assert timed_net(images, chosen).shape == (5, 9)
+    _, seven = Inputs(timed).tensors(rgb, depth, features, np.full(5, 7))  # replay's shortcut: the body once, the head per left
+    torch.testing.assert_close(timed_net.decide_on(timed_net.look(images), Inputs(timed).with_left(chosen, 7)), timed_net(images, seven))
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     assert not is_trial(tmp_path / "junk.pt")
     with pytest.raises(TrialCheckpointError, match="unreadable"):
@@ -214,6 +243,41 @@ def test_trial_refuses_bad_arguments(smoke_run, tmp_path, capsys):
     assert main(["--data", str(version), "--out", str(tmp_path / "c"), "--epochs", "0"]) != 0
     assert "--epochs 0" in capsys.readouterr().err
     assert not (tmp_path / "a").exists() and not (tmp_path / "c").exists()
+
+
+def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smoke_run, tmp_path):
+    from schemas.info import open_version
+    from training.env import ActiveFaceEnv
+    from training.fit.data import shard_index
+    from training.policies.moves import Context
+    from training.trial.__main__ import main
+    from training.trial.policy import TrialPolicy
+
+    _, version = smoke_run
+    base = ["--data", str(version), "--size", "32x24", "--width", "8", "--epochs", "1", "--inputs", "rgb,depth,left",
+            "--workers", "0", "--threads", "1", "--matrix", "", "--no-progress"]
+    assert main(base + ["--out", str(tmp_path / "dagger"), "--dagger", "1"]) != 0  # refused: visited states have no moves to go
+    assert not (tmp_path / "dagger").exists()
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+        assert main(base + ["--out", str(tmp_path / "t")]) == 0
+    record = json.loads((tmp_path / "t" / "trial.json").read_text())
+    assert record["settings"]["args"]["inputs"][-1] == "left" and "gain_over_stay" in record["iterations"][0]["interior_detected"]
+    policy = TrialPolicy(str(tmp_path / "t" / "trial.pt"))
+    env = ActiveFaceEnv(data=str(version), steps=2)
+    try:
+        obs, _ = env.reset(seed=0)
+        assert obs["left"] == 2 and env.observation_space["left"].contains(obs["left"])
+        obs, _, _, _, _ = env.step(policy.action(obs))
+        assert obs["left"] == 1
+        assert 0 <= policy.action(obs) < 9
+    finally:
+        env.close()
+    shards = shard_index([str(p) for p in open_version(version).shard_files("val")])
+    crops = shards.read(shards.keys()[0])
+    assert policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0, left=3)) in [tuple(m) for m in MOVES.tolist()]
+    with pytest.raises(InputError, match="'left'"):  # a live caller that does not say the moves left is refused
+        policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0))
 
 
 def test_trial_net_acts_on_the_gymnasium_env_s_rgbd_observations(smoke_trial):

@@ -174,7 +174,7 @@ class EpisodeWorker:
                     break
                 ctx = Context(current.crops, last, policy_rng,
                               look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
-                              previous=previous, features=current.features)
+                              previous=previous, features=current.features, left=setup.steps - step)
                 previous = current.crops
                 last = policy.decide(ctx)
                 if media:

@@ -44,3 +44,4 @@ class Context:
     projected: tuple[bytes, bytes] | None = None  # face lost: the crops at the projected face box, when asked for
     previous: tuple[bytes, bytes] | None = None  # the previous view's crops (None at the first step or where it lost the face)
     features: np.ndarray | None = None  # the face pipeline's outputs at this view (training.trial.cache.FEATURES order)
+    left: int | None = None  # the moves left in the episode, this one included (the drone's own clock)

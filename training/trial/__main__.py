@@ -1,6 +1,7 @@
 """`activeface-trial` (or `python -m training.trial`): one policy trial in minutes: cached crops -> small net -> replay, recorded in a matrix.
 
     python -m training.trial --data /data/policy/latest --out runs/trials/rgbd-move-s0
+    python -m training.trial --data … --inputs rgb,depth,cell --out runs/trials/rgbd-feat-move-s0   # one move per cell, no clock
     python -m training.trial --data … --inputs rgb --target value --seed 1 --out runs/trials/rgb-value-s1
     python -m training.trial --data … --dagger 3 --lost --out runs/trials/any-move-dagger
 
@@ -29,8 +30,8 @@ def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-trial", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, help="dataset version folder")
     p.add_argument("--out", required=True, help="trial folder (trial.pt, trial.json)")
-    p.add_argument("--inputs", default="rgb,depth,cell", help="comma list of policy inputs (schemas/inputs.py; `cell`: every "
-                   "cell feature; default: %(default)s)")
+    p.add_argument("--inputs", default="rgb,depth,cell,left", help="comma list of policy inputs (schemas/inputs.py; `cell`: every "
+                   "cell feature; `left`: the moves left in the episode, with --target move; default: %(default)s)")
     p.add_argument("--size", default="48x40", help="crop size H x W the net reads (default: %(default)s)")
     p.add_argument("--target", choices=TARGETS, default="move", help="(default: %(default)s)")
     p.add_argument("--soon-weight", type=float, default=0.1, help="value target: weight of the mean score along the way "

@@ -30,7 +30,7 @@ from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
 from training.trial.net import Inputs, TrialArgs, TrialNet, decide, save_trial
 from training.trial.replay import REPLAY_BORDER, ReplayBench, table_policy
-from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels
+from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels, best_by_left
 
 
 class TrialError(UserError, ValueError):
@@ -63,6 +63,9 @@ class TrialSettings:
                 raise TrialError(f"{flag} {value!r} is out of range; must be an integer between {low} and {high}")
         if not (math.isfinite(self.lr) and 0 < self.lr <= 1):
             raise TrialError(f"--lr {self.lr!r} must be a finite number in (0, 1]")
+        if self.dagger and self.args.reads_left:
+            raise TrialError("--dagger with input 'left' is not supported (a visited state would need its moves to go); "
+                             "drop one of them")
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -83,7 +86,9 @@ class SplitData:
         self.detected = self.grids.detected[self.s, self.y, self.x]
         values = MoveValues.of(self.grids.score, steps)
         self.best = values.best[self.s, self.y, self.x]  # the `move` target, and the replay's perfect follower
-        self.advantage = self.axes = None  # the other targets, made only when trained on
+        self.advantage = self.axes = self.best_left = None  # the other targets, made only when trained on
+        if args.reads_left:  # (steps + 1, N): the first move per number of moves to go
+            self.best_left = best_by_left(self.grids.score, steps)[:, self.s, self.y, self.x]
         if args.target in ("value", "rank"):
             value = values.value(args.soon_weight)[self.s, self.y, self.x]
             self.advantage = ((value - value.max(1, keepdims=True)) * VALUE_SCALE).astype(np.float32)
@@ -94,16 +99,18 @@ class SplitData:
         self.index = np.full(self.grids.shape, -1, np.int64)  # (S, rows, cols) -> sample index, -1 without a stored crop
         self.index[self.s, self.y, self.x] = np.arange(len(self.s))
 
-    def batch(self, index: np.ndarray, inputs: Inputs) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
-        """(images, features, the sample indices in the order of those rows) of the samples `index`."""
+    def batch(self, index: np.ndarray, inputs: Inputs, left: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+        """(images, features, the sample indices in the order of those rows) of the samples `index`; `left` (N,): the
+        moves to go each sample is shown with (a net that reads `left`)."""
         order = np.sort(index)  # memory-mapped rows read in file order
-        return inputs.tensors(np.asarray(self.cache.rgb[order]), np.asarray(self.cache.depth[order]), self.cache.features[order]) + (order,)
+        return inputs.tensors(np.asarray(self.cache.rgb[order]), np.asarray(self.cache.depth[order]), self.cache.features[order],
+                              None if left is None else left[order]) + (order,)
 
 
-def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray) -> torch.Tensor:
+def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray, left: np.ndarray | None = None) -> torch.Tensor:
     target = net.args.target
     if target == "move":
-        return F.cross_entropy(out, torch.from_numpy(data.best[order]))
+        return F.cross_entropy(out, torch.from_numpy(data.best[order] if left is None else data.best_left[left[order], order]))
     if target == "value":
         return F.smooth_l1_loss(out, torch.from_numpy(data.advantage[order]), beta=0.1)
     if target == "rank":
@@ -114,14 +121,19 @@ def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray
 
 
 @torch.no_grad()
-def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, batch: int = 1024) -> np.ndarray:
-    """(N, 2) the net's move on every cached sample."""
+def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024) -> np.ndarray:
+    """(N, 2) the net's move on every cached sample; a net that reads `left`: (steps + 1, N, 2), row k with k moves
+    to go (row 0: stay)."""
     net.eval()
-    out = np.zeros((len(data.s), 2), np.int64)
-    for first in range(0, len(data.s), batch):
-        images, features, order = data.batch(np.arange(first, min(first + batch, len(data.s))), inputs)
-        out[order] = decide(net, net(images, features))
-    return out
+    n = len(data.s)
+    timed = net.args.reads_left
+    out = np.zeros((steps + 1 if timed else 1, n, 2), np.int64)
+    for first in range(0, n, batch):
+        images, features, order = data.batch(np.arange(first, min(first + batch, n)), inputs, np.ones(n, np.int64) if timed else None)
+        seen = net.look(images)  # the crops once; the head per number of moves left
+        for left in range(1, steps + 1) if timed else [0]:
+            out[left, order] = decide(net, net.decide_on(seen, inputs.with_left(features, left) if timed else features))
+    return out if timed else out[0]
 
 
 def visited(data: SplitData, moves: np.ndarray, steps: int) -> np.ndarray:
@@ -148,11 +160,12 @@ def train_epochs(net: TrialNet, inputs: Inputs, data: SplitData, pool: np.ndarra
         net.train()
         rng = np.random.default_rng([settings.seed, 11, epoch])
         order = pool[rng.permutation(len(pool))[:size]]
+        left = rng.integers(1, settings.steps + 1, len(data.s)) if net.args.reads_left else None  # moves to go, drawn per sample
         start, seen, running = time.perf_counter(), 0, 0.0
         chunks = range(0, len(order), settings.batch_size)
         for first in tqdm(chunks, desc=f"{progress_label} epoch {epoch}", unit="batch", disable=not settings.progress, leave=False):
-            images, features, index = data.batch(order[first:first + settings.batch_size], inputs)
-            loss = loss_of(net, net(images, features), data, index)
+            images, features, index = data.batch(order[first:first + settings.batch_size], inputs, left)
+            loss = loss_of(net, net(images, features), data, index, left)
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             optimiser.step()
@@ -192,15 +205,15 @@ def run_trial(settings: TrialSettings) -> dict:
         history += train_epochs(net, inputs, train, pool, base, epochs, settings, epoch, optimiser, f"iteration {iteration}")
         epoch += epochs
         trained = time.perf_counter() - started
-        replayed = bench.score(moves_on(net, inputs, val))
+        replayed = bench.score(moves_on(net, inputs, val, settings.steps))
         iterations.append({"iteration": iteration, "samples": int(len(pool)), "train_seconds": round(trained, 1),
                            "seconds": round(time.perf_counter() - started, 1), **replayed})
         print(bench.line(iteration, replayed), flush=True)
         if iteration < settings.dagger:  # aggregate: at most as many visited states as the first pool held
-            visits = visited(train, moves_on(net, inputs, train), settings.steps)
+            visits = visited(train, moves_on(net, inputs, train, settings.steps), settings.steps)
             drawn = np.random.default_rng([settings.seed, 12, iteration]).permutation(len(visits))[:base]
             pool = np.concatenate([pool, visits[drawn]])
-    save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history)
+    save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history, settings.steps)
     record = {"settings": settings.to_dict(), "dataset": version.info.version, "data": str(version.path),
               "prepare_seconds": prepared, "seconds": round(time.perf_counter() - clock, 1), "baselines": bench.baselines,
               "iterations": iterations, "history": history}

@@ -7,10 +7,12 @@
 
 Inputs are named in schemas/inputs.py (privileged ones are refused there). Crops are uint8 at
 `size` (training.trial.cache); colour is scaled to about [-2, 2], depth to [0, 1], and the cell
-features are standardised with the training set's mean and spread, kept in the checkpoint.
+features are standardised with the training set's mean and spread, kept in the checkpoint. A net
+that reads `left` (the moves left in the episode) gets it as left / LEFT_SCALE after the features,
+and decides per move to go: its `move` target is the exact plan's first move with that many left.
 
 A checkpoint is plain data (torch.load weights_only): {"kind": "trial", "args", "model",
-"feature_mean", "feature_std", "dataset_version", "data", "history"}.
+"feature_mean", "feature_std", "dataset_version", "data", "history", "steps"}.
 """
 
 from __future__ import annotations
@@ -23,11 +25,12 @@ import torch
 from torch import nn
 
 from core.errors import UserError
-from schemas.inputs import CELL_FEATURES, check_policy_inputs
+from schemas.inputs import CELL_FEATURES, InputError, check_policy_inputs
 from training.trial.cache import FEATURES
 from training.trial.targets import TARGETS
 
 KIND = "trial"
+LEFT_SCALE = 10.0  # `left` is read as left / 10: about [0, 1] for the 10-move walks of replay and live
 
 
 class TrialCheckpointError(UserError, RuntimeError):
@@ -36,7 +39,7 @@ class TrialCheckpointError(UserError, RuntimeError):
 
 @dataclass(frozen=True)
 class TrialArgs:
-    inputs: tuple[str, ...] = ("rgb", "depth", "cell")
+    inputs: tuple[str, ...] = ("rgb", "depth", "cell", "left")
     size: tuple[int, int] = (48, 40)  # H x W of the cached crops
     target: str = "move"
     width: int = 32  # channels of the first convolution (then x2, x3, x4)
@@ -49,6 +52,9 @@ class TrialArgs:
         object.__setattr__(self, "size", tuple(int(n) for n in self.size))
         if self.target not in TARGETS:
             raise ValueError(f"target {self.target!r}: choose one of {TARGETS}")
+        if "left" in self.inputs and self.target != "move":
+            raise ValueError(f"input 'left' is learned with the move target only (its exact plan per move to go), not {self.target!r}: "
+                             "name inputs without it, e.g. --inputs rgb,depth,cell")
         if not all(16 <= n <= 512 for n in self.size) or not 4 <= self.width <= 256 or not 0 <= self.soon_weight <= 10 \
                 or not 1e-4 <= self.temperature <= 10:
             raise ValueError(f"trial args out of range: {self}")
@@ -60,6 +66,10 @@ class TrialArgs:
     @property
     def features(self) -> tuple[str, ...]:
         return tuple(n for n in self.inputs if n in CELL_FEATURES)
+
+    @property
+    def reads_left(self) -> bool:
+        return "left" in self.inputs
 
     @property
     def outputs(self) -> int:
@@ -86,15 +96,27 @@ class Inputs:
         self.feature_std = np.maximum(chosen.std(0), 1e-6).astype(np.float32) if len(chosen) else np.ones(len(self.columns), np.float32)
         return self
 
-    def tensors(self, rgb: np.ndarray | torch.Tensor, depth: np.ndarray | torch.Tensor, features: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        """(B, C, H, W) image planes and (B, F) standardised features of a batch: rgb (B, H, W, 3) and depth (B, H, W) uint8."""
+    def tensors(self, rgb: np.ndarray | torch.Tensor, depth: np.ndarray | torch.Tensor, features: np.ndarray,
+                left: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, C, H, W) image planes and (B, F) standardised features of a batch: rgb (B, H, W, 3) and depth (B, H, W) uint8,
+        and (a net that reads it) `left` (B,), the moves left in each sample's episode."""
         planes = []
         if "rgb" in self.args.inputs:
             planes.append(torch.as_tensor(rgb).permute(0, 3, 1, 2).float().mul_(1 / 64.0).sub_(2.0))
         if "depth" in self.args.inputs:
             planes.append(torch.as_tensor(depth)[:, None].float().mul_(1 / 255.0))
         chosen = (np.asarray(features)[:, self.columns] - self.feature_mean) / self.feature_std
+        if self.args.reads_left:
+            if left is None:
+                raise InputError("this trial net reads 'left' (the moves left in the episode), which this caller does not pass")
+            chosen = np.concatenate([chosen, np.asarray(left, np.float32).reshape(-1, 1) / LEFT_SCALE], 1)
         return torch.cat(planes, 1), torch.as_tensor(chosen, dtype=torch.float32)
+
+    def with_left(self, features: torch.Tensor, left: int) -> torch.Tensor:
+        """The feature tensor of `tensors` with every sample's moves left set to `left` (a net that reads `left`)."""
+        out = features.clone()
+        out[:, -1] = left / LEFT_SCALE
+        return out
 
 
 def _block(cin: int, cout: int, stride: int) -> list[nn.Module]:
@@ -113,19 +135,27 @@ class TrialNet(nn.Module):
             raise ValueError("a trial net needs a crop input (rgb and/or depth)")
         self.body = nn.Sequential(*_block(args.channels, w, 2), *_block(w, 2 * w, 2), *_block(2 * w, 3 * w, 2),
                                   *_block(3 * w, 4 * w, 1), nn.AdaptiveAvgPool2d(3), nn.Flatten())
-        self.head = nn.Sequential(nn.Linear(4 * w * 9 + len(args.features), 256), nn.ReLU(inplace=True), nn.Linear(256, args.outputs))
+        self.head = nn.Sequential(nn.Linear(4 * w * 9 + len(args.features) + args.reads_left, 256), nn.ReLU(inplace=True), nn.Linear(256, args.outputs))
         self.to(memory_format=torch.channels_last)
 
     def forward(self, images: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
-        return self.head(torch.cat([self.body(images.contiguous(memory_format=torch.channels_last)), features], 1))
+        return self.decide_on(self.look(images), features)
+
+    def look(self, images: torch.Tensor) -> torch.Tensor:
+        """(B, 4w x 9) what the conv body makes of the crops (the same for every number of moves left)."""
+        return self.body(images.contiguous(memory_format=torch.channels_last))
+
+    def decide_on(self, seen: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
+        return self.head(torch.cat([seen, features], 1))
 
 
-def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, data: str, history: list) -> Path:
+def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, data: str, history: list, steps: int = 10) -> Path:
+    """`steps`: the moves per walk its targets planned for (a net that reads `left` never saw more)."""
     from training.net.checkpoint import save_checkpoint
 
     return save_checkpoint(path, {"kind": KIND, "args": net.args.to_dict(), "model": net.state_dict(),
                                   "feature_mean": inputs.feature_mean.tolist(), "feature_std": inputs.feature_std.tolist(),
-                                  "dataset_version": dataset_version, "data": data, "history": history})
+                                  "dataset_version": dataset_version, "data": data, "history": history, "steps": steps})
 
 
 def is_trial(path: str | Path) -> bool:

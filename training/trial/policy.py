@@ -6,7 +6,8 @@
 
 `activeface-eval --checkpoint <trial.pt>` flies it as the `model` policy (training.policies.registry
 picks this class for a trial checkpoint). Face lost: a net trained with `--lost` decides on the crop
-at the projected face box; otherwise it undoes the last move, as every crop policy does.
+at the projected face box; otherwise it undoes the last move, as every crop policy does. A net that
+reads `left` is told the episode's moves left (capped at the walk length it was trained for).
 """
 
 from __future__ import annotations
@@ -26,33 +27,38 @@ class TrialPolicy:
     name = "model"
 
     def __init__(self, checkpoint: str, acts_when_lost: bool | None = None, **_ignored):
-        self.net, self.inputs, _ = load_trial(checkpoint)
+        self.net, self.inputs, state = load_trial(checkpoint)
         self.args = self.net.args
+        self.planned = int(state.get("steps", 10))  # moves per walk it was trained for: more left reads as that many
         self.acts_when_lost = self.args.acts_when_lost if acts_when_lost is None else acts_when_lost
         self.label_column = f"trial:{self.args.target}"
 
     @torch.no_grad()
-    def moves(self, rgb: np.ndarray, depth: np.ndarray, features: np.ndarray) -> np.ndarray:
-        """(B, 2) moves of a batch of uint8 crops at the net's size and raw features (B, len(FEATURES))."""
-        return decide(self.net, self.net(*self.inputs.tensors(rgb, depth, features)))
+    def moves(self, rgb: np.ndarray, depth: np.ndarray, features: np.ndarray, left: np.ndarray | None = None) -> np.ndarray:
+        """(B, 2) moves of a batch of uint8 crops at the net's size, raw features (B, len(FEATURES)) and moves left (B,)."""
+        return decide(self.net, self.net(*self.inputs.tensors(rgb, depth, features, left)))
 
-    def _move(self, rgb: np.ndarray, depth_mm: np.ndarray, features) -> tuple[int, int]:
+    def _move(self, rgb: np.ndarray, depth_mm: np.ndarray, features, left: int | None) -> tuple[int, int]:
         if self.args.features and features is None:
             raise InputError(f"this trial net reads {list(self.args.features)}, which this caller does not pass")
+        if self.args.reads_left and left is None:
+            raise InputError("this trial net reads 'left' (the moves left in the episode), which this caller does not pass")
         rgb, depth_mm = fit_crops(rgb, depth_mm, self.args.size)
         row = np.zeros((1, len(FEATURES)), np.float32) if features is None else np.asarray(features, np.float32)[None]
-        dh, dv = self.moves(rgb[None], depth_to_u8(depth_mm)[None], row)[0]
+        left = None if left is None else np.array([min(int(left), self.planned)])
+        dh, dv = self.moves(rgb[None], depth_to_u8(depth_mm)[None], row, left)[0]
         return int(dh), int(dv)
 
     def decide(self, ctx: Context) -> tuple[int, int]:
         crops = ctx.crops or (ctx.projected if self.acts_when_lost else None)
         if crops is None:
             return -ctx.last_move[0], -ctx.last_move[1]
-        return self._move(decode_face(crops[0]), decode_depth(crops[1]), ctx.features)
+        return self._move(decode_face(crops[0]), decode_depth(crops[1]), ctx.features, ctx.left)
 
     def action(self, observation: dict) -> int:
         """The Discrete(9) action of ActiveFaceEnv (training/env.py) for one of its observations (face and depth crops,
-        cell features): the index of the net's move in MOVES. Face lost and not trained for it: 0 (stay)."""
+        cell features, moves left): the index of the net's move in MOVES. Face lost and not trained for it: 0 (stay)."""
         if not observation["detected"] and not self.acts_when_lost:
             return 0
-        return MOVES.index(self._move(np.asarray(observation["face"]), np.asarray(observation["depth"]), observation.get("features")))
+        return MOVES.index(self._move(np.asarray(observation["face"]), np.asarray(observation["depth"]), observation.get("features"),
+                                      observation.get("left")))

@@ -26,8 +26,21 @@ GROUPS = (("interior", "detected"), ("center", "detected"), ("interior", "all"))
 SHOWN = ("final_score", "gain_over_stay", "fraction_of_oracle_gain", "regret_optimum", "final_face_lost")
 
 
-def table_policy(data, moves: np.ndarray, where: np.ndarray) -> TablePolicy:
-    """A replay table policy of per-sample moves (N, 2) of a split's cached samples, deciding where `where` (N,) holds."""
+class LeftTablePolicy:
+    """One table per number of moves to go (a net that reads `left`): step `step` of `steps` looks up table steps - step."""
+
+    def __init__(self, tables: list[TablePolicy]):
+        self.tables = tables
+
+    def moves_at(self, grids, s, y, x, last, rng, step, steps):
+        return self.tables[min(steps - step, len(self.tables) - 1)].moves_for(grids, s, y, x, last, rng)
+
+
+def table_policy(data, moves: np.ndarray, where: np.ndarray) -> TablePolicy | LeftTablePolicy:
+    """A replay table policy of per-sample moves (N, 2) of a split's cached samples, deciding where `where` (N,) holds;
+    moves (steps + 1, N, 2) of a net that reads `left`: one table per number of moves to go."""
+    if moves.ndim == 3:
+        return LeftTablePolicy([table_policy(data, m, where) for m in moves])
     dh = np.full(data.grids.shape, NO_DECISION, np.int8)
     dv = dh.copy()
     dh[data.s[where], data.y[where], data.x[where]] = moves[where, 0]
@@ -71,7 +84,8 @@ class ReplayBench:
         return out
 
     def score(self, moves: np.ndarray) -> dict:
-        """The model's replay numbers (and every baseline's, paired with it) from the net's moves on all cached samples."""
+        """The model's replay numbers (and every baseline's, paired with it) from the net's moves on all cached samples
+        ((N, 2), or (steps + 1, N, 2) per number of moves to go)."""
         table = table_policy(self.val, moves, self.val.acting)
         model = {w: walk(self.val.grids, c, table, self.steps) for w, c in self.cells.items()}
         summary = self._summary(model)

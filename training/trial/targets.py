@@ -12,7 +12,8 @@ final, then soonest, then stay). Many moves tie on `final` (the same best cell i
 `best` and the value's `soon_weight` break those ties toward sooner gains and staying.
 
 Targets a trial net learns (training.trial.fit):
-  move   the exact plan's first move, one of 9 classes (cross-entropy)
+  move   the exact plan's first move, one of 9 classes (cross-entropy); a net that reads `left` learns the
+         first move with that many moves to go (best_by_left)
   value  the 9 move values, as advantages over the best (smooth L1); the policy acts on the argmax
   rank   the 9 move values as a ranking: cross-entropy with softmax(value / temperature), argmax acts
          (temperature -> 0 is `move` with exact ties shared)
@@ -48,6 +49,16 @@ class MoveValues:
     def value(self, soon_weight: float) -> np.ndarray:
         """(S, rows, cols, 9): final + soon_weight x the mean best score along the way (ties toward sooner gains)."""
         return self.final + soon_weight * self.soon / self.steps
+
+
+def best_by_left(score: np.ndarray, steps: int = 10) -> np.ndarray:
+    """(steps + 1, S, rows, cols) int64: row k is the exact plan's first move (index into MOVES) with k moves to go
+    (row 0, nothing left to decide: stay). What a net that reads `left` learns; row `steps` is MoveValues.best."""
+    values = reachable(score, steps - 1)
+    out = np.zeros((steps + 1,) + score.shape, np.int64)
+    for left in range(1, steps + 1):
+        out[left] = best_move(*move_keys(values, left))
+    return out
 
 
 EXACT_PLAN_SPEC = Path(__file__).resolve().parents[2] / "configs" / "labels" / "plan_exact.toml"
