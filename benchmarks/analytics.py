@@ -133,10 +133,15 @@ def smooth_polars(series: np.ndarray, width: int) -> np.ndarray:
     return out.fill_null(np.nan).to_numpy().reshape(rows, n)
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=Path("/tmp/policy-data/policy/latest"), help="a labelled version")
     parser.add_argument("--out", type=Path, default=RESULTS / "analytics.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     from labelers import store
     from pipelines import quality

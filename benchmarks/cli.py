@@ -34,10 +34,15 @@ def seconds(code: str, repeats: int, cwd: Path = REPO) -> float:
     return round(statistics.median(times), 3)
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--before", type=Path, help="an older checkout: time its command-line modules' --help beside")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     interpreter = seconds("pass", args.repeats)

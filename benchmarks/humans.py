@@ -102,13 +102,18 @@ def measure(config, label: str) -> dict:
     return result
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="configs/default.toml")
     parser.add_argument("--count", type=int, default=None, help="generated identities (default: the config's humans.count)")
     parser.add_argument("--cache", default=None, help="cache folder for humans and galleries (default: the config's)")
     parser.add_argument("--no-pack", action="store_true", help="skip the thesis pack even where it exists")
     parser.add_argument("--out", type=Path, default=RESULTS / "humans.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     overrides = [("assets.cache", args.cache)] if args.cache else []
     overrides += [("humans.count", args.count)] if args.count else []

@@ -143,7 +143,8 @@ def after_pipeline(data: Path, count: int) -> dict:
     import torch
 
     from benchmarks.train import pipeline_rate
-    from training.fit.data import DataSpec, augment, decode_crops, label_index, load_crops
+    from training.crops.reader import augment, decode_crops, load_crops
+    from training.fit.data import DataSpec, label_index
 
     torch.set_num_threads(1)
     version = open_version(data)
@@ -164,13 +165,18 @@ def after_pipeline(data: Path, count: int) -> dict:
     return {"decode_augment_ms": decode_ms, "pipeline_samples_per_s": rates, "plain": plain}
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=Path("/tmp/policy-data/policy/latest"), help="a version with 'ec' labels")
     parser.add_argument("--scenes", type=int, default=3)
     parser.add_argument("--side", type=int, default=6)
     parser.add_argument("--samples", type=int, default=2000)
     parser.add_argument("--out", type=Path, default=RESULTS / "images.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     views, face = rendered_views(args.scenes, args.side)

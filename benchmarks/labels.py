@@ -37,11 +37,16 @@ def synthetic_grids(scenes: int, side: int, seed: int = 0) -> np.ndarray:
     return grids
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=750, help="synthetic scenes of 20x20 cells (default: %(default)s = 300,000 cells)")
     parser.add_argument("--oracle-scenes", type=int, default=8, help="scenes the per-cell oracle runs on (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=RESULTS / "labels.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
 
     specs = builtin_specs()

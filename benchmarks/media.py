@@ -46,13 +46,18 @@ def eval_seconds(code: Path, version, out: Path, episodes: int, media: int | Non
     return time.perf_counter() - start
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default="data/default/latest")
     parser.add_argument("--episodes", type=int, default=6, help="episodes per evaluation (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=2, help="alternating rounds; the best of each is kept (default: %(default)s)")
     parser.add_argument("--before", default="d37b6dd", help="git revision before media existed (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=RESULTS / "media.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     with tempfile.TemporaryDirectory() as tmp:

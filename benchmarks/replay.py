@@ -3,7 +3,7 @@
     python -m benchmarks.replay --data /tmp/policy-data/policy/latest    # its val grids and ec labels
     python -m benchmarks.replay                                           # synthetic 150-scene grids
 
-Times `training.replay.walk` for every interior and centre start of the val grids with
+Times `training.offline.walks.walk` for every interior and centre start of the val grids with
 the grid oracle and a table policy (the labels), and the same table walks done one walk
 and one step at a time in Python; checks both give the same cells. Then the exact optimum:
 `grid-optimal` walked from every start (dynamic programming, labelers/plan.py), against
@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks.results import RESULTS, write_result
 from labelers.reference import best_final
-from training.replay import GridOptimal, GridOracle, Grids, TablePolicy, label_policy, load_grids, optimum, starts, walk
+from training.offline.walks import GridOptimal, GridOracle, Grids, TablePolicy, label_policy, load_grids, optimum, starts, walk
 
 
 def synthetic_grids(scenes: int = 150, size: int = 20, seed: int = 0) -> tuple[Grids, TablePolicy]:
@@ -61,12 +61,17 @@ def timed(fn, repeats: int = 3) -> tuple[float, object]:
     return best, result
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default=None)
     parser.add_argument("--labels", default="ec")
     parser.add_argument("--steps", type=int, default=10)
     parser.add_argument("--out", type=Path, default=RESULTS / "replay.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     if args.data:
         from schemas.info import open_version

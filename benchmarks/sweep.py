@@ -125,7 +125,7 @@ def triangle_counts(args) -> dict:
     return {"drawn": drawn, "total": total, "drawn_fraction": round(drawn / total, 3)}
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=8, help="scenes per run (default: %(default)s)")
     parser.add_argument("--grid", type=int, default=12, help="grid cells per side (default: %(default)s)")
@@ -135,6 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--this-set", action="append", default=[], metavar="KEY=VALUE",
                         help="config override for this tree's runs only (keys older code lacks), e.g. camera.cull=true")
     parser.add_argument("--out", type=Path, default=RESULTS / "sweep.json", help="result JSON (default: %(default)s)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     if args.baseline is not None and not (args.baseline / "pipelines" / "sweep.py").is_file():
         parser.error(f"--baseline {args.baseline}: not a checkout of this project (no pipelines/sweep.py); make one with git worktree add")

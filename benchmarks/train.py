@@ -69,7 +69,7 @@ def train_rate(backbone: str, size: tuple[int, int], depth: bool, steps: int, ba
     return steps * batch_size / (time.perf_counter() - start)
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default="data/default/latest")
     parser.add_argument("--labels", default="ec")
@@ -77,6 +77,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=4, help="timed train steps per backbone (default: %(default)s)")
     parser.add_argument("--quick", action="store_true", help="1,500 samples, two backbones")
     parser.add_argument("--out", type=Path, default=RESULTS / "train.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     if "OMP_NUM_THREADS" not in os.environ:
         torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))

@@ -60,7 +60,7 @@ def decide_seconds(views: int, crops: tuple[bytes, bytes], repeats: int) -> floa
     return (time.perf_counter() - start) / repeats
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", default="data/default/latest")
     parser.add_argument("--labels", default="ec")
@@ -68,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=6, help="timed train steps per measurement (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds; the best of each is kept (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=RESULTS / "views.json")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
     if "OMP_NUM_THREADS" not in os.environ:
         torch.set_num_threads(max(1, min(4, os.cpu_count() or 1)))

@@ -74,11 +74,16 @@ def face_mask_box(renderer: Renderer) -> np.ndarray | None:
     return None if len(xs) == 0 else corners((xs.min(), ys.min(), xs.max() + 1, ys.max() + 1))
 
 
-def main(argv: list[str] | None = None) -> int:
+def get_args_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", type=int, default=6, help="default-config scenes to measure (default: %(default)s)")
     parser.add_argument("--grid", type=int, default=20, help="grid cells per side (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=RESULTS / "window.json", help="result JSON (default: %(default)s)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_args_parser()
     args = parser.parse_args(argv)
 
     config = load_config("configs/default.toml", ["camera.window=full", f"camera.window_scale={WIDE}", f"face.roi_scale={WIDE}", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])

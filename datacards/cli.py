@@ -12,10 +12,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Callable
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import check_writable
+from core.registry import Registry
+from core.settings import add_options, from_namespace
+from datacards.settings import CardSettings, DiffSettings, PublishSettings, VerifySettings, VersionsSettings
 from schemas.info import IMAGES_DIR, check_output, open_version
 from schemas.tables import check_version_tables
 
@@ -23,72 +27,62 @@ from schemas.tables import check_version_tables
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-card", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
-    card = commands.add_parser("card", help="write the version's README.md (dataset card), figures and images/ mirror")
-    card.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
-    card.add_argument("--no-figures", action="store_true", help="keep existing figures, do not redraw")
-    card.add_argument("--check", action="store_true", help="only check the existing card against the rules")
-    card.add_argument("--viewer-scenes", type=int, default=24, metavar="N",
-                      help="scenes per split that get a page in the viewer (viewer/index.html); 0: no viewer (default: %(default)s)")
-    verify = commands.add_parser("verify", help="recompute hashes and cross-check tables, shards and labels")
-    verify.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
-    versions = commands.add_parser("versions", help="list the versions under a root")
-    versions.add_argument("--root", default="data", help="output root (default: %(default)s)")
-    versions.add_argument("--name", help="only this dataset name")
-    diff = commands.add_parser("diff", help="what changed between two versions")
-    diff.add_argument("a")
-    diff.add_argument("b")
-    publish = commands.add_parser("publish", help="write dist/<name>-<version>/ (hub layout); --push uploads it")
-    publish.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
-    publish.add_argument("--dist", default="dist", help="export root (default: %(default)s)")
-    publish.add_argument("--push", metavar="REPO_ID", help="upload to this hub dataset repo (needs network and a token)")
-    publish.add_argument("--research-only", action="store_true",
-                         help="push a version whose humans are research-only (the thesis pack) anyway")
+    for name, (settings, _, help_text) in SUBCOMMANDS.items():
+        add_options(commands.add_parser(name, help=help_text), settings)
     return parser
 
 
-def execute(args: argparse.Namespace) -> int:
-    if args.command == "card":
-        from datacards.card import write_card
-        from datacards.rules import check_card
+def card(args: CardSettings) -> int:
+    from datacards.card import write_card
+    from datacards.rules import check_card
 
-        if not 0 <= args.viewer_scenes <= 100_000:
-            raise ArgumentError(f"--viewer-scenes {args.viewer_scenes} is out of range; must be between 0 and 100000")
-        version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",), check_sums=not args.check)
-        check_version_tables(version)  # nothing is written into a version with a bad table
-        if not args.check:
-            check_writable(version.path, "--data")
-            path = write_card(version, figures=not args.no_figures, viewer_scenes=args.viewer_scenes)
-            print(f"wrote {path}")
-            version = open_version(version.path)
-        problems = check_card(version)
-        for problem in problems:
-            print(f"card: {problem}", file=sys.stderr)
-        return 1 if problems else 0
-    if args.command == "verify":
-        from datacards.verify import STAMP_FILE, verify_version, write_stamp
+    if not 0 <= args.viewer_scenes <= 100_000:
+        raise ArgumentError(f"--viewer-scenes {args.viewer_scenes} is out of range; must be between 0 and 100000")
+    version = open_version(args.data, rewrites=() if args.check else (IMAGES_DIR + "/",), check_sums=not args.check)
+    check_version_tables(version)  # nothing is written into a version with a bad table
+    if not args.check:
+        check_writable(version.path, "--data")
+        path = write_card(version, figures=not args.no_figures, viewer_scenes=args.viewer_scenes)
+        print(f"wrote {path}")
+        version = open_version(version.path)
+    problems = check_card(version)
+    for problem in problems:
+        print(f"card: {problem}", file=sys.stderr)
+    return 1 if problems else 0
 
-        report = verify_version(args.data)
-        try:
-            write_stamp(args.data, report)
-            stamp = ""
-        except OSError as exc:  # a read-only copy (a download, a mounted archive) is verified all the same
-            stamp = f"; no {STAMP_FILE} written ({exc.strerror or exc})"
-        for problem in report.problems:
-            print(f"problem: {problem}")
-        print(f"{'verified' if report.ok else 'FAILED'}: {Path(args.data).resolve()} ({report.checked}){stamp}")
-        return 0 if report.ok else 1
-    if args.command == "versions":
-        from datacards.versions import format_versions, list_versions
 
-        if not Path(args.root).is_dir():
-            raise ArgumentError(f"--root {args.root!r} is not a folder; pass the output root your sweeps wrote (make dataset OUT=...)")
-        print(format_versions(list_versions(Path(args.root), args.name)))
-        return 0
-    if args.command == "diff":
-        from datacards.versions import diff_versions, format_diff
+def verify(args: VerifySettings) -> int:
+    from datacards.verify import STAMP_FILE, verify_version, write_stamp
 
-        print(format_diff(diff_versions(Path(args.a), Path(args.b))))
-        return 0
+    report = verify_version(args.data)
+    try:
+        write_stamp(args.data, report)
+        stamp = ""
+    except OSError as exc:  # a read-only copy (a download, a mounted archive) is verified all the same
+        stamp = f"; no {STAMP_FILE} written ({exc.strerror or exc})"
+    for problem in report.problems:
+        print(f"problem: {problem}")
+    print(f"{'verified' if report.ok else 'FAILED'}: {Path(args.data).resolve()} ({report.checked}){stamp}")
+    return 0 if report.ok else 1
+
+
+def versions(args: VersionsSettings) -> int:
+    from datacards.versions import format_versions, list_versions
+
+    if not Path(args.root).is_dir():
+        raise ArgumentError(f"--root {args.root!r} is not a folder; pass the output root your sweeps wrote (make dataset OUT=...)")
+    print(format_versions(list_versions(Path(args.root), args.name)))
+    return 0
+
+
+def diff(args: DiffSettings) -> int:
+    from datacards.versions import diff_versions, format_diff
+
+    print(format_diff(diff_versions(Path(args.a), Path(args.b))))
+    return 0
+
+
+def publish(args: PublishSettings) -> int:
     from datacards.card import research_only
     from datacards.publish import PublishError, export_version, push_folder, push_preflight
 
@@ -104,6 +98,25 @@ def execute(args: argparse.Namespace) -> int:
     if args.push:
         print(f"pushed: {push_folder(folder, args.push, token)}")
     return 0
+
+
+# subcommand -> (its settings, what runs it, its help)
+SUBCOMMANDS: Registry[tuple[type, Callable, str]] = Registry("card subcommand", {
+    "card": (CardSettings, card, "write the version's README.md (dataset card), figures and images/ mirror"),
+    "verify": (VerifySettings, verify, "recompute hashes and cross-check tables, shards and labels"),
+    "versions": (VersionsSettings, versions, "list the versions under a root"),
+    "diff": (DiffSettings, diff, "what changed between two versions"),
+    "publish": (PublishSettings, publish, "write dist/<name>-<version>/ (hub layout); --push uploads it"),
+})
+
+
+def execute(args) -> int:
+    """The subcommand of a parsed command line, or the one whose settings are given (built in code)."""
+    for settings, runner, _ in SUBCOMMANDS.values():
+        if isinstance(args, settings):
+            return runner(args)
+    settings, runner, _ = SUBCOMMANDS[args.command]
+    return runner(from_namespace(settings, args))
 
 
 def main(argv: list[str] | None = None) -> int:

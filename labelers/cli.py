@@ -16,19 +16,18 @@ import time
 
 from core.cli import ArgumentParser, run
 from core.files import check_writable
+from core.settings import add_options, from_namespace
+from labelers.settings import LabelSettings
 from labelers.spec import SpecError, builtin_specs, check_fits_grid, load_spec
 from schemas.info import CARD_FILE, LABELS_FILE, open_version
 from schemas.tables import check_version_tables
 
+SETTINGS = LabelSettings
+
 
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-labels", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
-    parser.add_argument("--method", default=None, help="'all' or a comma list of built-in methods: ds, ir, ss, ec, plan (default: all unless --spec is given)")
-    parser.add_argument("--spec", action="append", default=[], metavar="TOML", help="a user-defined label spec file; adds a column named by its `name` (repeatable)")
-    parser.add_argument("--check", action="store_true", help="only report stale or missing columns; exit 1 if any")
-    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    return parser
+    return add_options(parser, LabelSettings)
 
 
 def select_specs(method: str | None, spec_files: list[str]) -> dict:
@@ -52,7 +51,9 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
     return chosen
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | LabelSettings) -> int:
+    """Label (or check); the command line's namespace or settings built in code (the recipe)."""
+    args = args if isinstance(args, LabelSettings) else from_namespace(LabelSettings, args)
     version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,), check_sums=not args.check)
     check_version_tables(version)  # nothing is written into a version with a bad table
     if args.check:

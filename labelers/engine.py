@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 
 from core.errors import UserError
+from core.registry import Registry
 from labelers.plan import plan_labels
 from labelers.rules import RULES, smooth
 from labelers.spec import LabelSpec
@@ -53,18 +54,25 @@ def _axis_labels(grids: np.ndarray, spec: LabelSpec, axis: str, cache: dict) -> 
     return labels.reshape(n_scenes, lines, n, 3)
 
 
+def _along_axes(scores: np.ndarray, spec: LabelSpec, cache: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A thesis rule (labelers/rules.py) applied along every row (h) and every column (v) of the grids."""
+    grids = np.where(~np.isnan(scores), scores, 0.0) if spec.missing == "zero" else scores
+    horizontal = _axis_labels(grids, spec, "h", cache)
+    return horizontal, _axis_labels(grids.transpose(0, 2, 1), spec, "v", cache).transpose(0, 2, 1, 3)
+
+
+# how each rule labels (N, rows, cols) grids -> (h, v): along the axes, or over the whole grid (the exact plan)
+GRID_RULES: Registry = Registry("label rule", {**{name: _along_axes for name in RULES},
+                                               "plan": lambda scores, spec, cache: plan_labels(scores, spec)})
+
+
 def label_grids(scores: np.ndarray, spec: LabelSpec, cache: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(horizontal, vertical, mask) for (N, rows, cols) score grids under one spec.
 
     Pass the same `cache` dict for several specs over the same `scores` to smooth once."""
     cache = {} if cache is None else cache
     detected = ~np.isnan(scores)
-    if spec.rule == "plan":  # a rule over the whole grid, not along one axis
-        horizontal, vertical = plan_labels(scores, spec)
-    else:
-        grids = np.where(detected, scores, 0.0) if spec.missing == "zero" else scores
-        horizontal = _axis_labels(grids, spec, "h", cache)
-        vertical = _axis_labels(grids.transpose(0, 2, 1), spec, "v", cache).transpose(0, 2, 1, 3)
+    horizontal, vertical = GRID_RULES[spec.rule](scores, spec, cache)
     rows, cols = scores.shape[1:]
     b = spec.border
     inside = np.zeros((rows, cols), dtype=bool)

@@ -13,28 +13,26 @@ import argparse
 import sys
 
 from core.cli import ArgumentParser, run
-from core.engines import ENGINES
 from core.errors import UserError
+from core.settings import add_options, from_namespace
+from pipelines.settings import DatasetSettings
 
 
 class OutputError(UserError, OSError):
     """The output root cannot be written (disk full, read-only, no permission)."""
 
 
+SETTINGS = DatasetSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-dataset", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--config", default="configs/default.toml", help="sweep config TOML (default: %(default)s)")
-    parser.add_argument("--out", help="output root; the version goes to <out>/<dataset.name>/<version> (default: output.root of the config, 'data')")
-    parser.add_argument("--workers", type=int, help="worker processes, one scene each (default: engine.workers of the config)")
-    parser.add_argument("--engine", choices=list(ENGINES), help="local process pool or Ray actors (default: engine.kind of the config)")
-    parser.add_argument("--humans", help="human pack folder (default: assets.humans, $ACTIVEFACE_HUMANS, ../shared/assets/humans)")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override any config key, e.g. --set grid.cols=6 (repeatable)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars (logs only)")
-    return parser
+    return add_options(parser, DatasetSettings)
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | DatasetSettings) -> int:
+    """Sweep; the command line's namespace or settings built in code."""
+    args = args if isinstance(args, DatasetSettings) else from_namespace(DatasetSettings, args)
     overrides: list = list(args.overrides)  # flags become (key, value) pairs: paths stay data, never TOML text
     for key, value in (("output.root", args.out), ("engine.workers", args.workers), ("engine.kind", args.engine),
                        ("assets.humans", args.humans)):

@@ -33,6 +33,7 @@ from core.engines import start_workers
 from core.files import json_text, sha256_file, write_text_atomic
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.pool import load_pool, pool_hash
+from pipelines.assets.scenarios import OBJECT_SOURCES
 from pipelines.assets.splits import split_assets
 from pipelines.config import SweepConfig
 from pipelines.engine import RunStats, WorkerContext, run_scenes
@@ -77,10 +78,10 @@ def resolve_inputs(config: SweepConfig, progress: bool = False) -> Inputs:
     """Check every input exists before anything renders (generated humans are made here); derive the version id."""
     with tqdm(total=config.humans.count, unit="human", desc="humans", disable=not (progress and config.generated_humans())) as bar:
         pack = config.human_pack(bar)
-    source = config.scenario_pack().source
+    source = OBJECT_SOURCES[config.scenario_pack().source]
     objects_dir = config.objects_dir()
     sources: dict = {}
-    if source == "pool":
+    if source.catalogued:
         load_pool(objects_dir)  # a clear error (run `make assets`) before anything else
         catalog = json.loads((objects_dir / "catalog.json").read_text())
         items = [{k: entry[k] for k in ("object_id", "kind", "source", "license", "size_m")} for entry in catalog["objects"]]
@@ -187,7 +188,7 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
                       len(plans) - len(todo), engine=config.engine.kind)
     phases.done("sweep")
 
-    files = finalize_tables(version_dir, config, [p.scene_id for p in plans])
+    files = finalize_tables(version_dir, config.output, [p.scene_id for p in plans])
     hit("finalize")
     scenes = read_table(version_dir / SCENES_FILE, SCENES)
     scores = pa.concat_tables([read_table(p, SCORES) for p in sorted((version_dir / SCORES_DIR).glob("*.parquet"))])

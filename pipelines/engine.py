@@ -17,7 +17,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from core.engines import process_map
+from core.engines import ENGINES
 from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
 from pipelines.face.gallery import Gallery
@@ -113,18 +113,13 @@ def run_scenes(plans: list[ScenePlan], context: WorkerContext, version_dir: Path
         bar.update(1)
 
     try:
-        if engine == "ray":
-            from core.engines import ray_map
-
-            for outcome in ray_map(_init_worker, (context, version_dir), _run_scene, plans, workers):
-                record(outcome)
-        elif workers == 1:
+        if engine == "local" and workers == 1:  # in this process: no pool to start
             _init_worker(context, version_dir)
-            for plan in plans:
-                record(_run_scene(plan))
+            outcomes = map(_run_scene, plans)
         else:
-            for outcome in process_map(_init_worker, (context, version_dir), _run_scene, plans, workers):
-                record(outcome)
+            outcomes = ENGINES[engine](_init_worker, (context, version_dir), _run_scene, plans, workers)
+        for outcome in outcomes:
+            record(outcome)
     finally:
         bar.close()
         global _WORKER

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.seeds import SCENE
 from pipelines.assets.humans import Human
 from pipelines.assets.occluder import Occluder
 from pipelines.assets.splits import AssetPools
@@ -51,7 +52,7 @@ class SceneResult:
 
 def scene_seed(dataset_seed: int, scene_id: int) -> int:
     """A 63-bit seed per scene, derived from the dataset seed (stream 2) and the scene id."""
-    state = np.random.SeedSequence([dataset_seed, 2, scene_id]).generate_state(2, np.uint32)
+    state = np.random.SeedSequence([dataset_seed, SCENE, scene_id]).generate_state(2, np.uint32)
     return int((int(state[0]) << 31) ^ int(state[1])) & (2**63 - 1)
 
 
@@ -65,16 +66,22 @@ def plan_scenes(config: SweepConfig) -> list[ScenePlan]:
     return plans
 
 
+def camera_rig(config: SweepConfig, pools: AssetPools, objects: dict[str, Occluder]) -> tuple[SceneStager, Observer]:
+    """(stager, observer) over one GL context and one set of face models: what the sweep, the live episodes
+    and the env each hold once per process."""
+    stager = SceneStager(config.stage_settings(), pools, objects, Renderer(config.camera.width, config.camera.height))
+    return stager, Observer(stager.renderer, backend_for(config.face), config.camera, config.face)
+
+
 class SceneWorker:
     """Holds one GL context, the face models and the gallery; runs scenes one after another."""
 
     def __init__(self, config: SweepConfig, gallery: Gallery, pools: AssetPools, objects: dict[str, Occluder]):
         self.config = config
         self.gallery = gallery
-        self.stager = SceneStager(config.stage_settings(), pools, objects, Renderer(config.camera.width, config.camera.height))
+        self.stager, self.observer = camera_rig(config, pools, objects)
         self.scenario = self.stager.scenario
         self.renderer = self.stager.renderer
-        self.observer = Observer(self.renderer, backend_for(config.face), config.camera, config.face)
 
     def stage(self, seed: int, split: str) -> StagedScene:
         return self.stager.stage(seed, split, cull=self.config.camera.cull)  # the sweep's cameras stay on its grid

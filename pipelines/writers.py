@@ -2,7 +2,7 @@
 
     write_scene_result(version_dir, result)    # atomic: a scene is done iff its folder exists
     done = finished_scenes(version_dir)
-    files = finalize_tables(version_dir, config)  # scenes.parquet, scores/*.parquet, shards/*.tar
+    files = finalize_tables(version_dir, config.output, scene_ids)  # scenes.parquet, scores/*.parquet, shards/*.tar
 
 A sweep writes each scene into `.work/scene-NNNNNN/` (temp folder, then rename), so a
 killed sweep resumes at the first unfinished scene. Finalisation merges the scenes in
@@ -18,7 +18,7 @@ from pathlib import Path
 import pyarrow as pa
 import webdataset as wds
 
-from pipelines.config import SweepConfig
+from pipelines.sections import OutputSection
 from pipelines.sweep import SceneResult
 from schemas.failpoints import hit
 from schemas.info import SCENES_FILE, SCORES_DIR, SCORES_FILE, SHARD_PATTERN, SHARDS_DIR, SPLITS, WORK_DIR
@@ -67,7 +67,7 @@ def remove_stale_temporaries(version_dir: Path) -> None:
                 shutil.rmtree(path) if path.is_dir() else path.unlink()
 
 
-def finalize_tables(version_dir: Path, config: SweepConfig, scene_ids: list[int]) -> list[Path]:
+def finalize_tables(version_dir: Path, output: OutputSection, scene_ids: list[int]) -> list[Path]:
     """Merge per-scene outputs into the final tables and shards; returns the written files."""
     remove_stale_temporaries(version_dir)
     scene_tables = [read_table(scene_dir(version_dir, i) / "scene.parquet", SCENES) for i in scene_ids]
@@ -86,7 +86,7 @@ def finalize_tables(version_dir: Path, config: SweepConfig, scene_ids: list[int]
         for part, offset in enumerate(range(0, scores.num_rows, SCORES_PART_ROWS)):
             path = version_dir / SCORES_FILE.format(split=split, part=part)
             written.append(write_table(scores.slice(offset, SCORES_PART_ROWS), path, SCORES))
-        shards = _write_shards(version_dir, split, ids, config)
+        shards = _write_shards(version_dir, split, ids, output)
         written.extend(shards)
     keep = set(written)
     for stale in list(shards_dir.glob("*.tar")) + list((version_dir / SCORES_DIR).glob("*.parquet")):
@@ -95,11 +95,11 @@ def finalize_tables(version_dir: Path, config: SweepConfig, scene_ids: list[int]
     return written
 
 
-def _write_shards(version_dir: Path, split: str, scene_ids: list[int], config: SweepConfig) -> list[Path]:
+def _write_shards(version_dir: Path, split: str, scene_ids: list[int], output: OutputSection) -> list[Path]:
     final_pattern = str(version_dir / SHARD_PATTERN.format(split=split))
     tmp_pattern = str(version_dir / SHARDS_DIR / f".tmp-{split}-%06d.tar")
     count = 0
-    with wds.ShardWriter(tmp_pattern, maxcount=config.output.shard_max_count, maxsize=config.output.shard_max_bytes,
+    with wds.ShardWriter(tmp_pattern, maxcount=output.shard_max_count, maxsize=output.shard_max_bytes,
                          verbose=0, mtime=TAR_MTIME) as sink:
         for scene_id in scene_ids:
             for sample in read_samples(scene_dir(version_dir, scene_id) / "samples.tar", SCENE_FIX):

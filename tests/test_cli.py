@@ -23,6 +23,38 @@ def test_every_command_line_module_is_an_entry_point():
     assert mains == {target.split(":")[0] for target in SCRIPTS.values()}
 
 
+# commands whose options are typed settings (core.settings), with the arguments their parser requires
+TYPED = {"activeface-dataset": [], "activeface-labels": [], "activeface-train": ["--labels", "ec"], "activeface-eval": [],
+         "activeface-replay": []}
+
+
+@pytest.mark.parametrize("script", sorted(TYPED))
+def test_typed_commands_make_their_flags_from_their_settings(script):
+    """The parser is made from the settings' fields, so its defaults are theirs and every field is a flag."""
+    import dataclasses
+    import importlib
+
+    from core.settings import flag_of, from_namespace, options_of
+
+    module = importlib.import_module(SCRIPTS[script].split(":")[0])
+    parser = module.get_args_parser()
+    required = {"labels": "ec"} if TYPED[script] else {}
+    assert from_namespace(module.SETTINGS, parser.parse_args(TYPED[script])) == module.SETTINGS(**required)
+    flags = {s for action in parser._actions for s in action.option_strings} - {"-h", "--help"}
+    assert flags == {flag_of(f) for f in options_of(module.SETTINGS)} and options_of(module.SETTINGS) == list(dataclasses.fields(module.SETTINGS))
+
+
+def test_each_card_subcommand_is_made_from_its_settings():
+    from core.settings import from_namespace
+    from datacards.cli import SUBCOMMANDS, get_args_parser
+
+    parser = get_args_parser()
+    for name, (settings, _, _) in SUBCOMMANDS.items():
+        argv = [name] + (["a", "b"] if name == "diff" else [])
+        given = {"a": "a", "b": "b"} if name == "diff" else {}
+        assert from_namespace(settings, parser.parse_args(argv)) == settings(**given)
+
+
 @pytest.mark.parametrize("script", sorted(SCRIPTS))
 def test_help_answers_without_importing_heavy_libraries(script):
     module, function = SCRIPTS[script].split(":")

@@ -494,8 +494,8 @@ def test_no_command_or_policy_runs_a_planted_payload(workspace, tmp_path, capsys
         assert not (workspace / "PWNED").exists(), f"{name} ran the payload"
 
     from core.errors import UserError
+    from training.live.policies import make_policy
     from training.policies.crop import ModelPolicy
-    from training.policies.registry import make_policy
 
     for build in (lambda: make_policy("model", checkpoint=evil), lambda: ModelPolicy(evil, soft=True)):  # the evaluator's and env's
         with pytest.raises(UserError, match="could run code"):

@@ -2,7 +2,8 @@
 and no module patches sys.path.
 
 Layers, lowest first (a module may import its own layer and the ones below):
-core < schemas < pipelines.sections < pipelines.assets < pipelines.sim < pipelines.face < pipelines < labelers < datacards < training.
+core < schemas < pipelines.sections < pipelines.assets < pipelines.sim < pipelines.face < pipelines < labelers < datacards < training,
+and inside training its rooms: net < crops < policies < offline < media < trial < fit < live < the commands.
 Imports under `if TYPE_CHECKING:` count like any other: a lower layer does not name an upper layer's types
 (it takes config sections, resolved paths or small value objects instead).
 """
@@ -15,7 +16,11 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-LAYERS = ("core", "schemas", "pipelines.sections", "pipelines.assets", "pipelines.sim", "pipelines.face", "pipelines", "labelers", "datacards", "training")
+# training's rooms, lowest first, then its commands at the top (docs/design.md)
+TRAINING_ROOMS = ("training.net", "training.crops", "training.policies", "training.offline", "training.media", "training.trial",
+                  "training.fit", "training.live")
+LAYERS = ("core", "schemas", "pipelines.sections", "pipelines.assets", "pipelines.sim", "pipelines.face", "pipelines", "labelers", "datacards",
+          *TRAINING_ROOMS, "training")
 PACKAGES = ("core", "schemas", "pipelines", "labelers", "datacards", "training")
 
 

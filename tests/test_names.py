@@ -19,13 +19,13 @@ NAMES = {info.INFO_FILE, info.IN_PROGRESS_FILE, info.SCENES_FILE, info.LABELS_FI
 PREFIXES = (info.SCORES_DIR + "/", info.SHARDS_DIR + "/", info.IMAGES_DIR + "/")
 
 
-def spellings(path: Path) -> list[str]:
+def spellings(path: Path, root: Path = REPO) -> list[str]:
     found = []
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Constant) and isinstance(node.value, str):
             text = node.value
             if text in NAMES or (text.startswith(PREFIXES) and " " not in text):  # a path, not a sentence about one
-                found.append(f"{path.relative_to(REPO)}:{node.lineno}: {text!r}")
+                found.append(f"{path.relative_to(root)}:{node.lineno}: {text!r}")
     return found
 
 
@@ -35,9 +35,7 @@ def test_table_and_member_names_are_spelled_only_in_schemas():
 
 
 def test_the_check_sees_a_second_spelling(tmp_path):
-    bad = REPO / "training" / "_probe_names.py"
-    try:
-        bad.write_text('LABELS = "labels.parquet"\nSHARD = "shards/train-000000.tar"\n')
-        assert len(spellings(bad)) == 2
-    finally:
-        bad.unlink()
+    bad = tmp_path / "training" / "probe_names.py"  # a module of a package, written under tmp only
+    bad.parent.mkdir()
+    bad.write_text('LABELS = "labels.parquet"\nSHARD = "shards/train-000000.tar"\n')
+    assert spellings(bad, tmp_path) == ["training/probe_names.py:1: 'labels.parquet'", "training/probe_names.py:2: 'shards/train-000000.tar'"]

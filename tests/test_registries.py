@@ -9,18 +9,20 @@ import pytest
 
 from core.engines import ENGINES
 from core.registry import Registry, UnknownName
+from datacards.cli import SUBCOMMANDS
+from labelers.engine import GRID_RULES
 from labelers.rules import RULES, SOFT_RULES, smooth
 from labelers.spec import builtin_specs
-from pipelines.assets.scenarios import load_scenario, registered
+from pipelines.assets.scenarios import OBJECT_SOURCES, load_scenario, registered
 from pipelines.face.backends import BACKENDS, get_backend
 from tests.conftest import SMOKE
+from training.live.policies import POLICIES, make_policy
 from training.net.backbones import BACKBONES
+from training.offline.engine import REPLAY_POLICIES, TAKES_ARGUMENT, replay
 from training.policies.moves import Context
-from training.policies.registry import POLICIES, make_policy
-from training.replay import REPLAY_POLICIES, TAKES_ARGUMENT, replay
 
 REGISTRIES = {"engine": ENGINES, "face backend": BACKENDS, "backbone": BACKBONES, "policy": POLICIES, "label rule": RULES,
-              "replay policy": REPLAY_POLICIES}
+              "replay policy": REPLAY_POLICIES, "object source": OBJECT_SOURCES, "card subcommand": SUBCOMMANDS}
 
 
 @pytest.mark.parametrize("kind", sorted(REGISTRIES))
@@ -218,3 +220,36 @@ def test_every_replay_policy_walks_the_recorded_grids_one_cell_per_axis(name, sm
         for before, after in zip(steps, steps[1:]):
             assert abs(after["gx"] - before["gx"]) <= 1 and abs(after["gy"] - before["gy"]) <= 1
             assert 0 <= after["gx"] < cols and 0 <= after["gy"] < rows_n
+
+
+@pytest.mark.parametrize("rule", list(GRID_RULES))
+def test_every_rule_a_spec_may_name_labels_whole_grids_with_class_probabilities(rule):
+    """Each rule of a label spec (RULE_PARAMS) is a grid rule, and each grid rule is one a spec may name."""
+    from labelers.spec import RULE_PARAMS
+
+    assert set(GRID_RULES) == set(RULE_PARAMS)
+    spec = _spec_of(rule)
+    scores = np.random.default_rng(1).uniform(0, 1, (2, 9, 8))
+    horizontal, vertical = GRID_RULES[rule](scores, spec, {})
+    assert horizontal.shape == vertical.shape == (2, 9, 8, 3)
+    for labels in (horizontal, vertical):
+        known = np.isfinite(labels).all(axis=-1)
+        assert known.any()
+        np.testing.assert_allclose(labels[known].sum(axis=-1), 1.0)
+
+
+# ---- object sources
+
+@pytest.mark.parametrize("name", list(OBJECT_SOURCES))
+def test_every_object_source_is_one_a_scenario_pack_uses_and_gives_occluders_or_people(name):
+    from pipelines.assets.scenarios import load_scenario, registered, scenario_objects
+    from pipelines.config import load_config
+
+    packs = [load_scenario(n) for n in sorted(registered())]
+    pack = next((p for p in packs if p.source == name), None)
+    assert pack is not None, f"no registered scenario pack uses object source {name!r}"
+    config = load_config("configs/smoke.toml")
+    objects = scenario_objects(pack, config.objects_dir(), config.dataset.seed)
+    source = OBJECT_SOURCES[name]
+    assert bool(objects) != source.other_people  # objects to draw from, or other people of the split instead
+    assert all(o.object_id == key for key, o in objects.items())

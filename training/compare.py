@@ -24,8 +24,8 @@ import numpy as np
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import json_text, read_text, strict_json, write_text_atomic
+from core.stats import paired_markdown, paired_rows
 from schemas.info import check_output
-from training.stats import paired_markdown, paired_rows
 
 SAME = ("dataset", "seed", "start", "steps", "episodes", "scenario", "step_size")  # what makes two evaluations the same episodes
 

@@ -47,7 +47,7 @@ from gymnasium import spaces
 from core.errors import ArgumentError
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
-from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, redraw_seed, val_world
+from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, val_world
 from training.policies.moves import MOVES
 from training.trial.cache import FEATURES
 
@@ -104,12 +104,7 @@ class ActiveFaceEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        first = int(self.np_random.integers(0, 2**63 - 1))
-        redraws = self.setup.max_redraws if self.setup.start != "any" else 0
-        for attempt in range(redraws + 1):
-            self._staged, self._view = self.worker.views(redraw_seed(first, attempt))
-            if self._view(0, 0).detected:
-                break
+        attempt, _, self._staged, self._view = self.worker.first_view(int(self.np_random.integers(0, 2**63 - 1)))
         self._position, self._step, self._redraws = (0, 0), 0, attempt
         self._previous, self._last_move = None, None
         row = self._view(0, 0)

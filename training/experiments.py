@@ -25,10 +25,10 @@ from pathlib import Path
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from core.files import json_text, write_text_atomic
+from core.stats import interval_text, paired_rows
 from training import evaluate, replay, train
 from training.compare import merge
 from training.recipe import RECIPES, Recipe, stage
-from training.stats import interval_text, paired_rows
 
 LABEL_RECIPES = [name for name, recipe in RECIPES.items() if isinstance(recipe, Recipe)]  # the ones that train on label columns
 

@@ -21,7 +21,7 @@ import json
 import re
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 from core.cli import ArgumentParser, run
@@ -117,14 +117,12 @@ def get_args_parser() -> argparse.ArgumentParser:
 
 
 def stage(module, **values) -> int:
-    """A command run in this process with its arguments as values (its parser's defaults, then `values`),
-    never as a command line; its user errors propagate (one `error:` line in all)."""
-    args = module.get_args_parser().parse_args([])
-    unknown = sorted(set(values) - set(vars(args)))
+    """A command run in this process on its typed settings (`module.SETTINGS`: its defaults, then `values`), never
+    as a command line; its user errors propagate (one `error:` line in all)."""
+    unknown = sorted(set(values) - {f.name for f in fields(module.SETTINGS)})
     if unknown:
         raise TypeError(f"{module.__name__} takes no argument {unknown[0]!r}")
-    vars(args).update(values)
-    return module.execute(args)
+    return module.execute(module.SETTINGS(**values))
 
 
 def run_stage(name: str, cost: dict, call) -> None:

@@ -29,287 +29,29 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
-
-import numpy as np
-import pyarrow as pa
 
 from core.cli import ArgumentParser, run
 from core.files import json_text, write_text_atomic
-from core.registry import Registry
-from schemas.info import SPLITS, DatasetVersion, check_output, open_version
-from schemas.samples import parse_key
+from core.settings import add_options, from_namespace
+from schemas.info import SPLITS, check_output, open_version
 from schemas.tables import REPLAY, write_table
-from training.offline.report import replay_table, results_markdown, summarise
-from training.offline.walks import (
-    START_SETS,
-    GridOptimal,
-    GridOracle,
-    Grids,
-    RandomReplay,
-    ReplayError,
-    StayReplay,
-    TablePolicy,
-    agreement,
-    detected_gain,
-    label_moves,
-    label_policy,
-    load_grids,
-    optimum,
-    starts,
-    walk,
-)
+from training.offline.engine import DEFAULT_POLICIES, media_column, replay
+from training.offline.report import results_markdown
+from training.offline.settings import ReplaySettings
+from training.offline.walks import ReplayError
 
-
-def crop_moves(version: DatasetVersion, grids: Grids, decide_batch, size: tuple[int, int] | None = None,
-               workers: int = 0, progress: bool = True, undetected: bool = False) -> dict:
-    """{key: (dh, dv)} for every detected cell (and, with `undetected`, every cell with a stored crop), from
-    `decide_batch(images (B, 3, H, W), depth mm (B, H, W))`."""
-    from tqdm import tqdm
-
-    from training.fit.data import SIZE, crop_batches, shard_index
-
-    shards = shard_index([str(p) for p in version.shard_files(grids.split)])
-    keys = grids.keys[(grids.keys != "") if undetected else grids.detected].tolist()
-    missing = [k for k in keys if k not in shards]
-    if missing:
-        raise ReplayError(f"{len(missing)} detected cells (first {missing[0]}) have no sample in {version.path / 'shards'}; "
-                          "rebuild the version")
-    out: dict[str, tuple[int, int]] = {}
-    with tqdm(total=len(keys), desc="recorded crops", unit="crop", disable=not progress) as bar:
-        for names, images, depths in crop_batches(shards, keys, size or SIZE, workers=workers):
-            dh, dv = decide_batch(images, depths)
-            out.update(zip(names, zip(np.asarray(dh).tolist(), np.asarray(dv).tolist())))
-            bar.update(len(names))
-    return out
-
-
-def parallax_policy(version: DatasetVersion, grids: Grids, workers: int = 0, progress: bool = True) -> TablePolicy:
-    from training.policies.parallax import ParallaxRule
-
-    rule = ParallaxRule()
-    moves = crop_moves(version, grids, lambda images, depths: rule.moves(depths.numpy()), workers=workers, progress=progress)
-    return TablePolicy(*grids.table(moves))
-
-
-def model_moves(version: DatasetVersion, grids: Grids, policy, workers: int = 0, progress: bool = True) -> dict:
-    """{key: (dh, dv)} of a ModelPolicy (or anything with .moves(images) and .input_size) on every detected cell,
-    and on the stored crops of undetected cells when it acts on lost faces."""
-    return crop_moves(version, grids, lambda images, depths: policy.moves(images), policy.input_size, workers, progress,
-                      undetected=getattr(policy, "acts_when_lost", False))
-
-
-class TwoViewReplay:
-    """A two-view ModelPolicy over the recorded grids: each step it reads the crop of the walk's cell and of
-    the cell it came from (none at the first step, or where that cell has no crop) and the move between
-    them. Decisions are cached per (cell, previous cell); crops are decoded once. Face lost, without
-    a crop to act on: undo the last move, as the one-view table policy does."""
-
-    def __init__(self, version: DatasetVersion, grids: Grids, policy, workers: int = 0):
-        from training.fit.data import shard_index
-
-        self.policy, self.workers = policy, workers
-        self.shards = shard_index([str(p) for p in version.shard_files(grids.split)])
-        acts = getattr(policy, "acts_when_lost", False)
-        self.readable = (grids.keys != "") & (True if acts else grids.detected)  # cells whose crop it acts on
-        self.seen = (grids.keys != "") & grids.detected  # previous views it reads (live: the last detected crop)
-        self.images: dict[str, object] = {}
-        self.decided: dict[tuple[str, str], tuple[int, int]] = {}
-
-    def _decode(self, keys: list[str]) -> None:
-        import torch
-
-        from training.fit.data import crop_batches
-
-        wanted = sorted(set(k for k in keys if k not in self.images))
-        for names, images, _ in crop_batches(self.shards, wanted, self.policy.input_size, workers=self.workers):
-            self.images.update(zip(names, torch.unbind(images)))
-
-    def moves_at(self, grids, s, y, x, last, rng, step, steps):
-        import torch
-
-        from training.net.model import two_view_input
-
-        py, px = y - last[:, 1], x - last[:, 0]
-        here = self.readable[s, y, x]
-        before = here & (step > 0) & self.seen[s, py, px]
-        current = np.where(here, grids.keys[s, y, x], "")
-        previous = np.where(before, grids.keys[s, py, px], "")
-        pairs = [(c, p) for c, p in zip(current.tolist(), previous.tolist()) if c]
-        todo = sorted(set(p for p in pairs if p not in self.decided))
-        if todo:
-            self._decode([k for pair in todo for k in pair if k])
-            for first in range(0, len(todo), 256):
-                chunk = todo[first:first + 256]
-                now = torch.stack([self.images[c] for c, _ in chunk])
-                then = torch.stack([self.images[p or c] for c, p in chunk])
-                moves = torch.tensor([move_between(c, p) for c, p in chunk])
-                has = torch.tensor([bool(p) for _, p in chunk])
-                dh, dv = self.policy.moves(two_view_input(now, then, moves, has))
-                self.decided.update(zip(chunk, zip(dh.tolist(), dv.tolist())))
-        out = -last.copy()  # face lost (no crop to read): undo
-        for i in np.flatnonzero(here):
-            out[i] = self.decided[(current[i], previous[i])]
-        return out
-
-
-
-def move_between(key: str, previous: str) -> tuple[int, int]:
-    """(dh, dv) from the cell of `previous` to that of `key`; (0, 0) without a previous view ("")."""
-    if not previous:
-        return 0, 0
-    (_, gy, gx), (_, py, px) = parse_key(key), parse_key(previous)
-    return gx - px, gy - py
-
-
-def model_policy(version: DatasetVersion, grids: Grids, checkpoint: str, workers: int = 0, progress: bool = True):
-    from training.net.checkpoint import load_checkpoint
-    from training.policies.crop import ModelPolicy
-    from training.policies.moves import none_threshold_of
-
-    column = load_checkpoint(checkpoint)["label_column"]
-    spec = version.info.label_spec(column)
-    threshold = none_threshold_of(spec)
-    policy = ModelPolicy(checkpoint, soft=threshold > 0, none_threshold=threshold, acts_when_lost=bool(spec.get("label_undetected")))
-    if policy.views == 2:
-        return TwoViewReplay(version, grids, policy, workers)
-    return TablePolicy(*grids.table(model_moves(version, grids, policy, workers, progress)))
-
-
-class ReplaySelection:
-    """Replay on the recorded val grids, for model selection: the model's gain over `stay` from
-    every detected interior start, and that gain as a fraction of its label column's."""
-
-    def __init__(self, version, column: str, steps: int, workers: int):
-        self.version, self.steps, self.workers = version, steps, workers
-        self.grids = load_grids(version, "val")
-        self.label_gain = detected_gain(self.grids, label_policy(version, self.grids, column), steps)
-        self.acts_when_lost = bool(version.info.label_spec(column).get("label_undetected"))
-
-    def __call__(self, model, device, input_size, none_threshold: float) -> dict:
-        from training.policies.crop import ModelPolicy
-
-        policy = ModelPolicy.wrap(model, input_size, none_threshold, device)
-        policy.acts_when_lost = self.acts_when_lost
-        if policy.views == 2:
-            replayed = TwoViewReplay(self.version, self.grids, policy, self.workers)
-        else:
-            replayed = TablePolicy(*self.grids.table(model_moves(self.version, self.grids, policy, self.workers, progress=False)))
-        gain = detected_gain(self.grids, replayed, self.steps)
-        return {"replay_gain": gain, "replay_label_gain": self.label_gain,
-                "replay_fraction": gain / self.label_gain if self.label_gain > 0 else 0.0}
-
-
-@dataclass(frozen=True)
-class ReplaySetup:
-    """What a replay policy is built from: the version, its grids and the command's options."""
-
-    version: DatasetVersion
-    grids: Grids
-    checkpoint: str | None = None
-    workers: int = 0
-    progress: bool = True
-
-
-def _model(setup: ReplaySetup, _: str):
-    if not setup.checkpoint:
-        raise ReplayError("the 'model' policy needs --checkpoint (or leave it out of --policies)")
-    return model_policy(setup.version, setup.grids, setup.checkpoint, setup.workers, setup.progress)
-
-
-# name -> builder(setup, argument); `labels:<column>` passes the column as the argument
-REPLAY_POLICIES: Registry[Callable[[ReplaySetup, str], object]] = Registry("replay policy", {
-    "stay": lambda setup, _: StayReplay(),
-    "random": lambda setup, _: RandomReplay(),
-    "grid-oracle": lambda setup, _: GridOracle(),
-    "grid-optimal": lambda setup, _: GridOptimal(),
-    "labels": lambda setup, column: label_policy(setup.version, setup.grids, column),
-    "parallax": lambda setup, _: parallax_policy(setup.version, setup.grids, setup.workers, setup.progress),
-    "model": _model,
-})
-TAKES_ARGUMENT = ("labels",)
-
-
-def build_policies(names: list[str], version: DatasetVersion, grids: Grids, checkpoint: str | None, workers: int = 0,
-                   progress: bool = True) -> dict:
-    label_columns = list(version.info.labels)
-    expanded = []
-    for name in names:
-        expanded += [f"labels:{c}" for c in label_columns] if name == "labels:all" else [name]
-    setup = ReplaySetup(version, grids, checkpoint, workers, progress)
-    policies = {}
-    for name in expanded:
-        base, _, argument = name.partition(":")
-        if base not in REPLAY_POLICIES or bool(argument) != (base in TAKES_ARGUMENT):
-            raise ReplayError(f"unknown replay policy {name!r}; choose from stay, random, grid-oracle, grid-optimal, labels:<column>, "
-                              f"labels:all, parallax, model (label columns here: {label_columns})")
-        policies[name] = REPLAY_POLICIES[base](setup, argument)
-    if "stay" not in policies:
-        policies = {"stay": StayReplay(), **policies}  # gains are measured against it
-    if "grid-oracle" not in policies:
-        policies = {**policies, "grid-oracle": GridOracle()}  # regrets are measured against it (and the optimum)
-    return policies
-
-
-@dataclass(frozen=True)
-class MediaRequest:
-    """Replay's media (training/media/replay.py): `count` val scenes, label arrows of `column`, into `folder`."""
-
-    count: int
-    column: str | None
-    folder: Path
-
-
-def replay(version: DatasetVersion, names: list[str], steps: int = 10, checkpoint: str | None = None, split: str = "val",
-           seed: int = 0, workers: int = 0, progress: bool = True, media: MediaRequest | None = None) -> tuple[dict, pa.Table, dict]:
-    """(summary, replay table, meta) of every policy from every start set; with `media`, the walks of a few
-    scenes drawn too (meta["media"] lists them)."""
-    grids = load_grids(version, split)
-    policies = build_policies(names, version, grids, checkpoint, workers, progress)
-    start_cells = {which: starts(grids, which) for which in START_SETS}
-    results = {which: {name: walk(grids, start, policy, steps, seed) for name, policy in policies.items()}
-               for which, start in start_cells.items()}
-    start_detected = {which: grids.detected[c[:, 0], c[:, 1], c[:, 2]] for which, c in start_cells.items()}
-    optima = {which: optimum(grids, c, steps) for which, c in start_cells.items()}
-    scenes = {which: grids.scene_ids[c[:, 0]] for which, c in start_cells.items()}
-    meta = {"dataset": version.info.version, "data": str(version.path), "split": split, "scenes": int(len(grids.scene_ids)),
-            "steps": steps, "seed": seed, "checkpoint": checkpoint, "border": grids.border}
-    columns = {c: label_moves(version, grids, c) for c in version.info.labels}
-    meta["agreement"] = {name: {c: agreement(p, grids, moves) for c, moves in columns.items()}
-                         for name, p in policies.items() if name in ("parallax", "model") and isinstance(p, TablePolicy)}
-    if media and media.count:
-        from training.media.replay import write_replay_media
-
-        drawn = write_replay_media(version, grids, results["interior"], start_cells["interior"], media.count, media.column, media.folder)
-        meta["media"] = {"labels": media.column, "scenes": [scene for scene, _ in drawn], "index": "media/index.html"}
-    return summarise(results, start_detected, optima, scenes, seed), replay_table(results, grids, start_cells), meta
+SETTINGS = ReplaySettings
 
 
 def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-replay", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", help="dataset version (default: the checkpoint's)")
-    p.add_argument("--checkpoint", help="a train.py checkpoint for the 'model' policy")
-    p.add_argument("--policies", default=None,
-                   help="comma list (default: stay,random,grid-oracle,grid-optimal,labels:all,parallax, and model with --checkpoint)")
-    p.add_argument("--steps", type=int, default=10, help="moves per walk (default: %(default)s)")
-    p.add_argument("--split", default="val", help="scenes to replay (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random policy (default: %(default)s)")
-    p.add_argument("--workers", type=int, default=1, help="processes decoding the recorded crops (default: %(default)s)")
-    p.add_argument("--media", type=int, default=0, metavar="N",
-                   help="also draw, for the first N scenes, every policy's walk from the start nearest the centre that shows a face "
-                        "on the score landscape "
-                        "(with the optimum's path and label arrows), and the recorded crops along it as video and filmstrip "
-                        "(default: %(default)s, none)")
-    p.add_argument("--media-labels", default=None, metavar="COLUMN",
-                   help="label column whose moves the landscape shows (default: the checkpoint's, else plan, else the first)")
-    p.add_argument("--out", default=None, help="output folder (default: runs/replay/<checkpoint run or baselines>)")
-    p.add_argument("--no-progress", action="store_true")
-    return p
+    return add_options(p, ReplaySettings)
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | ReplaySettings) -> int:
+    """Replay; the command line's namespace or settings built in code (the recipe, the matrix)."""
+    args = args if isinstance(args, ReplaySettings) else from_namespace(ReplaySettings, args)
     if not 1 <= args.steps <= 1000 or not 0 <= args.workers <= 64 or args.seed < 0:
         raise ReplayError("--steps must be between 1 and 1000, --workers between 0 and 64 and --seed >= 0")
     if not 0 <= args.media <= 1000:
@@ -327,14 +69,22 @@ def execute(args: argparse.Namespace) -> int:
     if data is None:
         raise ReplayError("pass --data <version dir> (or --checkpoint, whose dataset is used)")
     version = open_version(data)
-    names = args.policies.split(",") if args.policies else ["stay", "random", "grid-oracle", "grid-optimal", "labels:all", "parallax"] + (["model"] if args.checkpoint else [])
+    names = args.policies.split(",") if args.policies else list(DEFAULT_POLICIES) + (["model"] if args.checkpoint else [])
     names = [n.strip() for n in names if n.strip()]
     if not names:
         raise ReplayError(f"--policies {args.policies!r} names no policy; e.g. --policies stay,grid-oracle,parallax")
-    media = MediaRequest(args.media, media_column(version, args.media_labels, trained_column), out / "media") if args.media else None
+    draw = None
+    if args.media:
+        column = media_column(version, args.media_labels, trained_column)
+
+        def draw(grids, walks, starts) -> dict:  # a few scenes' walks, drawn (training/media/replay.py)
+            from training.media.replay import write_replay_media
+
+            drawn = write_replay_media(version, grids, walks, starts, args.media, column, out / "media")
+            return {"labels": column, "scenes": [scene for scene, _ in drawn], "index": "media/index.html"}
     start = time.perf_counter()
     summary, table, meta = replay(version, names, args.steps, args.checkpoint, args.split, args.seed, args.workers,
-                                  not args.no_progress, media)
+                                  not args.no_progress, draw)
     meta["seconds"] = round(time.perf_counter() - start, 2)
     out.mkdir(parents=True, exist_ok=True)
     write_table(table, out / "replay.parquet", REPLAY)
@@ -348,18 +98,6 @@ def execute(args: argparse.Namespace) -> int:
     print((out / "results.md").read_text())
     print(f"wrote {out} in {meta['seconds']} s")
     return 0
-
-
-def media_column(version: DatasetVersion, wanted: str | None, trained: str | None) -> str | None:
-    """The label column the landscape draws: `wanted` (checked), else the checkpoint's, else plan, else the first."""
-    columns = list(version.info.labels)
-    if wanted is not None and wanted not in columns:
-        raise ReplayError(f"--media-labels {wanted!r}: {version.path} has no such label column (it has {columns or 'none'}); "
-                          f"make it with `make labels METHOD={wanted} DATA={version.path}`")
-    for column in (wanted, trained, "plan"):
-        if column in columns:
-            return column
-    return columns[0] if columns else None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,50 +18,19 @@ import sys
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import check_name
+from core.settings import add_options, from_namespace
 from schemas.info import check_output
-from training.fit.settings import DEFAULTS, TrainSettings
-from training.net.backbones import BACKBONES
+from training.fit.settings import TrainSettings
 
 DEVICE = re.compile(r"auto|cpu|cuda(:\d{1,2})?|mps")
 
 
+SETTINGS = TrainSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
-    D = DEFAULTS  # training.fit.settings: the one place the defaults live
     p = ArgumentParser(prog="activeface-train", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--labels", required=True, help="label column of labels.parquet (ds, ir, ss, ec, plan or a variant)")
-    p.add_argument("--data", default=D.data, help="dataset version folder (default: %(default)s)")
-    p.add_argument("--backbone", default=D.backbone, choices=sorted(BACKBONES), help="torchvision backbone (default: %(default)s)")
-    p.add_argument("--no-depth", action="store_true", help="drop the depth head (and its loss)")
-    p.add_argument("--views", type=int, choices=(1, 2), default=D.views,
-                   help="1: the current crop; 2: also the previous crop and move (parallax; trained from recorded "
-                        "neighbours) (default: %(default)s)")
-    p.add_argument("--pretrained", action="store_true", help="start from torchvision's ImageNet weights (needs them cached or network)")
-    p.add_argument("--epochs", type=int, default=D.epochs, help="maximum epochs (default: %(default)s)")
-    p.add_argument("--max-steps", type=int, default=D.max_steps, help="stop after this many optimiser steps in total")
-    p.add_argument("--batch-size", type=int, default=D.batch_size, help="(default: %(default)s)")
-    p.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=D.input_size,
-                   help="network input height and width; crops are resized to it (default: the thesis %(default)s)")
-    p.add_argument("--workers", type=int, default=D.workers, help="DataLoader worker processes decoding and augmenting (default: %(default)s)")
-    p.add_argument("--lr", type=float, default=D.lr, help="Adam learning rate (default: %(default)s)")
-    p.add_argument("--schedule", choices=("plateau", "cosine"), default=D.schedule,
-                   help="plateau: halve the lr when val loss stalls (thesis); cosine: warm-up then cosine to 0 over the budget "
-                        "(default: %(default)s)")
-    p.add_argument("--patience", type=int, default=D.patience, help="early stopping: epochs without a better selection score (default: %(default)s)")
-    p.add_argument("--select", choices=("replay", "loss"), default=D.select,
-                   help="best.pt: the epoch with the best replay gain on the val grids, or the lowest val loss; both are "
-                        "recorded (default: %(default)s)")
-    p.add_argument("--replay-steps", type=int, default=D.replay_steps, help="walk length of the selection replay (default: %(default)s)")
-    p.add_argument("--depth-weight", type=float, default=D.depth_weight, help="weight of the depth MSE (default: %(default)s)")
-    p.add_argument("--max-score", type=float, default=D.max_score,
-                   help="drop training samples whose score is above this (ref used 0.85 on another score scale; "
-                        "default: keep all, the drop count is printed)")
-    p.add_argument("--seed", type=int, default=D.seed, help="data order, augmentation and initialisation seed (default: %(default)s)")
-    p.add_argument("--device", default=D.device, help="auto (CUDA when present), cpu, cuda, cuda:N (default: %(default)s)")
-    p.add_argument("--out", default=D.out, help="runs root (default: %(default)s)")
-    p.add_argument("--name", default=D.name, help="run folder name (default: <labels>-<backbone>-<depth|nodepth>)")
-    p.add_argument("--resume", action="store_true", help="continue runs/<name>/last.pt exactly (same batches, same lr)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    return p
+    return add_options(p, TrainSettings)  # training.fit.settings: the one place the options live
 
 
 def check_args(args: argparse.Namespace) -> None:
@@ -84,7 +53,7 @@ def check_args(args: argparse.Namespace) -> None:
 
 def execute(args: argparse.Namespace | TrainSettings) -> int:
     """Check, then train; the command line's namespace or settings built in code (the recipe, the matrix)."""
-    settings = args if isinstance(args, TrainSettings) else TrainSettings.from_namespace(args)
+    settings = args if isinstance(args, TrainSettings) else from_namespace(TrainSettings, args)
     check_args(settings)
     from training.fit.trainer import fit
 

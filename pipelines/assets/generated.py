@@ -36,6 +36,7 @@ import numpy as np
 
 from core.errors import UserError
 from core.files import json_text, write_bytes_atomic
+from core.seeds import HUMAN_SHAPE
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.paint import REGIONS, head_texels, paint_regions, paint_texture
 from pipelines.assets.pool import npz_bytes
@@ -90,7 +91,7 @@ def recipe_hash(section: HumanSection) -> str:
 
 def identity_parameters(section: HumanSection, human_id: int, face_labels: list[str]) -> dict:
     """The random draws of one identity: stream [seed, 7, id] of numpy's default generator."""
-    rng = np.random.default_rng([section.seed, 7, human_id])
+    rng = np.random.default_rng([section.seed, HUMAN_SHAPE, human_id])
     phenotypes = {name: float(rng.uniform(*span)) for name, span in PHENOTYPE_RANGES.items()}
     changes = np.clip(rng.normal(0.0, section.face_changes, len(face_labels)), -1.0, 1.0)
     tone = rng.uniform(0, len(SKIN_TONES) - 1)

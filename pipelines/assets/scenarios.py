@@ -20,17 +20,19 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from core.env import REPO_ROOT
 from core.errors import UserError
+from core.registry import Registry
+from core.seeds import URBAN_PROPS
 from core.tomlfile import read_toml
 from pipelines.assets.occluder import Occluder
 from pipelines.assets.pool import load_pool
 
 SCENARIO_DIR = REPO_ROOT / "configs" / "scenarios"
-SOURCES = ("pool", "urban", "humans")
 STYLES = ("tumble", "upright", "person")
 
 
@@ -79,7 +81,7 @@ def make_scenario(data: dict, source: str) -> ScenarioPack:
             values[key] = (float(pair[0]), float(pair[1]))
     pack = ScenarioPack(**values)
     checks = [
-        ("source", pack.source in SOURCES, f"one of {list(SOURCES)}"),
+        ("source", pack.source in OBJECT_SOURCES, f"one of {list(OBJECT_SOURCES)}"),
         ("style", pack.style in STYLES, f"one of {list(STYLES)}"),
         ("occluders", isinstance(pack.occluders, int) and 0 <= pack.occluders <= 8, "an integer in [0, 8]"),
         ("occlusion_range", 0 <= pack.occlusion_range[0] <= pack.occlusion_range[1] <= 1, "[lo, hi] with 0 <= lo <= hi <= 1"),
@@ -103,13 +105,33 @@ def load_scenario(name_or_path: str) -> ScenarioPack:
     return make_scenario(read_toml(path, ScenarioError, "scenario pack", "configs/scenarios/urban.toml"), str(path))
 
 
-def scenario_objects(pack: ScenarioPack, objects_dir: Path, seed: int) -> dict[str, Occluder]:
-    """The occluders a scenario draws from: the asset pool (at `objects_dir`), street props generated from
-    the dataset `seed`, or none (humans)."""
-    if pack.source == "pool":
-        return {o.object_id: o for o in load_pool(objects_dir)}
-    if pack.source == "urban":
-        from pipelines.assets.urban import build_urban  # trimesh (~1 s to import): only where props are built
+def _pool_objects(pack: ScenarioPack, objects_dir: Path, seed: int) -> dict[str, Occluder]:
+    return {o.object_id: o for o in load_pool(objects_dir)}
 
-        return {o.object_id: o for o in build_urban(np.random.default_rng([seed, 3]), pack.props)}
-    return {}
+
+def _urban_objects(pack: ScenarioPack, objects_dir: Path, seed: int) -> dict[str, Occluder]:
+    from pipelines.assets.urban import build_urban  # trimesh (~1 s to import): only where props are built
+
+    return {o.object_id: o for o in build_urban(np.random.default_rng([seed, URBAN_PROPS]), pack.props)}
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    """Where a scenario's occluders come from (its `source`)."""
+
+    objects: Callable[[ScenarioPack, Path, int], dict[str, Occluder]]  # (pack, objects_dir, dataset seed) -> the objects
+    catalogued: bool = False  # a pool on disk (`make assets`): its catalogue lists them and its files are hashed
+    other_people: bool = False  # the occluders are other people of the split, drawn per scene (no objects)
+
+
+OBJECT_SOURCES: Registry[ObjectSource] = Registry("object source", {
+    "pool": ObjectSource(_pool_objects, catalogued=True),  # the `make assets` objects
+    "urban": ObjectSource(_urban_objects),  # street props generated from the dataset seed
+    "humans": ObjectSource(lambda pack, objects_dir, seed: {}, other_people=True),  # another person of the split
+})
+
+
+def scenario_objects(pack: ScenarioPack, objects_dir: Path, seed: int) -> dict[str, Occluder]:
+    """The occluders a scenario draws from (OBJECT_SOURCES[pack.source]): the asset pool (at `objects_dir`), street
+    props generated from the dataset `seed`, or none (other people)."""
+    return OBJECT_SOURCES[pack.source].objects(pack, objects_dir, seed)

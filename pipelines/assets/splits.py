@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.errors import UserError
+from core.seeds import ASSET_SPLIT
 from pipelines.sections import SplitSection
 
 
@@ -57,7 +58,7 @@ class AssetPools:
 
 
 def split_assets(identity: dict[int, int], object_ids: list[str], config: SplitSection, seed: int) -> AssetPools:
-    rng = np.random.default_rng([seed, 1])  # stream 1 of the dataset seed: asset split
+    rng = np.random.default_rng([seed, ASSET_SPLIT])
     groups: dict[int, list[int]] = {}
     for human, group in sorted(identity.items()):
         groups.setdefault(group, []).append(human)

@@ -18,7 +18,7 @@ import numpy as np
 
 from pipelines.assets.humans import Human, HumanPack, as_occluder
 from pipelines.assets.occluder import Occluder
-from pipelines.assets.scenarios import ScenarioPack
+from pipelines.assets.scenarios import OBJECT_SOURCES, ScenarioPack
 from pipelines.assets.splits import AssetPools
 from pipelines.sections import CameraSection, GridSection, SceneSection
 from pipelines.sim.culling import ViewRegion, cull_outside
@@ -71,7 +71,7 @@ class SceneStager:
         humans, object_ids = self.pools.for_split(split)
         human_id = int(humans[rng.integers(len(humans))])
         human = self.pack.load(human_id)
-        if pack.source == "humans":  # another person of the split, of another identity
+        if OBJECT_SOURCES[pack.source].other_people:  # another person of the split, of another identity
             others = [h for h in humans if self.pools.identity[h] != self.pools.identity[human_id]]
             picks = rng.choice(len(others), size=min(pack.occluders, len(others)), replace=False)
             occluders = [as_occluder(self.pack.load(int(others[i]))) for i in sorted(picks)]

@@ -39,7 +39,7 @@ def test_finalize_splits_shards_and_round_trips_through_webdataset(tmp_path):
     config = load_config(None, ["output.shard_max_count=3"])
     for scene_id, split in [(0, "train"), (1, "train"), (2, "val")]:
         write_scene_result(tmp_path, fake_result(scene_id, split, detected=(0, 1) if split == "train" else ()))
-    files = finalize_tables(tmp_path, config, [0, 1, 2])
+    files = finalize_tables(tmp_path, config.output, [0, 1, 2])
     names = sorted(str(p.relative_to(tmp_path)) for p in files)
     # 4 train samples at 3 per shard -> 2 shards; val has no detection -> scores but no shard
     assert names == ["scenes.parquet", "scores/train-00000.parquet", "scores/val-00000.parquet",
@@ -55,8 +55,8 @@ def test_finalize_is_repeatable_byte_for_byte(tmp_path):
     config = load_config(None)
     for scene_id in range(2):
         write_scene_result(tmp_path, fake_result(scene_id, "train"))
-    first = {p: p.read_bytes() for p in finalize_tables(tmp_path, config, [0, 1])}
-    second = {p: p.read_bytes() for p in finalize_tables(tmp_path, config, [0, 1])}
+    first = {p: p.read_bytes() for p in finalize_tables(tmp_path, config.output, [0, 1])}
+    second = {p: p.read_bytes() for p in finalize_tables(tmp_path, config.output, [0, 1])}
     assert first == second
 
 

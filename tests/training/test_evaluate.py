@@ -6,9 +6,9 @@ import pytest
 
 from core.registry import UnknownName
 from training import evaluate, train
+from training.live.policies import POLICIES, make_policy
 from training.policies.crop import ModelPolicy
 from training.policies.moves import Context
-from training.policies.registry import POLICIES, make_policy
 
 pytestmark = pytest.mark.slow
 ARGS = ["--episodes", "3", "--steps", "2", "--no-progress"]

@@ -21,13 +21,14 @@ from tqdm import tqdm
 from core.errors import ArgumentError
 from core.files import json_text, write_text_atomic
 from schemas.info import open_version
-from training.fit.data import DataError, DataSpec, batches, label_index
+from training.crops.reader import DataError
+from training.fit.data import DataSpec, batches, label_index
 from training.fit.report import confusion, decisions, write_confusions, write_curves
 from training.fit.settings import TrainSettings
 from training.net.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
 from training.net.model import HydraNet, ModelArgs, hydra_loss
+from training.offline.engine import ReplaySelection
 from training.policies.moves import axis_moves, none_threshold_of
-from training.replay import ReplaySelection
 
 
 def cosine_with_warmup(total_steps: int, warmup: int = 100):

@@ -19,21 +19,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
+from core.seeds import EPISODE, POLICY, REDRAW
 from pipelines.assets.splits import AssetPools, split_assets
 from pipelines.config import SweepConfig, config_from_dict
-from pipelines.face.backends import backend_for
 from pipelines.face.cells import observe_cell
 from pipelines.face.gallery import Gallery, render_gallery
-from pipelines.face.observe import Observer
 from pipelines.sim.grid import camera_pose
-from pipelines.sim.render import Renderer
-from pipelines.sim.staging import SceneStager
+from pipelines.sweep import camera_rig
+from training.live.policies import make_policy
 from training.media.episodes import EpisodeMedia, episode_folder
 from training.policies.moves import Context
-from training.policies.registry import make_policy
 from training.trial.cache import feature_vector
 
 
@@ -87,10 +86,11 @@ class EpisodePlan:
 def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, AssetPools]:
     """(config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a pack
     name or file, instead of its own), its gallery, and its held-out humans and objects."""
-    config = config_from_dict(info.config, [("scene.scenario", scenario)] if scenario else [])  # a value, never TOML text
+    own = config_from_dict(info.config)
+    config = config_from_dict(info.config, [("scene.scenario", scenario)]) if scenario else own  # a value, never TOML text
     gallery = render_gallery(config.human_pack(), config.gallery_settings())
     humans = info.splits["humans"]
-    if config.scenario_pack().name == config_from_dict(info.config).scenario_pack().name:
+    if config is own or config.scenario_pack().name == own.scenario_pack().name:
         objects = info.splits["objects"]
     else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
         objects = split_assets(gallery.identity, sorted(config.scenario_objects()), config.splits, config.dataset.seed).objects
@@ -98,23 +98,32 @@ def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, 
 
 
 def episode_seed(seed: int, episode: int) -> int:
-    return int(np.random.SeedSequence([seed, 4, episode]).generate_state(1, np.uint64)[0] & (2**63 - 1))
+    return int(np.random.SeedSequence([seed, EPISODE, episode]).generate_state(1, np.uint64)[0] & (2**63 - 1))
 
 
 def redraw_seed(seed: int, attempt: int) -> int:
     """Scene seed of the `attempt`-th redraw of an episode whose first seed is `seed` (attempt 0: itself)."""
     if attempt == 0:
         return seed
-    return int(np.random.SeedSequence([seed, 6, attempt]).generate_state(1, np.uint64)[0] & (2**63 - 1))
+    return int(np.random.SeedSequence([seed, REDRAW, attempt]).generate_state(1, np.uint64)[0] & (2**63 - 1))
+
+
+def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) -> tuple[int, int, object, Callable]:
+    """(attempt, scene seed, staged scene, view) of the first of `redraws` + 1 placements (seeds `redraw_seed(seed, 0..)`)
+    whose start view (0, 0) shows a face; the last one tried when none does. `views(seed)` -> (staged, view)."""
+    for attempt in range(redraws + 1):
+        scene_seed = redraw_seed(seed, attempt)
+        staged, view = views(scene_seed)
+        if view(0, 0).detected:
+            break
+    return attempt, scene_seed, staged, view
 
 
 class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
         config = setup.config
-        self.stager = SceneStager(config.stage_settings(), setup.pools, config.scenario_objects(),
-                                  Renderer(config.camera.width, config.camera.height))
-        self.observer = Observer(self.stager.renderer, backend_for(config.face), config.camera, config.face)
+        self.stager, self.observer = camera_rig(config, setup.pools, config.scenario_objects())
         self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft, none_threshold=setup.none_threshold,
                                            acts_when_lost=setup.projected_crops) if name == "model" else make_policy(name)
                          for name in setup.policies}
@@ -147,19 +156,18 @@ class EpisodeWorker:
 
         return staged, view
 
+    def first_view(self, seed: int) -> tuple[int, int, object, Callable[[int, int], LiveView]]:
+        """(attempt, its seed, staged scene, view) of the episode whose first seed is `seed`: `start_with_a_face`."""
+        return start_with_a_face(self.views, seed, self.setup.max_redraws if self.setup.start != "any" else 0)
+
     def run(self, plan: EpisodePlan) -> list[dict]:
         setup = self.setup
-        redraws = setup.max_redraws if setup.start in ("center", "random") else 0
-        for attempt in range(redraws + 1):
-            seed = redraw_seed(plan.seed, attempt)
-            staged, view = self.views(seed)
-            if view(0, 0).detected:
-                break
+        attempt, seed, staged, view = self.first_view(plan.seed)
         rows = []
         media = EpisodeMedia(Path(setup.media_dir), episode_folder(plan.episode), f"episode {plan.episode}") if plan.episode < setup.media_episodes else None
         for index, name in enumerate(setup.policies):
             policy = self.policies[name]
-            policy_rng = np.random.default_rng([plan.seed, 5, index])
+            policy_rng = np.random.default_rng([plan.seed, POLICY, index])
             ih = iv = 0
             last = (0, 0)
             previous = None  # the last view's crops, for two-view policies

@@ -2,13 +2,12 @@
 flown on a local or Ray engine, written as tables.
 
     from training.live.evaluator import evaluate
-    evaluate(args)     # args as evaluate.py parses them; writes <out>/episodes.parquet, summary.json, results.md
+    evaluate(settings)     # training.live.settings.EvalSettings; writes <out>/episodes.parquet, summary.json, results.md
 """
 
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -21,15 +20,16 @@ from core.files import json_text, write_text_atomic
 from schemas.info import check_output, open_version
 from schemas.tables import EPISODES, write_table
 from training.live.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
+from training.live.policies import POLICIES, is_policy_name, make_policy
 from training.live.report import final_scores, summarise, write_results
+from training.live.settings import EvalSettings
 from training.media.site import write_eval_site
 from training.net.checkpoint import load_checkpoint, load_policy_model
 from training.policies.moves import none_threshold_of
-from training.policies.registry import POLICIES, is_policy_name, make_policy
 from training.trial.net import is_trial, trial_state
 
 
-def build_setup(args: argparse.Namespace) -> tuple[EpisodeSetup, dict]:
+def build_setup(args: EvalSettings) -> tuple[EpisodeSetup, dict]:
     policies = tuple(p.strip() for p in args.policies.split(",") if p.strip())
     unknown = [p for p in policies if not is_policy_name(p)]
     if unknown or not policies:
@@ -96,7 +96,7 @@ def transfer_source(state: dict, version):
     return trained
 
 
-def evaluate(args: argparse.Namespace) -> int:
+def evaluate(args: EvalSettings) -> int:
     setup, meta = build_setup(args)
     scenario = setup.config.scenario_pack().name
     run = Path(args.checkpoint).parent.name if args.checkpoint else "baselines"

@@ -1,7 +1,7 @@
 """Summaries of closed-loop episodes: per policy and step mean ± std, rank-1, face-lost rate.
 
     summary = summarise(table)            # pyarrow table of episodes.parquet
-    write_results(summary, out_dir)       # results.md (unfiltered + face-lost episodes removed), curves.png
+    write_results(summary, out_dir, title)   # results.md (unfiltered + face-lost episodes removed), curves.png
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import pyarrow as pa
 
 from core.figures import pyplot, save_figure
 from core.files import write_text_atomic
-from training.stats import paired_markdown, paired_rows
+from core.stats import paired_markdown, paired_rows
 
 plt = pyplot()
 

@@ -48,7 +48,7 @@ def chosen_starts(grids, start_cells: np.ndarray, count: int) -> list[int]:
 def write_replay_media(version, grids, walks: dict[str, dict], start_cells: np.ndarray, count: int, column: str | None,
                        folder: Path) -> list[tuple[int, str]]:
     """[(scene id, sub-folder)] written under `folder`; `walks`: {policy: walk() output} from `start_cells`."""
-    from training.fit.data import shard_index
+    from training.crops.reader import shard_index
     from training.offline.walks import label_moves
 
     shards = shard_index([str(p) for p in version.shard_files(grids.split)])

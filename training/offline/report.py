@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pyarrow as pa
 
+from core.stats import paired_markdown, paired_rows
 from schemas.tables import REPLAY
 from training.offline.walks import Grids
-from training.stats import paired_markdown, paired_rows
 
 REFERENCES = {"stay": "stay", "parallax": "parallax", "oracle": "grid-oracle"}  # paired comparisons: label -> policy
 

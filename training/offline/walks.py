@@ -105,7 +105,7 @@ def starts(grids: Grids, which: str) -> np.ndarray:
 
 
 # ---- replay policies: moves_for(grids, scene, gy, gx, last (W, 2), rng) -> (W, 2) moves, one row per walk
-# (vectorised over walks; the live policies of training.policies.registry decide(context) one view at a time).
+# (vectorised over walks; the live policies of training.live.policies decide(context) one view at a time).
 # A policy that needs the step (a plan, or a first view without a previous one) has
 # moves_at(grids, scene, gy, gx, last, rng, step, steps) instead.
 

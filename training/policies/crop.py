@@ -2,9 +2,9 @@
 
     from training.policies.crop import ModelPolicy, Parallax
     policy = ModelPolicy("runs/policy/best.pt", soft=True, none_threshold=0.1)
-    move = policy.decide(context)          # (dh, dv); context as in training.policies.registry
+    move = policy.decide(context)          # (dh, dv); context as in training.live.policies
 
-Registered by name in training.policies.registry (POLICIES["model"], POLICIES["parallax"]).
+Registered by name in training.live.policies (POLICIES["model"], POLICIES["parallax"]).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from training.fit.data import SIZE, decode_crops, load_crops
+from training.crops.reader import SIZE, decode_crops, load_crops
 from training.net.checkpoint import load_policy_model
 from training.net.model import two_view_input
 from training.policies.moves import Context, axis_moves

@@ -7,7 +7,7 @@
     cache.features[i]                                      # the face pipeline's outputs at the cell (CELL_FEATURES order)
 
 Every cell with a stored sample is cached (detected or not). Colour and depth are resized by the
-same function the live policy uses (training.fit.data.fit_crops); depth is kept as
+same function the live policy uses (training.crops.reader.fit_crops); depth is kept as
 round(mm / DEPTH_MAX_MM * 255). The folder is the machine cache's (the one of generated humans and
 galleries) `crops/<version id>/<split>-<H>x<W>`, written to a temporary folder and renamed, so
 an interrupted build leaves nothing half-made. A cache whose shards changed since is rebuilt.
@@ -52,7 +52,7 @@ class CropCache:
 
 def depth_to_u8(depth_mm: np.ndarray) -> np.ndarray:
     """uint16 millimetres (clipped to DEPTH_MAX_MM) -> uint8 in steps of DEPTH_MAX_MM / 255 (~16 mm)."""
-    from training.fit.data import DEPTH_MAX_MM
+    from training.crops.reader import DEPTH_MAX_MM
 
     return np.rint(np.minimum(depth_mm, DEPTH_MAX_MM).astype(np.float32) * (255.0 / DEPTH_MAX_MM)).astype(np.uint8)
 
@@ -100,7 +100,7 @@ class _Decode:
 
     def __getitem__(self, keys: list[str]):
         from schemas.samples import decode_depth, decode_face
-        from training.fit.data import SIZE, DataError, fit_crops, shard_index
+        from training.crops.reader import SIZE, DataError, fit_crops, shard_index
         from training.policies.parallax import ParallaxRule
 
         shards, rule = shard_index(self.urls), ParallaxRule()
@@ -124,7 +124,7 @@ def _build(version: DatasetVersion, camera, split: str, size: tuple[int, int], f
     import torch
     from tqdm import tqdm
 
-    from training.fit.data import stream
+    from training.crops.reader import stream
 
     scores = pa.concat_tables([read_table(p, SCORES) for p in version.scores_files(split)])
     keyed = scores.filter(pc.is_valid(scores.column("key")))

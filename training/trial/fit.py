@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 
 from core.errors import UserError
+from core.seeds import TRIAL_ORDER, TRIAL_VISITS
 from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
@@ -158,7 +159,7 @@ def train_epochs(net: TrialNet, inputs: Inputs, data: SplitData, pool: np.ndarra
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, settings.lr, total_steps=total, pct_start=0.15)
     for epoch in range(first_epoch, first_epoch + epochs):
         net.train()
-        rng = np.random.default_rng([settings.seed, 11, epoch])
+        rng = np.random.default_rng([settings.seed, TRIAL_ORDER, epoch])
         order = pool[rng.permutation(len(pool))[:size]]
         left = rng.integers(1, settings.steps + 1, len(data.s)) if net.args.reads_left else None  # moves to go, drawn per sample
         start, seen, running = time.perf_counter(), 0, 0.0
@@ -211,7 +212,7 @@ def run_trial(settings: TrialSettings) -> dict:
         print(bench.line(iteration, replayed), flush=True)
         if iteration < settings.dagger:  # aggregate: at most as many visited states as the first pool held
             visits = visited(train, moves_on(net, inputs, train, settings.steps), settings.steps)
-            drawn = np.random.default_rng([settings.seed, 12, iteration]).permutation(len(visits))[:base]
+            drawn = np.random.default_rng([settings.seed, TRIAL_VISITS, iteration]).permutation(len(visits))[:base]
             pool = np.concatenate([pool, visits[drawn]])
     save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history, settings.steps)
     record = {"settings": settings.to_dict(), "dataset": version.info.version, "data": str(version.path),

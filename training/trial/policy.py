@@ -4,7 +4,7 @@
     policy = TrialPolicy("runs/trials/rgbd-value-s0/trial.pt")
     move = policy.decide(context)         # context: training.policies.moves.Context
 
-`activeface-eval --checkpoint <trial.pt>` flies it as the `model` policy (training.policies.registry
+`activeface-eval --checkpoint <trial.pt>` flies it as the `model` policy (training.live.policies
 picks this class for a trial checkpoint). Face lost: a net trained with `--lost` decides on the crop
 at the projected face box; otherwise it undoes the last move, as every crop policy does. A net that
 reads `left` is told the episode's moves left (capped at the walk length it was trained for).
@@ -17,7 +17,7 @@ import torch
 
 from schemas.inputs import InputError
 from schemas.samples import decode_depth, decode_face
-from training.fit.data import fit_crops
+from training.crops.reader import fit_crops
 from training.policies.moves import MOVES, Context
 from training.trial.cache import FEATURES, depth_to_u8
 from training.trial.net import decide, load_trial

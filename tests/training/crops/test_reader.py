@@ -1,4 +1,4 @@
-"""The input pipeline: shard index, worker processes, augmentation geometry, bad shards."""
+"""The crop reader: shard index and bad shards, 16-bit depth, augmentation geometry and seeds."""
 
 import io
 import tarfile
@@ -9,17 +9,7 @@ import pytest
 import torch
 
 from schemas.samples import ShardError
-from training.fit.data import (
-    DEPTH_MAX_MM,
-    PERSPECTIVE_P,
-    DataSpec,
-    ShardIndex,
-    augment,
-    batches,
-    decode_crops,
-    label_index,
-    load_crops,
-)
+from training.crops.reader import DEPTH_MAX_MM, PERSPECTIVE_P, ShardIndex, augment, decode_crops, load_crops
 
 
 def encode(image: np.ndarray, depth: np.ndarray) -> tuple[bytes, bytes]:
@@ -93,22 +83,3 @@ def test_shard_index_reads_by_key_and_refuses_duplicates_and_damage(tmp_path):
     broken.write_bytes(data[:1500] + b"\x00garbage" * 200)
     with pytest.raises(ShardError, match="broken.tar"):
         ShardIndex([str(broken)])
-
-
-@pytest.mark.slow
-def test_worker_processes_give_the_batches_of_one_process(smoke_labelled):
-    from schemas.info import open_version
-
-    version = open_version(smoke_labelled)
-    spec = DataSpec(version, label_index(version, "ec"), "train", 3, seed=4, augment=True, shuffle=True, input_size=(80, 64))
-    one = list(batches(spec, epoch=1))
-    two = list(batches(spec, epoch=1, workers=2))
-    assert len(one) == len(two) > 1
-    for a, b in zip(one, two):
-        assert a["key"] == b["key"]
-        for k in ("image", "depth", "h", "v"):
-            assert torch.equal(a[k], b[k]), k
-    resumed = list(batches(spec, epoch=1, skip_batches=1, workers=1))
-    assert [b["key"] for b in resumed] == [b["key"] for b in one[1:]] and torch.equal(resumed[0]["image"], one[1]["image"])
-    other_epoch = next(batches(spec, epoch=2))
-    assert other_epoch["key"] != one[0]["key"] or not torch.equal(other_epoch["image"], one[0]["image"])

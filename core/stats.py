@@ -1,6 +1,6 @@
 """Paired comparisons of policies that flew the same episodes (or walks): mean difference and a bootstrap interval.
 
-    from training.stats import paired_difference, paired_rows
+    from core.stats import paired_difference, paired_rows
     d = paired_difference(final_a, final_b, seed=0)                  # {"mean", "low", "high", "n", "groups", ...}
     d = paired_difference(final_a, final_b, groups=scene_of_walk)     # resample whole scenes (walks of a scene are not independent)
     rows = paired_rows(finals, seed=0)                                # each policy against stay, parallax and the oracle

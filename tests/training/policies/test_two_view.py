@@ -7,7 +7,8 @@ import torch
 from schemas.info import open_version
 from schemas.samples import parse_key
 from training import evaluate, replay, train
-from training.fit.data import NO_PREVIOUS_P, DataSpec, batches, label_index, previous_cell, shard_index
+from training.crops.reader import shard_index
+from training.fit.data import NO_PREVIOUS_P, DataSpec, batches, label_index, previous_cell
 from training.net.model import TWO_VIEW_CHANNELS, HydraNet, ModelArgs, two_view_input
 from training.policies.crop import ModelPolicy
 from training.policies.moves import Context

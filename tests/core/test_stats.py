@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from training.stats import interval_text, paired_difference, paired_markdown, paired_rows
+from core.stats import interval_text, paired_difference, paired_markdown, paired_rows
 
 
 def test_interval_holds_the_mean_and_is_reproducible_from_its_seed():

@@ -13,10 +13,10 @@ import pytest
 from core.errors import ArgumentError
 from core.video import write_mp4
 from training.live.episodes import EpisodePlan, EpisodeWorker, LiveView
+from training.live.policies import Stay
 from training.media.frames import TILE, StepNote, annotate_frame, crop_tile, filmstrip, move_words
 from training.media.landscape import label_arrows, walks_figure
 from training.media.replay import chosen_starts
-from training.policies.registry import Stay
 
 
 def decoded(path) -> list[np.ndarray]:

@@ -177,7 +177,7 @@ def smoke_trial(smoke_run, tmp_path_factory):
 def test_cache_holds_every_stored_crop_as_the_live_policy_resizes_it(smoke_trial):
     from schemas.info import open_version
     from schemas.samples import decode_depth, decode_face
-    from training.fit.data import fit_crops, shard_index
+    from training.crops.reader import fit_crops, shard_index
     from training.trial.cache import cache_folder, crop_cache, depth_to_u8
 
     version_dir, _, cache_root = smoke_trial
@@ -213,9 +213,9 @@ def test_trial_records_iterations_and_matrix(smoke_trial):
 
 def test_trial_checkpoint_flies_as_the_model_policy(smoke_trial):
     from schemas.info import open_version
-    from training.fit.data import shard_index
+    from training.crops.reader import shard_index
+    from training.live.policies import make_policy
     from training.policies.moves import Context
-    from training.policies.registry import make_policy
     from training.trial.policy import TrialPolicy
 
     version_dir, out, _ = smoke_trial
@@ -247,8 +247,8 @@ def test_trial_refuses_bad_arguments(smoke_run, tmp_path, capsys):
 
 def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smoke_run, tmp_path):
     from schemas.info import open_version
+    from training.crops.reader import shard_index
     from training.env import ActiveFaceEnv
-    from training.fit.data import shard_index
     from training.policies.moves import Context
     from training.trial.__main__ import main
     from training.trial.policy import TrialPolicy

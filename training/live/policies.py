@@ -1,6 +1,6 @@
 """Closed-loop policies, registered by name: model, stay, random, oracle, parallax.
 
-    from training.policies.registry import POLICIES, make_policy
+    from training.live.policies import POLICIES, make_policy
     policy = make_policy("model", checkpoint="runs/ec-efficientnet_b0-depth/best.pt")   # or "stay", "oracle", ...
     move = policy.decide(context)              # (dh, dv), each in {-1, 0, +1}
 
