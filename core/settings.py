@@ -8,7 +8,7 @@
         no_progress: bool = option(False, "no progress bars")
 
     add_options(parser, EvalSettings)                  # --episodes, --start, --step-size, --no-progress
-    settings = from_namespace(EvalSettings, parser.parse_args(argv))
+    settings = from_namespace(EvalSettings, parser.parse_args(argv))   # settings_of(EvalSettings, args) in an execute()
     settings = EvalSettings(episodes=20)               # in code (the recipe, the matrix): no command line
 
 A field's flag is `--<name with dashes>` (or `flag=`; `positional=True`: an argument). Its type comes from the annotation (`int`, `float`, `str`,
@@ -59,22 +59,20 @@ def _default(f: dataclasses.Field):
     return _NO_DEFAULT
 
 
-def _base(kind) -> tuple[object, bool]:
-    """(the type without None, whether None is allowed)."""
+def _base(kind):
+    """The type without None (`int | None` -> int)."""
     if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Union:
         parts = [a for a in typing.get_args(kind) if a is not type(None)]
-        return (parts[0] if len(parts) == 1 else str), len(parts) < len(typing.get_args(kind))
-    return kind, False
+        return parts[0] if len(parts) == 1 else str
+    return kind
 
 
-def add_options(parser: argparse.ArgumentParser, cls, skip: tuple[str, ...] = ()) -> argparse.ArgumentParser:
-    """Add one flag per option field of `cls` (but those in `skip`) to `parser`."""
+def add_options(parser: argparse.ArgumentParser, cls) -> argparse.ArgumentParser:
+    """Add one flag per option field of `cls` to `parser`."""
     hints = typing.get_type_hints(cls)
     for f in options_of(cls):
-        if f.name in skip:
-            continue
         meta, default = f.metadata, _default(f)
-        kind, _ = _base(hints[f.name])
+        kind = _base(hints[f.name])
         help_text = meta["help"]
         if kind is bool:
             parser.add_argument(flag_of(f), dest=f.name, action="store_true", help=help_text or None)
@@ -104,23 +102,21 @@ def add_options(parser: argparse.ArgumentParser, cls, skip: tuple[str, ...] = ()
     return parser
 
 
-def from_namespace(cls, args: argparse.Namespace, **given):
-    """Settings of `cls` from a parsed command line (tuple fields get tuples), plus `given` fields."""
+def from_namespace(cls, args: argparse.Namespace):
+    """Settings of `cls` from a parsed command line (tuple fields get tuples)."""
     hints = typing.get_type_hints(cls)
     values = {}
     for f in dataclasses.fields(cls):
-        if f.name in given or not hasattr(args, f.name):
+        if not hasattr(args, f.name):
             continue
         value = getattr(args, f.name)
-        if typing.get_origin(_base(hints[f.name])[0]) is tuple and isinstance(value, list):
+        if typing.get_origin(_base(hints[f.name])) is tuple and isinstance(value, list):
             value = tuple(value)
         values[f.name] = value
-    return cls(**values, **given)
+    return cls(**values)
 
 
-def replace_checked(settings, **changes):
-    """`dataclasses.replace`, refusing a name that is no field (a recipe asking for an option that does not exist)."""
-    unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(settings)})
-    if unknown:
-        raise KeyError(f"{type(settings).__name__} has no field {unknown}")
-    return dataclasses.replace(settings, **changes)
+def settings_of(cls, args):
+    """What a command's `execute` runs on: `args` itself when it is `cls` settings built in code (the recipe, the
+    experiment matrix), else the settings of its parsed command line."""
+    return args if isinstance(args, cls) else from_namespace(cls, args)

@@ -16,7 +16,7 @@ import time
 
 from core.cli import ArgumentParser, run
 from core.files import check_writable
-from core.settings import add_options, from_namespace
+from core.settings import add_options, settings_of
 from labelers.settings import LabelSettings
 from labelers.spec import SpecError, builtin_specs, check_fits_grid, load_spec
 from schemas.info import CARD_FILE, LABELS_FILE, open_version
@@ -53,7 +53,7 @@ def select_specs(method: str | None, spec_files: list[str]) -> dict:
 
 def execute(args: argparse.Namespace | LabelSettings) -> int:
     """Label (or check); the command line's namespace or settings built in code (the recipe)."""
-    args = args if isinstance(args, LabelSettings) else from_namespace(LabelSettings, args)
+    args = settings_of(LabelSettings, args)
     version = open_version(args.data, rewrites=() if args.check else (LABELS_FILE,), check_sums=not args.check)
     check_version_tables(version)  # nothing is written into a version with a bad table
     if args.check:

@@ -14,7 +14,7 @@ import sys
 
 from core.cli import ArgumentParser, run
 from core.errors import UserError
-from core.settings import add_options, from_namespace
+from core.settings import add_options, settings_of
 from pipelines.settings import DatasetSettings
 
 
@@ -32,7 +32,7 @@ def get_args_parser() -> argparse.ArgumentParser:
 
 def execute(args: argparse.Namespace | DatasetSettings) -> int:
     """Sweep; the command line's namespace or settings built in code."""
-    args = args if isinstance(args, DatasetSettings) else from_namespace(DatasetSettings, args)
+    args = settings_of(DatasetSettings, args)
     overrides: list = list(args.overrides)  # flags become (key, value) pairs: paths stay data, never TOML text
     for key, value in (("output.root", args.out), ("engine.workers", args.workers), ("engine.kind", args.engine),
                        ("assets.humans", args.humans)):

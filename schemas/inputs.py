@@ -60,6 +60,9 @@ PRIVILEGED = {
     "other_cells": "any other cell's view, score or label: only the grid's recorder has them",
 }
 
+# what the trial recipe and `activeface-trial` read by default: the measured winner (docs/results.md, issue 31)
+DEFAULT_POLICY_INPUTS = ("rgb", "depth", "cell", "left")
+
 BOOKKEEPING = {"scene_id", "key"}  # columns of the scores table that are no input of any kind
 
 

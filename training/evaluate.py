@@ -17,7 +17,7 @@ import argparse
 import sys
 
 from core.cli import ArgumentParser, run
-from core.settings import add_options, from_namespace
+from core.settings import add_options, settings_of
 from training.live.settings import EvalSettings
 
 SETTINGS = EvalSettings
@@ -35,7 +35,7 @@ def execute(args: argparse.Namespace | EvalSettings) -> int:
     from training.live.evaluator import evaluate
 
     torch.set_num_threads(1)
-    return evaluate(args if isinstance(args, EvalSettings) else from_namespace(EvalSettings, args))
+    return evaluate(settings_of(EvalSettings, args))
 
 
 def main(argv: list[str] | None = None) -> int:

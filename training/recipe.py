@@ -7,7 +7,7 @@
 
 Stages of `trial` (the default, measured best in docs/results.md, "Depth in, move values out"):
 sweep (only if the version is missing; an unfinished sweep resumes) -> train + replay (a trial net
-on the RGB-D crop and the face pipeline's outputs, exact first-move targets; skipped when
+on the RGB-D crop, the face pipeline's outputs and the moves left, exact first-move targets; skipped when
 runs/<name>/trial.pt is there) -> live closed-loop evaluation. Stages of `cpu` and `thesis`:
 sweep -> labels (only if a column is missing or stale) -> train (resumes runs/<name>/last.pt)
 -> replay on the val grids -> live closed-loop evaluation. Each stage's wall time goes to
@@ -28,6 +28,7 @@ from core.cli import ArgumentParser, run
 from core.errors import UserError
 from core.files import check_name, json_text, write_text_atomic
 from schemas.info import INFO_FILE
+from schemas.inputs import DEFAULT_POLICY_INPUTS
 from training.fit.settings import TrainSettings
 
 
@@ -61,7 +62,7 @@ class Recipe:
 class TrialRecipe:
     """A trial net (training/trial): cached RGB-D crops, a small CNN, exact move values; replayed as it trains."""
 
-    inputs: tuple[str, ...] = ("rgb", "depth", "cell", "left")  # crops, the face pipeline's outputs, the moves left (schemas/inputs.py)
+    inputs: tuple[str, ...] = DEFAULT_POLICY_INPUTS  # crops, the face pipeline's outputs, the moves left (schemas/inputs.py)
     size: tuple[int, int] = (48, 40)
     target: str = "move"
     epochs: int = 3

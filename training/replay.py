@@ -33,7 +33,7 @@ from pathlib import Path
 
 from core.cli import ArgumentParser, run
 from core.files import json_text, write_text_atomic
-from core.settings import add_options, from_namespace
+from core.settings import add_options, settings_of
 from schemas.info import SPLITS, check_output, open_version
 from schemas.tables import REPLAY, write_table
 from training.offline.engine import DEFAULT_POLICIES, media_column, replay
@@ -51,7 +51,7 @@ def get_args_parser() -> argparse.ArgumentParser:
 
 def execute(args: argparse.Namespace | ReplaySettings) -> int:
     """Replay; the command line's namespace or settings built in code (the recipe, the matrix)."""
-    args = args if isinstance(args, ReplaySettings) else from_namespace(ReplaySettings, args)
+    args = settings_of(ReplaySettings, args)
     if not 1 <= args.steps <= 1000 or not 0 <= args.workers <= 64 or args.seed < 0:
         raise ReplayError("--steps must be between 1 and 1000, --workers between 0 and 64 and --seed >= 0")
     if not 0 <= args.media <= 1000:

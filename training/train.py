@@ -18,7 +18,7 @@ import sys
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import check_name
-from core.settings import add_options, from_namespace
+from core.settings import add_options, settings_of
 from schemas.info import check_output
 from training.fit.settings import TrainSettings
 
@@ -53,7 +53,7 @@ def check_args(args: argparse.Namespace) -> None:
 
 def execute(args: argparse.Namespace | TrainSettings) -> int:
     """Check, then train; the command line's namespace or settings built in code (the recipe, the matrix)."""
-    settings = args if isinstance(args, TrainSettings) else from_namespace(TrainSettings, args)
+    settings = settings_of(TrainSettings, args)
     check_args(settings)
     from training.fit.trainer import fit
 

@@ -25,12 +25,13 @@ DEFAULT_MATRIX = "runs/trials/matrix"
 
 
 def get_args_parser() -> argparse.ArgumentParser:
+    from schemas.inputs import DEFAULT_POLICY_INPUTS
     from training.trial.targets import TARGETS
 
     p = ArgumentParser(prog="activeface-trial", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True, help="dataset version folder")
     p.add_argument("--out", required=True, help="trial folder (trial.pt, trial.json)")
-    p.add_argument("--inputs", default="rgb,depth,cell,left", help="comma list of policy inputs (schemas/inputs.py; `cell`: every "
+    p.add_argument("--inputs", default=",".join(DEFAULT_POLICY_INPUTS), help="comma list of policy inputs (schemas/inputs.py; `cell`: every "
                    "cell feature; `left`: the moves left in the episode, with --target move; default: %(default)s)")
     p.add_argument("--size", default="48x40", help="crop size H x W the net reads (default: %(default)s)")
     p.add_argument("--target", choices=TARGETS, default="move", help="(default: %(default)s)")

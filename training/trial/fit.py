@@ -129,8 +129,9 @@ def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: 
     n = len(data.s)
     timed = net.args.reads_left
     out = np.zeros((steps + 1 if timed else 1, n, 2), np.int64)
+    shown = np.ones(n, np.int64) if timed else None  # a placeholder: each head call below sets its own moves left
     for first in range(0, n, batch):
-        images, features, order = data.batch(np.arange(first, min(first + batch, n)), inputs, np.ones(n, np.int64) if timed else None)
+        images, features, order = data.batch(np.arange(first, min(first + batch, n)), inputs, shown)
         seen = net.look(images)  # the crops once; the head per number of moves left
         for left in range(1, steps + 1) if timed else [0]:
             out[left, order] = decide(net, net.decide_on(seen, inputs.with_left(features, left) if timed else features))

@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from core.errors import UserError
-from schemas.inputs import CELL_FEATURES, InputError, check_policy_inputs
+from schemas.inputs import CELL_FEATURES, DEFAULT_POLICY_INPUTS, InputError, check_policy_inputs
 from training.trial.cache import FEATURES
 from training.trial.targets import TARGETS
 
@@ -39,7 +39,7 @@ class TrialCheckpointError(UserError, RuntimeError):
 
 @dataclass(frozen=True)
 class TrialArgs:
-    inputs: tuple[str, ...] = ("rgb", "depth", "cell", "left")
+    inputs: tuple[str, ...] = DEFAULT_POLICY_INPUTS
     size: tuple[int, int] = (48, 40)  # H x W of the cached crops
     target: str = "move"
     width: int = 32  # channels of the first convolution (then x2, x3, x4)

@@ -41,8 +41,6 @@ class TrialPolicy:
     def _move(self, rgb: np.ndarray, depth_mm: np.ndarray, features, left: int | None) -> tuple[int, int]:
         if self.args.features and features is None:
             raise InputError(f"this trial net reads {list(self.args.features)}, which this caller does not pass")
-        if self.args.reads_left and left is None:
-            raise InputError("this trial net reads 'left' (the moves left in the episode), which this caller does not pass")
         rgb, depth_mm = fit_crops(rgb, depth_mm, self.args.size)
         row = np.zeros((1, len(FEATURES)), np.float32) if features is None else np.asarray(features, np.float32)[None]
         left = None if left is None else np.array([min(int(left), self.planned)])
