@@ -27,6 +27,7 @@ from pipelines.config import load_config  # noqa: E402
 from pipelines.face.backends import backend_for  # noqa: E402
 from pipelines.face.gallery import VIEWS, gallery_views, render_gallery  # noqa: E402
 from pipelines.face.observe import Observer  # noqa: E402
+from pipelines.resolved import resolve_humans  # noqa: E402
 from pipelines.sim.render import Renderer  # noqa: E402
 
 
@@ -67,9 +68,8 @@ def separation(gallery) -> dict:
     }
 
 
-def views_detected(pack, config, human_ids) -> dict[int, int]:
+def views_detected(pack, config, settings, human_ids) -> dict[int, int]:
     """How many of its gallery views the detector finds, for each of `human_ids`."""
-    settings = config.gallery_settings()
     renderer = Renderer(settings.camera.width, settings.camera.height)
     observer = Observer(renderer, backend_for(config.face), settings.camera, config.face)
     try:
@@ -81,13 +81,14 @@ def views_detected(pack, config, human_ids) -> dict[int, int]:
 
 def measure(config, label: str) -> dict:
     start = time.perf_counter()
-    pack = config.human_pack()
+    pack = resolve_humans(config)
     generated_s = time.perf_counter() - start
+    settings = config.gallery_settings()
     start = time.perf_counter()
-    gallery = render_gallery(pack, config.gallery_settings())
+    gallery = render_gallery(pack, settings)
     gallery_s = time.perf_counter() - start
     total = len(pack.ids)
-    detected_views = (total - len(gallery.skipped)) * len(VIEWS) + sum(views_detected(pack, config, gallery.skipped).values())
+    detected_views = (total - len(gallery.skipped)) * len(VIEWS) + sum(views_detected(pack, config, settings, gallery.skipped).values())
     result = {
         "source": label, "count": total, "generate_s": round(generated_s, 1), "gallery_s": round(gallery_s, 1),
         "generate_s_per_identity": round(generated_s / total, 3), "gallery_s_per_identity": round(gallery_s / total, 3),

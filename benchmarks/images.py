@@ -29,13 +29,11 @@ import numpy as np
 from PIL import Image
 
 from benchmarks.results import RESULTS, write_result
-from pipelines.assets.splits import split_assets
 from pipelines.config import load_config
-from pipelines.dataset import resolve_inputs
-from pipelines.face.gallery import render_gallery
+from pipelines.dataset import local_worker
 from pipelines.face.observe import crop_box, encode_crops
 from pipelines.sim.grid import FORWARD, camera_position, cell_offsets
-from pipelines.sweep import SceneWorker, plan_scenes
+from pipelines.sweep import plan_scenes
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face, depth_millimetres, read_samples
 
@@ -57,10 +55,7 @@ def pil_encode_crops(view, face) -> tuple[bytes, bytes]:
 
 def rendered_views(scenes: int, side: int) -> tuple[list, object]:
     config = load_config(REPO / "configs" / "smoke.toml", [f"splits.train_scenes={scenes}", "splits.val_scenes=0"])
-    inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config.gallery_settings())
-    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
+    worker = local_worker(config)
     views = []
     offsets_h, offsets_v = cell_offsets(side, side, config.grid.spacing * 20 / side)
     for plan in plan_scenes(config):

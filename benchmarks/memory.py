@@ -20,11 +20,9 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
-from pipelines.assets.splits import split_assets  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.dataset import resolve_inputs  # noqa: E402
-from pipelines.face.gallery import render_gallery  # noqa: E402
-from pipelines.sweep import SceneWorker, plan_scenes  # noqa: E402
+from pipelines.dataset import local_worker  # noqa: E402
+from pipelines.sweep import plan_scenes  # noqa: E402
 from pipelines.writers import write_scene_result  # noqa: E402
 
 
@@ -47,10 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = get_args_parser()
     args = parser.parse_args(argv)
     config = load_config(None, [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
-    inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config.gallery_settings())
-    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
+    worker = local_worker(config)
     samples = []
     with tempfile.TemporaryDirectory() as tmp:
         for plan in tqdm(plan_scenes(config), unit="scene"):

@@ -103,18 +103,13 @@ def compare_cells(old: list[dict], new: list[dict]) -> dict:
 def triangle_counts(args) -> dict:
     """The human's triangles drawn per scene with culling (`camera.cull = true`), against all of them (this tree)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from pipelines.assets.splits import split_assets
     from pipelines.config import load_config
-    from pipelines.dataset import resolve_inputs
-    from pipelines.face.gallery import render_gallery
-    from pipelines.sweep import SceneWorker, plan_scenes
+    from pipelines.dataset import local_worker
+    from pipelines.sweep import plan_scenes
 
     overrides = [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"]
     config = load_config(None, overrides + args.set + args.this_set + ["camera.cull=true"])
-    inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config.gallery_settings())
-    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
+    worker = local_worker(config)
     drawn = total = 0
     try:
         for plan in plan_scenes(config):

@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     gallery = render_gallery(inputs.pack, config.gallery_settings())
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     plans = plan_scenes(config)
-    context = WorkerContext(config, gallery, pools)
+    context = WorkerContext(getattr(inputs, "resolved", config), gallery, pools)  # older trees hand the workers the config
     with tempfile.TemporaryDirectory() as tmp:
         called = time.time()
         stats = run_scenes(plans, context, Path(tmp), args.workers, progress=False)

@@ -24,15 +24,13 @@ import dlib  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.results import RESULTS, write_result  # noqa: E402
-from pipelines.assets.splits import split_assets  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.dataset import resolve_inputs  # noqa: E402
+from pipelines.dataset import local_worker  # noqa: E402
 from pipelines.face.dlib_resnet import CHIP_PADDING, CHIP_SIZE  # noqa: E402
-from pipelines.face.gallery import render_gallery  # noqa: E402
 from pipelines.face.observe import crop_box  # noqa: E402
 from pipelines.sim.grid import camera_position, cell_offsets  # noqa: E402
 from pipelines.sim.render import Renderer  # noqa: E402
-from pipelines.sweep import SceneWorker, plan_scenes  # noqa: E402
+from pipelines.sweep import plan_scenes  # noqa: E402
 
 WIDE = 3.0
 CANDIDATES = (1.6, 1.8, 2.0, 2.2, 2.5)
@@ -87,10 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     config = load_config("configs/default.toml", ["camera.window=full", f"camera.window_scale={WIDE}", f"face.roi_scale={WIDE}", f"grid.cols={args.grid}", f"grid.rows={args.grid}"])
-    inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config.gallery_settings())
-    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
-    worker = SceneWorker(config, gallery, pools, config.scenario_objects())
+    worker = local_worker(config)
     observer, backend, face = worker.observer, worker.observer.backend, config.face
     focal = (config.camera.height / 2.0) / np.tan(np.radians(config.camera.fovy) / 2.0)
     reaches: dict[str, list[float]] = {"box": [], "box_size": [], "box_offset": [], "crop": [], "chip": [], "face_mask": []}

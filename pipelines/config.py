@@ -5,7 +5,8 @@
 
 Defaults equal the method of docs/method.md (20x20 grid, 2 cm, 2.0 m, camera straight
 ahead). Unknown keys and bad values raise ConfigError naming the key, the value and
-what is allowed, before any rendering starts.
+what is allowed, before any rendering starts. A config is plain data: what it names (the scenario
+pack, the humans, the occluders) is read by pipelines.resolved.resolve, once, at the top of a command.
 """
 
 from __future__ import annotations
@@ -23,8 +24,7 @@ from core.env import REPO_ROOT
 from core.errors import UserError
 from core.tomlfile import Override, build_dataclass, parse_override, read_toml
 from pipelines.assets.generated import GeneratedHumans
-from pipelines.assets.humans import HumanPack
-from pipelines.assets.scenarios import ScenarioError, load_scenario, scenario_objects
+from pipelines.assets.scenarios import ScenarioError, load_scenario
 from pipelines.face.backends import BACKENDS, RUNTIMES
 from pipelines.face.gallery import GallerySettings
 from pipelines.face.observe import FACE_BOX_SIZE
@@ -42,7 +42,6 @@ from pipelines.sections import (
     SplitSection,
     out_of_bounds,
 )
-from pipelines.sim.staging import StageSettings
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 GENERATED, PACK = "anny", "pack"  # assets.humans: generated identities, or the thesis pack at its usual places
@@ -75,8 +74,9 @@ class SweepConfig:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
-    def recipe(self) -> dict[str, Any]:
-        """The part of the config that changes the data (what the version hash covers), scenario pack included."""
+    def recipe(self, scenario) -> dict[str, Any]:
+        """The part of the config that changes the data (what the version hash covers), with the `scenario` pack it names
+        (pipelines.resolved.ResolvedConfig.recipe reads it once)."""
         recipe = self.to_dict()
         for section in ("assets", "output", "engine"):
             recipe.pop(section)
@@ -87,19 +87,8 @@ class SweepConfig:
             recipe["splits"].pop("known_duplicates")
         else:  # a pack's versions keep the ids they had before generated humans existed
             recipe.pop("humans")
-        recipe["scene"]["pack"] = self.scenario_pack().to_dict()
+        recipe["scene"]["pack"] = scenario.to_dict()
         return recipe
-
-    def scenario_pack(self):
-        return load_scenario(self.scene.scenario)
-
-    # what the lower layers take instead of the whole config
-    def scenario_objects(self) -> dict:
-        """The occluders this config's scenario pack draws from."""
-        return scenario_objects(self.scenario_pack(), self.objects_dir(), self.dataset.seed)
-
-    def stage_settings(self, humans: HumanPack | None = None) -> StageSettings:
-        return StageSettings(self.scenario_pack(), humans or self.human_pack(), self.grid, self.camera, self.scene)
 
     def gallery_settings(self) -> GallerySettings:
         splits = dataclasses.replace(self.splits, known_duplicates=()) if self.generated_humans() else self.splits
@@ -107,12 +96,6 @@ class SweepConfig:
 
     def generated_humans(self) -> bool:
         return self.assets.humans == GENERATED
-
-    def human_pack(self, progress=None) -> HumanPack:
-        """The humans, ready to load: generated ones are made first where the cache lacks them."""
-        if self.generated_humans():
-            return GeneratedHumans(self.machine_cache_dir() / "humans", self.humans).ensure(progress)
-        return HumanPack(self.humans_dir())
 
     # resolved paths
     def humans_dir(self) -> Path:
@@ -207,7 +190,7 @@ def validate(config: SweepConfig) -> SweepConfig:
             allowed = allowed() if callable(allowed) else allowed
             raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}", key)
     try:
-        pack = config.scenario_pack()
+        pack = load_scenario(c.scene.scenario)
     except ScenarioError as exc:
         raise ConfigError(f"config key 'scene.scenario': {exc}", "scene.scenario") from exc
     if pack.distance_range[1] >= c.grid.distance:

@@ -40,8 +40,9 @@ from pipelines.engine import RunStats, WorkerContext, run_scenes
 from pipelines.face.backends import backend_for, model_hashes
 from pipelines.face.gallery import duplicate_check, render_gallery
 from pipelines.quality import format_report, realism_report
+from pipelines.resolved import ResolvedConfig, resolve
 from pipelines.sim.grid import cell_offsets
-from pipelines.sweep import plan_scenes
+from pipelines.sweep import SceneWorker, plan_scenes
 from pipelines.writers import finalize_tables, finished_scenes
 from schemas.failpoints import hit
 from schemas.info import (
@@ -61,13 +62,17 @@ from schemas.tables import SCENES, SCORES, read_table
 
 @dataclass(frozen=True)
 class Inputs:
-    pack: HumanPack
+    resolved: ResolvedConfig  # the config with its scenario pack and humans read: what the workers are built from
     objects_dir: Path
     objects_hash: str
     object_ids: list[str]
     object_sources: dict
     object_items: list[dict]
     version_id: str
+
+    @property
+    def pack(self) -> HumanPack:
+        return self.resolved.humans
 
     @property
     def hashes(self) -> dict:
@@ -77,8 +82,9 @@ class Inputs:
 def resolve_inputs(config: SweepConfig, progress: bool = False) -> Inputs:
     """Check every input exists before anything renders (generated humans are made here); derive the version id."""
     with tqdm(total=config.humans.count, unit="human", desc="humans", disable=not (progress and config.generated_humans())) as bar:
-        pack = config.human_pack(bar)
-    source = OBJECT_SOURCES[config.scenario_pack().source]
+        resolved = resolve(config, bar)
+    pack = resolved.humans
+    source = OBJECT_SOURCES[resolved.scenario.source]
     objects_dir = config.objects_dir()
     sources: dict = {}
     if source.catalogued:
@@ -88,13 +94,21 @@ def resolve_inputs(config: SweepConfig, progress: bool = False) -> Inputs:
         objects_hash, sources = pool_hash(objects_dir), catalog.get("sources", {})
     else:  # generated from the recipe (urban) or drawn from the human pack (humans)
         items = [{"object_id": o.object_id, "kind": o.kind, "source": o.source, "license": o.license, "size_m": o.size_m}
-                 for o in config.scenario_objects().values()]
+                 for o in resolved.objects().values()]
         objects_hash = hashlib.sha256(json.dumps(items, sort_keys=True).encode()).hexdigest()
-    recipe = {"recipe": config.recipe(), "humans": pack.pack_hash, "objects": objects_hash,
+    recipe = {"recipe": resolved.recipe(), "humans": pack.pack_hash, "objects": objects_hash,
               "face_models": model_hashes(), "codebase_version": CODEBASE_VERSION}
     digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()
-    return Inputs(pack, objects_dir, objects_hash, sorted(i["object_id"] for i in items), sources,
+    return Inputs(resolved, objects_dir, objects_hash, sorted(i["object_id"] for i in items), sources,
                   items, f"v{config.dataset.version}-{digest[:8]}")
+
+
+def local_worker(config: SweepConfig) -> SceneWorker:
+    """A sweep's scene worker in this process, with the gallery and asset split the sweep of `config` uses (benchmarks)."""
+    inputs = resolve_inputs(config)
+    gallery = render_gallery(inputs.pack, config.gallery_settings())
+    pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
+    return SceneWorker(inputs.resolved, gallery, pools)
 
 
 def code_version() -> str:
@@ -184,7 +198,7 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
     todo = [p for p in plans if p.scene_id not in done]
     if done:
         log(f"resuming {version_dir.name}: {len(done)} of {len(plans)} scenes already done")
-    stats = run_scenes(todo, WorkerContext(config, gallery, pools), version_dir, config.engine.workers, progress,
+    stats = run_scenes(todo, WorkerContext(inputs.resolved, gallery, pools), version_dir, config.engine.workers, progress,
                       len(plans) - len(todo), engine=config.engine.kind)
     phases.done("sweep")
 

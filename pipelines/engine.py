@@ -19,15 +19,15 @@ from tqdm import tqdm
 
 from core.engines import ENGINES
 from pipelines.assets.splits import AssetPools
-from pipelines.config import SweepConfig
 from pipelines.face.gallery import Gallery
+from pipelines.resolved import ResolvedConfig
 from pipelines.sweep import ScenePlan, SceneWorker
 from pipelines.writers import write_scene_result
 
 
 @dataclass(frozen=True)
 class WorkerContext:
-    config: SweepConfig
+    resolved: ResolvedConfig
     gallery: Gallery
     pools: AssetPools
 
@@ -77,7 +77,7 @@ def _init_worker(context: WorkerContext, version_dir: Path) -> None:
     torch.set_num_threads(1)  # the embedding network: one thread per worker, workers fill the cores
     cv2.setNumThreads(1)  # likewise OpenCV's resizes and codecs: its pool threads would compete with the other workers
     global _WORKER, _VERSION_DIR, _READY
-    _WORKER = SceneWorker(context.config, context.gallery, context.pools, context.config.scenario_objects())
+    _WORKER = SceneWorker(context.resolved, context.gallery, context.pools)
     _VERSION_DIR = version_dir
     _READY = (os.getpid(), time.time())
 

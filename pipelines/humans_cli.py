@@ -19,11 +19,13 @@ import argparse
 import shutil
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import new_folder
+from core.settings import add_options, option, settings_of
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.proto import ProtoError, ThesisSource, convert_protos
 from schemas.info import check_output
@@ -38,25 +40,31 @@ def protos_folder(source: Path) -> Path:
                         "the folder itself); pass a checkout of github.com/Loufakis/active-perception-face-recognition")
 
 
+@dataclass(frozen=True, kw_only=True)
+class HumanSettings:
+    source: Path | None = option(None, "a checkout of the thesis repository (or its Webots_Files/protos folder)", flag="--from",
+                                 show_default=False)
+    out: Path | None = option(None, "pack folder to write (must not exist or be empty)", show_default=False)
+    warm: bool = option(False, "instead: build anny's model cache for generated identities (minutes once, then ~/.cache/anny)")
+    all: bool = option(False, "convert every PROTO and texture of the checkout, not only the thesis pack's files (another pack)")
+    hash: Path | None = option(None, "instead: print the pack hash of a pack folder and exit", metavar="PACK", show_default=False)
+    quiet: bool = option(False, "do not print one line per character")
+
+
+SETTINGS = HumanSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="activeface-humans",
         description="Convert the thesis's Webots PROTO humans (Webots_Files/protos of "
                     "github.com/Loufakis/active-perception-face-recognition) into the human pack format the "
                     "sweep reads (assets.humans = OUT). Research-only: the source carries no licence.")
-    parser.add_argument("--from", dest="source", type=Path,
-                        help="a checkout of the thesis repository (or its Webots_Files/protos folder)")
-    parser.add_argument("--out", type=Path, help="pack folder to write (must not exist or be empty)")
-    parser.add_argument("--warm", action="store_true",
-                        help="instead: build anny's model cache for generated identities (minutes once, then ~/.cache/anny)")
-    parser.add_argument("--all", action="store_true",
-                        help="convert every PROTO and texture of the checkout, not only the thesis pack's files (another pack)")
-    parser.add_argument("--hash", type=Path, metavar="PACK", help="instead: print the pack hash of a pack folder and exit")
-    parser.add_argument("--quiet", action="store_true", help="do not print one line per character")
-    return parser
+    return add_options(parser, HumanSettings)
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | HumanSettings) -> int:
+    args = settings_of(HumanSettings, args)
     if args.warm or args.hash:
         if args.source or args.out or (args.warm and args.hash):
             raise ArgumentError("--warm and --hash take no --from, --out or each other")

@@ -17,11 +17,13 @@ import platform
 import sys
 import time
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import sha256_file
+from core.settings import add_options, option, settings_of
 from pipelines.assets.pool import CATALOG, load_pool, pool_complete, pool_hash, write_pool
 from schemas.info import check_output
 
@@ -96,21 +98,27 @@ def build_pool(pool_dir: Path, *, seed: int = 0, progress: bool = True) -> Path:
     return path
 
 
+@dataclass(frozen=True, kw_only=True)
+class AssetSettings:
+    out: Path = option(Path(".cache/objects"), "pool directory; wheels are cached in OUT/wheels")
+    seed: int = option(0, "seed for procedural shapes, colours and sizes")
+    quiet: bool = option(False, "do not print progress")
+
+
+SETTINGS = AssetSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="activeface-assets",
         description="Build the occluder pool: meshes from the pybullet, robosuite and metaworld wheels "
                     "(downloaded with pip, never installed) plus procedural shapes, as catalog.json + "
                     "one .npz per object. Does nothing if the pool is already complete.")
-    parser.add_argument("--out", type=Path, default=Path(".cache/objects"),
-                        help="pool directory (default: .cache/objects); wheels are cached in OUT/wheels")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="seed for procedural shapes, colours and sizes (default: 0)")
-    parser.add_argument("--quiet", action="store_true", help="do not print progress")
-    return parser
+    return add_options(parser, AssetSettings)
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | AssetSettings) -> int:
+    args = settings_of(AssetSettings, args)
     if args.seed < 0:
         raise ArgumentError(f"--seed {args.seed} is out of range; must be >= 0")
     check_output(args.out, "--out")

@@ -2,7 +2,7 @@
 
     from pipelines.sweep import plan_scenes, SceneWorker
     plans = plan_scenes(config)                           # deterministic, one seed per scene
-    worker = SceneWorker(config, gallery, pools, objects) # one per process (GL context, models)
+    worker = SceneWorker(resolve(config), gallery, pools) # one per process (GL context, models)
     result = worker.run(plans[0])                         # SceneResult: scene row, score rows, samples
 
 Every random draw of a scene comes from `numpy.random.default_rng(plan.seed)`; the
@@ -20,13 +20,13 @@ import numpy as np
 
 from core.seeds import SCENE
 from pipelines.assets.humans import Human
-from pipelines.assets.occluder import Occluder
 from pipelines.assets.splits import AssetPools
 from pipelines.config import SweepConfig
 from pipelines.face.backends import backend_for
 from pipelines.face.cells import CellView, observe_cell
 from pipelines.face.gallery import Gallery
 from pipelines.face.observe import Observer
+from pipelines.resolved import ResolvedConfig
 from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sim.render import Renderer
 from pipelines.sim.staging import SceneStager, StagedScene
@@ -66,20 +66,21 @@ def plan_scenes(config: SweepConfig) -> list[ScenePlan]:
     return plans
 
 
-def camera_rig(config: SweepConfig, pools: AssetPools, objects: dict[str, Occluder]) -> tuple[SceneStager, Observer]:
+def camera_rig(resolved: ResolvedConfig, pools: AssetPools) -> tuple[SceneStager, Observer]:
     """(stager, observer) over one GL context and one set of face models: what the sweep, the live episodes
     and the env each hold once per process."""
-    stager = SceneStager(config.stage_settings(), pools, objects, Renderer(config.camera.width, config.camera.height))
+    config = resolved.config
+    stager = SceneStager(resolved.stage_settings(), pools, resolved.objects(), Renderer(config.camera.width, config.camera.height))
     return stager, Observer(stager.renderer, backend_for(config.face), config.camera, config.face)
 
 
 class SceneWorker:
     """Holds one GL context, the face models and the gallery; runs scenes one after another."""
 
-    def __init__(self, config: SweepConfig, gallery: Gallery, pools: AssetPools, objects: dict[str, Occluder]):
-        self.config = config
+    def __init__(self, resolved: ResolvedConfig, gallery: Gallery, pools: AssetPools):
+        self.config = resolved.config
         self.gallery = gallery
-        self.stager, self.observer = camera_rig(config, pools, objects)
+        self.stager, self.observer = camera_rig(resolved, pools)
         self.scenario = self.stager.scenario
         self.renderer = self.stager.renderer
 

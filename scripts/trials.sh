@@ -5,7 +5,9 @@
 # rows to $RUNS/matrix.md.
 #   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|left|lost|live|all]
 # STAGE=live flies the baselines once and LIVE_TRIALS (default: the winner's 3 seeds) on the same 300 episodes, then
-# pairs them (activeface-compare); LIVE_START=any flies from the centre as drawn (the lost-face model).
+# pairs them (activeface-compare) and writes live-<start>/agreement.md (replay's difference from parallax beside each live
+# interval); LIVE_START=any flies from the centre as drawn (the lost-face model), LIVE_START=cell from the recorded centre
+# cells replay's centre walks start from.
 # Finished trials (a trial.json in their folder) are skipped: rerun to resume. Outputs stay outside the repository.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -61,4 +63,9 @@ if [ "$STAGE" = live ]; then
   seeds=()
   [ "$(echo $LIVE_TRIALS | wc -w)" -ge 2 ] && seeds=(--seeds "${SEEDS_NAME:-model}=$(echo $LIVE_TRIALS | tr ' ' ',')")
   $PY -m training.compare "${sources[@]}" "${seeds[@]}" --out "$RUNS/live-$START/compare"
+  # does replay predict live? each policy's replay difference from parallax beside its live interval
+  $PY -c 'import sys; from pathlib import Path; from training.trial.matrix import write_agreement
+runs, start, names = Path(sys.argv[1]), sys.argv[2], sys.argv[3].split()
+print(write_agreement(runs / f"live-{start}" / "compare", {n: runs / n for n in names}, runs / f"live-{start}" / "agreement.md"))' \
+    "$RUNS" "$START" "$LIVE_TRIALS"
 fi

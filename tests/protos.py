@@ -9,6 +9,7 @@ import numpy as np
 from PIL import Image
 
 from pipelines.config import load_config
+from pipelines.resolved import resolve_humans
 
 
 def write_proto(path: Path, parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray, str | None]], scale=0.1) -> None:
@@ -54,7 +55,7 @@ def make_thesis_checkout(root: Path) -> tuple[Path, dict]:
     """A thesis-like checkout under `root` holding generated humans 1-4 as PROTO files; (root, vertices)."""
     protos = root / "Webots_Files" / "protos"
     (protos / "textures").mkdir(parents=True)
-    pack = load_config("configs/smoke.toml").human_pack()
+    pack = resolve_humans(load_config("configs/smoke.toml"))
     Image.new("RGB", (64, 64), (200, 150, 120)).save(protos / "textures" / "skin_diffuse.png")
     Image.new("RGBA", (32, 32), (20, 20, 20, 0)).save(protos / "textures" / "brow.png")
     originals = {}

@@ -3,6 +3,7 @@ errors from each layer it touches printed as one `error:` line with exit status 
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -24,8 +25,17 @@ def test_every_command_line_module_is_an_entry_point():
 
 
 # commands whose options are typed settings (core.settings), with the arguments their parser requires
-TYPED = {"activeface-dataset": [], "activeface-labels": [], "activeface-train": ["--labels", "ec"], "activeface-eval": [],
-         "activeface-replay": []}
+TYPED = {"activeface-dataset": ({}, []), "activeface-labels": ({}, []), "activeface-train": ({"labels": "ec"}, ["--labels", "ec"]),
+         "activeface-eval": ({}, []), "activeface-replay": ({}, []), "activeface-assets": ({}, []), "activeface-humans": ({}, []),
+         "activeface-ppo": ({"data": "d"}, ["--data", "d"]), "activeface-compare": ({"sources": ["a"], "out": "o"}, ["a", "--out", "o"]),
+         "activeface-policy": ({}, []), "activeface-experiments": ({}, []),
+         "activeface-trial": ({"data": "d", "out": "o"}, ["--data", "d", "--out", "o"]),
+         "activeface-checkpoint": ({"source": "a", "target": "b"}, ["convert", "a", "b"])}
+
+
+def test_every_command_takes_typed_settings():
+    """Every entry point but the card's (typed per subcommand below) makes its flags from one settings class."""
+    assert set(TYPED) == set(SCRIPTS) - {"activeface-card"}
 
 
 @pytest.mark.parametrize("script", sorted(TYPED))
@@ -38,10 +48,15 @@ def test_typed_commands_make_their_flags_from_their_settings(script):
 
     module = importlib.import_module(SCRIPTS[script].split(":")[0])
     parser = module.get_args_parser()
-    required = {"labels": "ec"} if TYPED[script] else {}
-    assert from_namespace(module.SETTINGS, parser.parse_args(TYPED[script])) == module.SETTINGS(**required)
-    flags = {s for action in parser._actions for s in action.option_strings} - {"-h", "--help"}
-    assert flags == {flag_of(f) for f in options_of(module.SETTINGS)} and options_of(module.SETTINGS) == list(dataclasses.fields(module.SETTINGS))
+    required, argv = TYPED[script]
+    assert from_namespace(module.SETTINGS, parser.parse_args(argv)) == module.SETTINGS(**required)
+    actions = [a for a in parser._actions if not isinstance(a, argparse._SubParsersAction)]
+    for sub in (a for a in parser._actions if isinstance(a, argparse._SubParsersAction)):  # activeface-checkpoint convert
+        actions += [a for p in sub.choices.values() for a in p._actions]
+    flags = {s for action in actions for s in action.option_strings} - {"-h", "--help"}
+    positional = {a.dest for a in actions if not a.option_strings and not isinstance(a, argparse._SubParsersAction)}
+    assert positional == {f.name for f in options_of(module.SETTINGS) if f.metadata["positional"]}
+    assert flags == {flag_of(f) for f in options_of(module.SETTINGS) if not f.metadata["positional"]} and options_of(module.SETTINGS) == list(dataclasses.fields(module.SETTINGS))
 
 
 def test_each_card_subcommand_is_made_from_its_settings():

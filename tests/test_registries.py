@@ -60,12 +60,13 @@ def test_every_engine_runs_init_once_per_worker_and_keeps_the_input_order(name):
 def test_every_face_backend_detects_and_embeds_a_rendered_face_the_same_way_twice(name):
     from pipelines.config import load_config
     from pipelines.face.observe import Observer
+    from pipelines.resolved import resolve_humans
     from pipelines.sim.grid import camera_position
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import build_scene
 
     config = load_config(SMOKE)
-    pack = config.human_pack()
+    pack = resolve_humans(config)
     human = pack.load(pack.ids[0])
     renderer = Renderer(config.camera.width, config.camera.height)
     try:
@@ -179,11 +180,12 @@ def test_the_soft_rules_are_registered_rules():
 @pytest.mark.parametrize("name", sorted(registered()))
 def test_every_scenario_pack_validates_in_a_config_and_hashes_stably(name):
     from pipelines.config import load_config
+    from pipelines.resolved import resolve
 
     pack = load_scenario(name)
     assert pack.name == name and pack.hash == load_scenario(name).hash
     config = load_config(SMOKE, [f'scene.scenario="{name}"'])
-    assert config.recipe()["scene"]["pack"] == pack.to_dict()
+    assert resolve(config).recipe()["scene"]["pack"] == pack.to_dict()
 
 
 def test_a_model_trained_on_lost_faces_decides_on_the_projected_crop_and_undoes_without_one(policy_kwargs):

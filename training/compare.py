@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ import numpy as np
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError
 from core.files import json_text, read_text, strict_json, write_text_atomic
+from core.settings import add_options, option, settings_of
 from core.stats import paired_markdown, paired_rows
 from schemas.info import check_output
 
@@ -125,16 +127,25 @@ def results_markdown(finals: dict[str, np.ndarray], pooled: dict[str, list[str]]
     return "\n".join(lines) + "\n"
 
 
+@dataclass(frozen=True, kw_only=True)
+class CompareSettings:
+    sources: list[str] = option(help="DIR (all its policies) or NAME=DIR:POLICY (one, renamed)", positional=True)
+    seeds: list[str] = option([], "pool policies trained with other seeds (repeatable)", repeat=True, metavar="NAME=A,B,C",
+                              show_default=False)
+    seed: int = option(0, "bootstrap seed")
+    out: str = option(help="output folder")
+
+
+SETTINGS = CompareSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("sources", nargs="+", help="DIR (all its policies) or NAME=DIR:POLICY (one, renamed)")
-    p.add_argument("--seeds", action="append", default=[], metavar="NAME=A,B,C", help="pool policies trained with other seeds (repeatable)")
-    p.add_argument("--seed", type=int, default=0, help="bootstrap seed (default: %(default)s)")
-    p.add_argument("--out", required=True, help="output folder")
-    return p
+    return add_options(p, CompareSettings)
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | CompareSettings) -> int:
+    args = settings_of(CompareSettings, args)
     check_output(args.out, "--out")
     finals, meta = merge(args.sources)
     pooled = pool_seeds(finals, args.seeds)

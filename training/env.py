@@ -10,7 +10,7 @@
 
 **Scenes:**
 - Each episode stages a scene of the version's held-out (val) humans and objects from a seed drawn with `np_random`.
-- With `start="center"` or `"random"`, the placement is redrawn until the start view shows a face, as in `activeface-eval`.
+- With `start="center"`, `"cell"` or `"random"`, the placement is redrawn until the start view shows a face, as in `activeface-eval`.
 - `scenario` swaps in another scenario pack.
 
 **Actions:** `Discrete(9)`, or `MultiDiscrete([3, 3])` with `actions="multi"`.
@@ -48,13 +48,13 @@ from core.errors import ArgumentError
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
 from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, val_world
+from training.live.settings import START_MODES
 from training.policies.moves import MOVES
 from training.trial.cache import FEATURES
 
 ENV_ID = "ActiveFace-v0"
 REWARDS = ("delta", "score")
 ACTIONS = ("discrete", "multi")
-STARTS = ("center", "random", "any")
 
 
 class ActiveFaceEnv(gym.Env):
@@ -63,7 +63,7 @@ class ActiveFaceEnv(gym.Env):
     def __init__(self, data: str, steps: int = 10, scenario: str | None = None, actions: str = "discrete", reward: str = "delta",
                  start: str = "center", max_redraws: int = 20, step_size: float | None = None, render_mode: str | None = None,
                  views: int = 1, annotate: bool = False):
-        for name, value, allowed in (("actions", actions, ACTIONS), ("reward", reward, REWARDS), ("start", start, STARTS),
+        for name, value, allowed in (("actions", actions, ACTIONS), ("reward", reward, REWARDS), ("start", start, START_MODES),
                                      ("render_mode", render_mode, (None, *self.metadata["render_modes"]))):
             if value not in allowed:
                 raise ArgumentError(f"ActiveFaceEnv {name}={value!r}; choose one of {list(allowed)}")
@@ -76,8 +76,9 @@ class ActiveFaceEnv(gym.Env):
                                           and math.isfinite(step_size) and 0 < step_size <= 1):
             raise ArgumentError(f"ActiveFaceEnv step_size={step_size!r}: must be a finite number of metres in (0, 1], or None for the grid spacing")
         version = open_version(data)
-        config, gallery, pools = val_world(version.info, scenario)
-        self.setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=(), steps=steps,
+        resolved, gallery, pools = val_world(version.info, scenario)
+        config = resolved.config
+        self.setup = EpisodeSetup(resolved=resolved, gallery=gallery, pools=pools, policies=(), steps=steps,
                                   step_size=step_size or config.grid.spacing, start=start, checkpoint=None, soft=False,
                                   none_threshold=0.0, max_redraws=max_redraws, projected_crops=True)
         self.worker = EpisodeWorker(self.setup)

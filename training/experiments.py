@@ -19,12 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from core.files import json_text, write_text_atomic
+from core.settings import add_options, option, settings_of
 from core.stats import interval_text, paired_rows
 from training import evaluate, replay, train
 from training.compare import merge
@@ -39,24 +40,30 @@ THESIS = {  # docs/method.md §6: final verification score (%) after 10 steps, r
 }
 
 
+@dataclass(frozen=True)
+class ExperimentSettings:
+    data: str = option("data/default/latest", "dataset version folder")
+    labels: str = option(",".join(METHODS), "comma list of label columns")
+    two_view: str = option("ec,plan", "comma list of label columns also trained with two views, no depth head ('' for none)")
+    recipe: str = option("cpu", "HydraNet training recipe (trial nets have their own matrix: scripts/trials.sh)",
+                         choices=tuple(sorted(LABEL_RECIPES)))
+    backbone: str | None = option(None, "override the recipe's backbone", show_default=False)
+    max_steps: int = option(600, "optimiser steps per configuration")
+    batch_size: int | None = option(None, "override the recipe's batch size", show_default=False)
+    episodes: int = option(100, "live episodes per configuration, 0 = no live runs")
+    steps: int = option(10, "moves per replay walk and live episode")
+    eval_workers: int = option(2)
+    seed: int = option(0)
+    device: str = option("auto")
+    out: str = option("runs/experiments")
+
+
+SETTINGS = ExperimentSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-experiments", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", default="data/default/latest", help="dataset version folder (default: %(default)s)")
-    p.add_argument("--labels", default=",".join(METHODS), help="comma list of label columns (default: %(default)s)")
-    p.add_argument("--two-view", default="ec,plan", help="comma list of label columns also trained with two views, no depth "
-                   "head ('' for none; default: %(default)s)")
-    p.add_argument("--recipe", choices=sorted(LABEL_RECIPES), default="cpu", help="HydraNet training recipe (default: %(default)s; "
-                   "trial nets have their own matrix: scripts/trials.sh)")
-    p.add_argument("--backbone", default=None, help="override the recipe's backbone")
-    p.add_argument("--max-steps", type=int, default=600, help="optimiser steps per configuration (default: %(default)s)")
-    p.add_argument("--batch-size", type=int, default=None, help="override the recipe's batch size")
-    p.add_argument("--episodes", type=int, default=100, help="live episodes per configuration, 0 = no live runs (default: %(default)s)")
-    p.add_argument("--steps", type=int, default=10, help="moves per replay walk and live episode (default: %(default)s)")
-    p.add_argument("--eval-workers", type=int, default=2)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default="runs/experiments", help="(default: %(default)s)")
-    return p
+    return add_options(p, ExperimentSettings)
 
 
 class StageFailed(UserError):
@@ -192,7 +199,8 @@ def check_args(args) -> list[str]:
     return columns, two_view
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | ExperimentSettings) -> int:
+    args = settings_of(ExperimentSettings, args)
     recipe = RECIPES[args.recipe]
     recipe = replace(recipe, **{k: v for k, v in (("backbone", args.backbone), ("batch_size", args.batch_size)) if v is not None})
     columns, two_view = check_args(args)

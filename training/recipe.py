@@ -27,6 +27,7 @@ from pathlib import Path
 from core.cli import ArgumentParser, run
 from core.errors import UserError
 from core.files import check_name, json_text, write_text_atomic
+from core.settings import add_options, option, settings_of
 from schemas.info import INFO_FILE
 from schemas.inputs import DEFAULT_POLICY_INPUTS
 from training.fit.settings import TrainSettings
@@ -75,8 +76,7 @@ class TrialRecipe:
     policies: str = "model,stay,random,oracle,parallax"
 
     def trial_settings(self, data: str, out: str, seed: int, progress: bool):
-        from training.trial.fit import TrialSettings
-        from training.trial.net import TrialArgs
+        from training.trial.settings import TrialArgs, TrialSettings
 
         args = TrialArgs(inputs=self.inputs, size=self.size, target=self.target, acts_when_lost=self.lost)
         return TrialSettings(data=data, out=out, args=args, epochs=self.epochs, dagger=self.dagger, dagger_epochs=self.dagger_epochs,
@@ -100,21 +100,28 @@ class RecipeError(UserError, ValueError):
     """A stage of the recipe failed or was asked for wrongly (the message names it)."""
 
 
+@dataclass(frozen=True)
+class PolicySettings:
+    recipe: str = option("trial", choices=tuple(sorted(RECIPES)))
+    config: str = option("configs/policy.toml", "dataset config to sweep if missing")
+    out: str = option("data", "dataset root")
+    runs: str = option("runs", "runs root")
+    name: str = option("policy", "run folder name")
+    labels: str | None = option(None, "label column of the cpu and thesis recipes (default: the recipe's; cpu: plan, thesis: ec)",
+                                show_default=False)
+    views: int | None = option(None, "override the recipe's input views", choices=(1, 2), show_default=False)
+    seed: int | None = option(None, "training seed (default: 0)", show_default=False)
+    epochs: int | None = option(None, "override the recipe's epochs", show_default=False)
+    episodes: int | None = option(None, "override the recipe's live episodes (300)", show_default=False)
+    no_live: bool = option(False, "stop after replay (no live evaluation)")
+
+
+SETTINGS = PolicySettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-policy", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--recipe", choices=sorted(RECIPES), default="trial", help="(default: %(default)s)")
-    p.add_argument("--config", default="configs/policy.toml", help="dataset config to sweep if missing (default: %(default)s)")
-    p.add_argument("--out", default="data", help="dataset root (default: %(default)s)")
-    p.add_argument("--runs", default="runs", help="runs root (default: %(default)s)")
-    p.add_argument("--name", default="policy", help="run folder name (default: %(default)s)")
-    p.add_argument("--labels", default=None, help="label column of the cpu and thesis recipes (default: the recipe's; cpu: plan, "
-                   "thesis: ec)")
-    p.add_argument("--views", type=int, choices=(1, 2), default=None, help="override the recipe's input views")
-    p.add_argument("--seed", type=int, default=None, help="training seed (default: 0)")
-    p.add_argument("--epochs", type=int, default=None, help="override the recipe's epochs")
-    p.add_argument("--episodes", type=int, default=None, help="override the recipe's live episodes (300)")
-    p.add_argument("--no-live", action="store_true", help="stop after replay (no live evaluation)")
-    return p
+    return add_options(p, PolicySettings)
 
 
 def stage(module, **values) -> int:
@@ -164,7 +171,8 @@ def check_label_column(column: str, version_dir: Path) -> None:
                           + (f" and the version holds {sorted(held)}" if held else "") + "; pick one of them")
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | PolicySettings) -> int:
+    args = settings_of(PolicySettings, args)
     recipe = RECIPES[args.recipe]
     trial = isinstance(recipe, TrialRecipe)
     if trial and (args.labels is not None or args.views is not None):

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from core.files import atomic_path
+from core.settings import add_options, option, settings_of
 from schemas.samples import decode_depth, decode_face
 from training.policies.moves import MOVES
 
@@ -110,17 +112,25 @@ class Agent:
         return MOVES[int(action)]
 
 
+@dataclass(frozen=True, kw_only=True)
+class PPOSettings:
+    data: str = option(help="dataset version whose val humans and objects the agent flies among")
+    timesteps: int = option(2048, "environment steps of PPO training")
+    steps: int = option(10, "moves per episode")
+    seed: int = option(0)
+    out: str = option("runs/ppo/agent.zip", "the trained agent (a stable-baselines3 zip)")
+
+
+SETTINGS = PPOSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="activeface-ppo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", required=True, help="dataset version whose val humans and objects the agent flies among")
-    p.add_argument("--timesteps", type=int, default=2048, help="environment steps of PPO training (default: %(default)s)")
-    p.add_argument("--steps", type=int, default=10, help="moves per episode (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="runs/ppo/agent.zip")
-    return p
+    return add_options(p, PPOSettings)
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | PPOSettings) -> int:
+    args = settings_of(PPOSettings, args)
     if args.timesteps < 64:
         raise ArgumentError(f"--timesteps {args.timesteps}: PPO needs at least one rollout of 64 steps")
     try:

@@ -2,7 +2,7 @@
 
     from pipelines.face.gallery import build_gallery
     gallery = build_gallery(pack, observer, config.gallery_settings())   # renders only humans missing from the cache
-    gallery = render_gallery(pack, config.gallery_settings())            # the same with a GL context of its own
+    gallery = render_gallery(pack, config.gallery_settings())          # the same with a GL context of its own
     match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
 
 Score = exp(-distance to the nearest gallery embedding) (docs/method.md §2).

@@ -1,7 +1,7 @@
 """Scene staging: draw a scene from its seed (human, occluders, placement) and bind it to a renderer.
 
     from pipelines.sim.staging import SceneStager
-    stager = SceneStager(config.stage_settings(), pools, objects, Renderer(640, 480))
+    stager = SceneStager(resolved.stage_settings(), pools, resolved.objects(), Renderer(640, 480))
     staged = stager.stage(seed, "val")      # StagedScene: human, scene (camera at the grid centre), placements
     staged.scene.set_camera(position)
 
@@ -30,7 +30,7 @@ from pipelines.sim.scene import GROUP_HUMAN, Scene, build_scene
 
 @dataclass(frozen=True)
 class StageSettings:
-    """What staging reads of a sweep's config (`SweepConfig.stage_settings()` builds it)."""
+    """What staging reads of a sweep's config (`pipelines.resolved.ResolvedConfig.stage_settings()` builds it)."""
 
     scenario: ScenarioPack
     humans: HumanPack  # a pack, or generated identities already made

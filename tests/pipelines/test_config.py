@@ -1,6 +1,7 @@
 import pytest
 
 from pipelines.config import ConfigError, SweepConfig, load_config
+from pipelines.resolved import resolve_scenario
 from tests.conftest import REPO
 
 
@@ -23,7 +24,7 @@ def test_thesis_config_is_full_scale():
 
 def test_overrides_win_over_file_values():
     c = load_config(REPO / "configs" / "smoke.toml", ["grid.cols=4", "engine.workers=1", "scene.scenario=urban"])
-    assert c.grid.cols == 4 and c.engine.workers == 1 and c.scenario_pack().style == "upright"
+    assert c.grid.cols == 4 and c.engine.workers == 1 and resolve_scenario(c).style == "upright"
 
 
 @pytest.mark.parametrize(
@@ -57,8 +58,9 @@ def test_missing_and_malformed_files(tmp_path):
 def test_recipe_ignores_paths_and_workers():
     a = load_config(None, ["engine.workers=1", "output.root=\"/tmp/a\""])
     b = load_config(None, ["engine.workers=2", "output.root=\"/tmp/b\""])
-    assert a.recipe() == b.recipe()
-    assert a.recipe() != load_config(None, ["grid.cols=5"]).recipe()
+    scenario = resolve_scenario(a)
+    assert a.recipe(scenario) == b.recipe(scenario)
+    assert a.recipe(scenario) != load_config(None, ["grid.cols=5"]).recipe(scenario)
 
 
 def test_humans_and_galleries_are_kept_per_machine_and_the_pool_per_checkout(tmp_path, monkeypatch):

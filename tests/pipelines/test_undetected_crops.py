@@ -21,7 +21,10 @@ OPT_IN = "face.undetected_crops=true"
 def test_the_option_is_a_new_version_and_leaving_it_off_keeps_the_old_ids():
     plain, opted = resolve_inputs(load_config(SMOKE)), resolve_inputs(load_config(SMOKE, [OPT_IN]))
     assert plain.version_id == "v1.0.0-4f7b5ef9" and opted.version_id != plain.version_id
-    assert "undetected_crops" not in load_config(SMOKE).recipe()["face"]
+    from pipelines.resolved import resolve_scenario
+
+    config = load_config(SMOKE)
+    assert "undetected_crops" not in config.recipe(resolve_scenario(config))["face"]
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ import pytest
 from PIL import Image
 
 from pipelines.config import ConfigError, load_config
+from pipelines.resolved import resolve, resolve_humans
 from tests.conftest import REPO, SMOKE
 
 DEFAULT = REPO / "configs" / "default.toml"
@@ -42,7 +43,7 @@ def sweep_both(path, scenes: int) -> dict[str, list]:
     results = {}
     for window in ("full", "face"):
         config = load_config(path, [f"camera.window={window}"])
-        worker = SceneWorker(config, gallery, pools, config.scenario_objects())
+        worker = SceneWorker(resolve(config, humans=inputs.pack), gallery, pools)
         try:
             results[window] = [worker.run(plan) for plan in plan_scenes(config)[:scenes]]
         finally:
@@ -113,7 +114,7 @@ def test_window_renders_the_full_frame_pixels(smoke_config):
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import build_scene
 
-    pack = smoke_config.human_pack()
+    pack = resolve_humans(smoke_config)
     human = pack.load(pack.ids[0])
     scene = build_scene(human, [], smoke_config.camera)
     renderer = Renderer(smoke_config.camera.width, smoke_config.camera.height)
@@ -138,7 +139,7 @@ def test_read_depth_refuses_a_stale_buffer(smoke_config):
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import build_scene
 
-    pack = smoke_config.human_pack()
+    pack = resolve_humans(smoke_config)
     human = pack.load(pack.ids[0])
     renderer = Renderer(smoke_config.camera.width, smoke_config.camera.height)
     try:
@@ -182,7 +183,7 @@ def test_occlusion_in_a_tight_box_equals_the_full_frame(smoke_config):
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import Placement, build_scene
 
-    pack = smoke_config.human_pack()
+    pack = resolve_humans(smoke_config)
     human = pack.load(pack.ids[0])
     occluder = load_pool(smoke_config.objects_dir())[0]
     rng = np.random.default_rng(3)

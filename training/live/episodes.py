@@ -24,11 +24,13 @@ from typing import Callable
 import numpy as np
 
 from core.seeds import EPISODE, POLICY, REDRAW
+from pipelines.assets.scenarios import load_scenario
 from pipelines.assets.splits import AssetPools, split_assets
 from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.cells import observe_cell
 from pipelines.face.gallery import Gallery, render_gallery
-from pipelines.sim.grid import camera_pose
+from pipelines.resolved import ResolvedConfig, resolve
+from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sweep import camera_rig
 from training.live.policies import make_policy
 from training.media.episodes import EpisodeMedia, episode_folder
@@ -38,13 +40,13 @@ from training.trial.cache import feature_vector
 
 @dataclass(frozen=True)
 class EpisodeSetup:
-    config: SweepConfig  # the dataset's config with the evaluation scenario
+    resolved: ResolvedConfig  # the dataset's config with the evaluation scenario, read once (val_world)
     gallery: Gallery
     pools: AssetPools  # episodes draw from the "val" pools only
     policies: tuple[str, ...]
     steps: int
     step_size: float
-    start: str  # "center" | "random" | "any" (centre, no redraw)
+    start: str  # one of training.live.settings.START_MODES (start_offset)
     checkpoint: str | None
     soft: bool
     none_threshold: float
@@ -52,6 +54,10 @@ class EpisodeSetup:
     projected_crops: bool = False  # undetected views also get crops where the face projects (row['projected'])
     media_episodes: int = 0  # the first this many episodes also write media (training/media) ...
     media_dir: str | None = None  # ... into this folder
+
+    @property
+    def config(self) -> SweepConfig:
+        return self.resolved.config
 
 
 @dataclass(frozen=True)
@@ -83,18 +89,18 @@ class EpisodePlan:
     seed: int
 
 
-def val_world(info, scenario: str | None = None) -> tuple[SweepConfig, Gallery, AssetPools]:
-    """(config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a pack
-    name or file, instead of its own), its gallery, and its held-out humans and objects."""
-    own = config_from_dict(info.config)
-    config = config_from_dict(info.config, [("scene.scenario", scenario)]) if scenario else own  # a value, never TOML text
-    gallery = render_gallery(config.human_pack(), config.gallery_settings())
+def val_world(info, scenario: str | None = None) -> tuple[ResolvedConfig, Gallery, AssetPools]:
+    """(resolved config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a
+    pack name or file, instead of its own) read once, its gallery, and its held-out humans and objects."""
+    world = resolve(config_from_dict(info.config, [("scene.scenario", scenario)] if scenario else None))  # a value, never TOML text
+    gallery = render_gallery(world.humans, world.config.gallery_settings())
     humans = info.splits["humans"]
-    if config is own or config.scenario_pack().name == own.scenario_pack().name:
+    if scenario is None or world.scenario.name == load_scenario(info.config["scene"]["scenario"]).name:
         objects = info.splits["objects"]
     else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
-        objects = split_assets(gallery.identity, sorted(config.scenario_objects()), config.splits, config.dataset.seed).objects
-    return config, gallery, AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
+        config = world.config
+        objects = split_assets(gallery.identity, sorted(world.objects()), config.splits, config.dataset.seed).objects
+    return world, gallery, AssetPools(humans={"train": humans["train"], "val": humans["val"]}, objects=objects, identity=gallery.identity)
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -106,6 +112,21 @@ def redraw_seed(seed: int, attempt: int) -> int:
     if attempt == 0:
         return seed
     return int(np.random.SeedSequence([seed, REDRAW, attempt]).generate_state(1, np.uint64)[0] & (2**63 - 1))
+
+
+def start_offset(mode: str, grid, rng: np.random.Generator) -> tuple[float, float]:
+    """(offset_h, offset_v) in metres of an episode's first view. center / any: the face-aligned point (0, 0), half a
+    cell off an even grid's lattice; cell: one of the recorded centre cells (the 4 of an even grid, drawn by `rng`),
+    where replay's centre walks start; random: anywhere inside the grid."""
+    if mode == "random":
+        half_h, half_v = (grid.cols - 1) / 2 * grid.spacing, (grid.rows - 1) / 2 * grid.spacing
+        return float(rng.uniform(-half_h, half_h)), float(rng.uniform(-half_v, half_v))
+    if mode == "cell":
+        offsets_h, offsets_v = cell_offsets(grid.cols, grid.rows, grid.spacing)
+        pick_h, pick_v = rng.integers(0, 2, size=2)
+        return (float(offsets_h[(grid.cols - 1) // 2 + (grid.cols % 2 == 0) * pick_h]),
+                float(offsets_v[(grid.rows - 1) // 2 + (grid.rows % 2 == 0) * pick_v]))
+    return 0.0, 0.0
 
 
 def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) -> tuple[int, int, object, Callable]:
@@ -122,8 +143,7 @@ def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) ->
 class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
-        config = setup.config
-        self.stager, self.observer = camera_rig(config, setup.pools, config.scenario_objects())
+        self.stager, self.observer = camera_rig(setup.resolved, setup.pools)
         self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft, none_threshold=setup.none_threshold,
                                            acts_when_lost=setup.projected_crops) if name == "model" else make_policy(name)
                          for name in setup.policies}
@@ -132,10 +152,7 @@ class EpisodeWorker:
         """Stage the scene of `seed`; return (staged scene, view(ih, iv) -> LiveView, cached per lattice cell)."""
         setup, config = self.setup, self.setup.config
         staged = self.stager.stage(seed, "val")
-        rng = staged.rng
-        half_h = (config.grid.cols - 1) / 2 * config.grid.spacing
-        half_v = (config.grid.rows - 1) / 2 * config.grid.spacing
-        start = (float(rng.uniform(-half_h, half_h)), float(rng.uniform(-half_v, half_v))) if setup.start == "random" else (0.0, 0.0)
+        start = start_offset(setup.start, config.grid, staged.rng)
         cache: dict[tuple[int, int], LiveView] = {}
 
         def view(ih: int, iv: int) -> LiveView:

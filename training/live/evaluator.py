@@ -69,10 +69,11 @@ def build_setup(args: EvalSettings) -> tuple[EpisodeSetup, dict]:
     elif args.transfer:
         raise ArgumentError(f"--transfer needs a --data other than the checkpoint's own version {state['dataset_version'] if state else ''}".strip())
     info = version.info
-    config, gallery, pools = val_world(info, args.scenario)
+    resolved, gallery, pools = val_world(info, args.scenario)
+    config = resolved.config
     spec = state.get("spec") or trained.info.label_spec(state["label_column"]) if state else {}
     threshold = none_threshold_of(spec)
-    setup = EpisodeSetup(config=config, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
+    setup = EpisodeSetup(resolved=resolved, gallery=gallery, pools=pools, policies=policies, steps=args.steps,
                          step_size=args.step_size or config.grid.spacing, start=args.start, checkpoint=args.checkpoint,
                          soft=threshold > 0, none_threshold=threshold, max_redraws=args.redraws,
                          projected_crops=bool(spec.get("label_undetected")))  # a model trained on lost faces acts on them
@@ -98,7 +99,7 @@ def transfer_source(state: dict, version):
 
 def evaluate(args: EvalSettings) -> int:
     setup, meta = build_setup(args)
-    scenario = setup.config.scenario_pack().name
+    scenario = setup.resolved.scenario.name
     run = Path(args.checkpoint).parent.name if args.checkpoint else "baselines"
     out = Path(args.out or f"runs/eval/{scenario}-{run}")
     if args.out is None:  # a given --out was checked before any work (build_setup)

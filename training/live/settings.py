@@ -12,7 +12,7 @@ from core.engines import ENGINES
 from core.settings import option
 from training.live.policies import POLICIES
 
-START_MODES = ("center", "random", "any")  # what training.live.episodes implements (EpisodeSetup.start)
+START_MODES = ("center", "cell", "random", "any")  # where an episode starts: training.live.episodes.start_offset
 
 
 @dataclass(frozen=True)
@@ -24,8 +24,9 @@ class EvalSettings:
     episodes: int = option(500)
     steps: int = option(10, "moves per episode")
     scenario: str | None = option(None, "scenario pack name or *.toml (default: the dataset's)", show_default=False)
-    start: str = option("center", "center: face-aligned start; random: anywhere in the grid; both redraw the placement until "
-                        "the start view shows a face (--redraws). any: the centre as drawn, face or not", choices=START_MODES)
+    start: str = option("center", "center: face-aligned start; cell: a centre cell of the recorded grid, where replay's "
+                        "centre walks start; random: anywhere in the grid; these redraw the placement until the start view "
+                        "shows a face (--redraws). any: the centre as drawn, face or not", choices=START_MODES)
     redraws: int = option(20, "most placements redrawn per episode for a detected start")
     step_size: float | None = option(None, "metres per move (default: the grid spacing)", show_default=False)
     policies: str = option("model,stay,random,oracle,parallax", f"comma list from {sorted(POLICIES)}, or package.module:Name of "

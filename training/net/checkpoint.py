@@ -31,6 +31,7 @@ from pathlib import Path
 from core.cli import ArgumentParser, run
 from core.errors import UserError
 from core.files import atomic_path, check_name
+from core.settings import add_options, option, settings_of
 
 CONVERT = "activeface-checkpoint convert {path} <new.pt> --trust"
 POLICY_KEYS = ("model", "model_args", "config", "label_column", "dataset_version")  # what a policy needs
@@ -164,17 +165,25 @@ def convert(source: Path, target: Path) -> Path:
     return target
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ConvertSettings:
+    source: str = option(help="the old checkpoint", positional=True)
+    target: str = option(help="where to write the plain-data one", positional=True)
+    trust: bool = option(False, "required: loading the source runs any code it holds")
+
+
+SETTINGS = ConvertSettings
+
+
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-checkpoint", description="Convert a trusted checkpoint to plain data.")
     commands = parser.add_subparsers(dest="command", required=True)
-    conv = commands.add_parser("convert", help="re-save a checkpoint you trust with tensors and plain data only")
-    conv.add_argument("source")
-    conv.add_argument("target")
-    conv.add_argument("--trust", action="store_true", help="required: loading the source runs any code it holds")
+    add_options(commands.add_parser("convert", help="re-save a checkpoint you trust with tensors and plain data only"), ConvertSettings)
     return parser
 
 
-def execute(args: argparse.Namespace) -> int:
+def execute(args: argparse.Namespace | ConvertSettings) -> int:
+    args = settings_of(ConvertSettings, args)
     if not args.trust:
         raise CheckpointError("convert loads the old file with full unpickling, which runs any code inside it; "
                               "pass --trust only for a file from a source you trust")

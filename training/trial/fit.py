@@ -17,61 +17,20 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from core.errors import UserError
 from core.seeds import TRIAL_ORDER, TRIAL_VISITS
 from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
-from training.trial.net import Inputs, TrialArgs, TrialNet, decide, save_trial
+from training.trial.net import Inputs, TrialNet, decide, save_trial
 from training.trial.replay import REPLAY_BORDER, ReplayBench, table_policy
+from training.trial.settings import TrialArgs, TrialError, TrialSettings
 from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels, best_by_left
-
-
-class TrialError(UserError, ValueError):
-    """A trial was asked for wrongly or its data cannot serve it (the message says which and the fix)."""
-
-
-@dataclass(frozen=True)
-class TrialSettings:
-    data: str
-    out: str
-    args: TrialArgs = field(default_factory=TrialArgs)
-    epochs: int = 3
-    batch_size: int = 256
-    lr: float = 2e-3
-    weight_decay: float = 1e-4
-    seed: int = 0
-    dagger: int = 0  # on-policy iterations after the first fit
-    dagger_epochs: int = 2
-    steps: int = 10  # moves per replay walk; the targets plan for as many
-    workers: int = 2  # processes building the crop cache
-    threads: int = 2  # torch threads
-    progress: bool = True
-
-    def __post_init__(self):
-        checks = ((self.epochs, 1, 1000, "--epochs"), (self.batch_size, 8, 8192, "--batch-size"), (self.dagger, 0, 20, "--dagger"),
-                  (self.dagger_epochs, 1, 1000, "--dagger-epochs"), (self.steps, 1, 50, "--steps"), (self.workers, 0, 64, "--workers"),
-                  (self.threads, 1, 256, "--threads"), (self.seed, 0, 2**63 - 1, "--seed"))
-        for value, low, high, flag in checks:
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-                raise TrialError(f"{flag} {value!r} is out of range; must be an integer between {low} and {high}")
-        if not (math.isfinite(self.lr) and 0 < self.lr <= 1):
-            raise TrialError(f"--lr {self.lr!r} must be a finite number in (0, 1]")
-        if self.dagger and self.args.reads_left:
-            raise TrialError("--dagger with input 'left' is not supported (a visited state would need its moves to go); "
-                             "drop one of them")
-
-    def to_dict(self) -> dict:
-        out = asdict(self)
-        out["args"] = self.args.to_dict()
-        return out
 
 
 class SplitData:

@@ -102,3 +102,16 @@ def agreement_markdown(compare: dict, replays: dict[str, dict], baselines: dict)
                     f"{_ci(near)} | {'-' if inside[1] is None else 'yes' if inside[1] else 'no'} |")
     return "\n".join(["| policy | live − parallax (95 % CI) | replay − parallax (true score) | inside | replay − parallax "
                       "(nearest score, as live) | inside |", "|---|---|---|---|---|---|"] + rows) + "\n"
+
+
+def write_agreement(compare_dir: Path, trials: dict[str, Path], out: Path) -> str:
+    """agreement_markdown of an `activeface-compare` folder and the trials it flew ({live name: trial folder}), each
+    trial's last iteration replayed, the baselines those of the first; written to `out` and returned."""
+    compare = json.loads((Path(compare_dir) / "summary.json").read_text())
+    records = {name: json.loads((Path(folder) / "trial.json").read_text()) for name, folder in trials.items()}
+    if not records:
+        raise ValueError("write_agreement needs at least one trial folder")
+    replays = {name: record["iterations"][-1] for name, record in records.items()}
+    text = agreement_markdown(compare, replays, next(iter(records.values()))["baselines"])
+    write_text_atomic(Path(out), text)
+    return text

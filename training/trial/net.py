@@ -17,7 +17,7 @@ A checkpoint is plain data (torch.load weights_only): {"kind": "trial", "args", 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +25,9 @@ import torch
 from torch import nn
 
 from core.errors import UserError
-from schemas.inputs import CELL_FEATURES, DEFAULT_POLICY_INPUTS, InputError, check_policy_inputs
+from schemas.inputs import InputError
 from training.trial.cache import FEATURES
-from training.trial.targets import TARGETS
+from training.trial.settings import TrialArgs
 
 KIND = "trial"
 LEFT_SCALE = 10.0  # `left` is read as left / 10: about [0, 1] for the 10-move walks of replay and live
@@ -35,48 +35,6 @@ LEFT_SCALE = 10.0  # `left` is read as left / 10: about [0, 1] for the 10-move w
 
 class TrialCheckpointError(UserError, RuntimeError):
     """A trial checkpoint is missing, unreadable or not what the trial trainer writes."""
-
-
-@dataclass(frozen=True)
-class TrialArgs:
-    inputs: tuple[str, ...] = DEFAULT_POLICY_INPUTS
-    size: tuple[int, int] = (48, 40)  # H x W of the cached crops
-    target: str = "move"
-    width: int = 32  # channels of the first convolution (then x2, x3, x4)
-    acts_when_lost: bool = False  # trained on undetected cells too: it decides where the face is lost
-    soon_weight: float = 0.1  # value and rank targets: final + soon_weight x mean score along the way
-    temperature: float = 0.01  # rank target: softmax temperature, in score units (0.01: one point lower -> e^-1 the weight)
-
-    def __post_init__(self):
-        object.__setattr__(self, "inputs", check_policy_inputs(self.inputs))
-        object.__setattr__(self, "size", tuple(int(n) for n in self.size))
-        if self.target not in TARGETS:
-            raise ValueError(f"target {self.target!r}: choose one of {TARGETS}")
-        if "left" in self.inputs and self.target != "move":
-            raise ValueError(f"input 'left' is learned with the move target only (its exact plan per move to go), not {self.target!r}: "
-                             "name inputs without it, e.g. --inputs rgb,depth,cell")
-        if not all(16 <= n <= 512 for n in self.size) or not 4 <= self.width <= 256 or not 0 <= self.soon_weight <= 10 \
-                or not 1e-4 <= self.temperature <= 10:
-            raise ValueError(f"trial args out of range: {self}")
-
-    @property
-    def channels(self) -> int:
-        return 3 * ("rgb" in self.inputs) + ("depth" in self.inputs)
-
-    @property
-    def features(self) -> tuple[str, ...]:
-        return tuple(n for n in self.inputs if n in CELL_FEATURES)
-
-    @property
-    def reads_left(self) -> bool:
-        return "left" in self.inputs
-
-    @property
-    def outputs(self) -> int:
-        return 6 if self.target == "axes" else 9
-
-    def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
 @dataclass

@@ -9,6 +9,7 @@ import pytest
 
 from pipelines.assets.generated import FACE_CHANGE_PREFIXES, PHENOTYPE_RANGES, GeneratedHumans, identity_parameters
 from pipelines.config import load_config
+from pipelines.resolved import resolve, resolve_scenario
 from pipelines.sections import HumanSection
 
 # sha256 of the recipes of configs/policy.toml and configs/thesis.toml before generated humans existed:
@@ -87,12 +88,12 @@ def test_an_interrupted_identity_is_made_again(two_caches):
 def test_generated_humans_are_the_default_and_enter_the_recipe():
     config = load_config("configs/smoke.toml")
     assert config.generated_humans() and config.assets.humans == "anny"
-    recipe = config.recipe()
+    recipe = resolve(config).recipe()
     assert recipe["humans"] == dataclasses.asdict(config.humans) and "known_duplicates" not in recipe["splits"]
     assert config.gallery_settings().splits.known_duplicates == ()  # the pack's duplicates do not apply
     for path, digest in OLD_RECIPES.items():
         thesis = load_config(path)
         assert not thesis.generated_humans()
-        assert hashlib.sha256(json.dumps(thesis.recipe(), sort_keys=True).encode()).hexdigest() == digest
+        assert hashlib.sha256(json.dumps(thesis.recipe(resolve_scenario(thesis)), sort_keys=True).encode()).hexdigest() == digest
     assert load_config("configs/policy.toml").face.undetected_crops
     assert load_config("configs/policy.toml").splits.val_humans == 100

@@ -10,6 +10,7 @@ from pipelines.face.backends import DlibBackend, model_dir
 from pipelines.face.dlib_resnet import ModelFileError, load_dlib_resnet, read_records
 from pipelines.face.gallery import view_directions
 from pipelines.face.observe import Observer
+from pipelines.resolved import resolve_humans
 from pipelines.sim.render import Renderer
 from pipelines.sim.scene import build_scene
 
@@ -20,7 +21,7 @@ MODEL = "dlib_face_recognition_resnet_model_v1.dat"
 def faces():
     """Aligned chips of real rendered faces (3 humans x 5 gallery views) with dlib's own descriptors."""
     config = load_config("configs/smoke.toml")
-    pack = config.human_pack()
+    pack = resolve_humans(config)
     renderer = Renderer(config.camera.width, config.camera.height)
     dlib_backend = DlibBackend(runtime="dlib")
     observer = Observer(renderer, dlib_backend, config.camera, config.face)

@@ -70,12 +70,13 @@ def test_a_fully_covered_face_is_not_detected_and_is_cropped_where_it_projects(s
     from pipelines.assets.occluder import make_occluder
     from pipelines.face.backends import backend_for
     from pipelines.face.observe import Observer, projected_crops
+    from pipelines.resolved import resolve_humans
     from pipelines.sim.grid import camera_position
     from pipelines.sim.render import Renderer
     from pipelines.sim.scene import Placement, build_scene
 
     config = smoke_config
-    pack = config.human_pack()
+    pack = resolve_humans(config)
     human = pack.load(pack.ids[0])
     box = trimesh.creation.box((0.4, 0.4, 0.4))
     wall = make_occluder("test-wall", "box", "test", "MIT", "test", 0.4, [(box.vertices, box.faces, (0.2, 0.4, 0.8, 1.0))])

@@ -57,7 +57,7 @@ def stager():
     identity = {h: h for h in inputs.pack.ids}
     pools = split_assets(identity, inputs.object_ids, config.splits, config.dataset.seed)
     renderer = Renderer(config.camera.width, config.camera.height)
-    yield config, SceneStager(config.stage_settings(), pools, config.scenario_objects(), renderer)
+    yield config, SceneStager(inputs.resolved.stage_settings(), pools, inputs.resolved.objects(), renderer)
     renderer.close()
 
 

@@ -21,7 +21,9 @@ def box_occluder(size):
 
 @pytest.fixture(scope="module")
 def human():
-    return load_config("configs/smoke.toml").human_pack().load(1)
+    from pipelines.resolved import resolve_humans
+
+    return resolve_humans(load_config("configs/smoke.toml")).load(1)
 
 
 @pytest.fixture(scope="module")

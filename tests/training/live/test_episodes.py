@@ -1,8 +1,10 @@
-"""Episode bookkeeping without the simulator: start redraws (bound, count, seeds)."""
+"""Episode bookkeeping without the simulator: start redraws (bound, count, seeds) and where episodes start."""
 
+import numpy as np
 import pytest
 
-from training.live.episodes import LiveView, redraw_seed, start_with_a_face
+from pipelines.sim.grid import cell_offsets
+from training.live.episodes import LiveView, redraw_seed, start_offset, start_with_a_face
 
 
 def placements(detected_from_attempt: int | None):
@@ -42,3 +44,32 @@ def test_no_redraws_fly_the_first_draw_as_it_is():
 def test_redraw_seeds_are_distinct_and_the_first_is_the_episode_seed():
     seeds = [redraw_seed(7, a) for a in range(10)]
     assert seeds[0] == 7 and len(set(seeds)) == 10
+
+
+class Grid:
+    def __init__(self, cols, rows, spacing=0.02):
+        self.cols, self.rows, self.spacing = cols, rows, spacing
+
+
+@pytest.mark.parametrize("cols,rows", [(20, 20), (21, 19), (4, 5)])
+def test_cell_starts_are_the_centre_cells_replay_walks_from(cols, rows):
+    """`--start cell` draws one of the recorded centre cells: the ones training.offline.walks.starts('center') uses."""
+    grid = Grid(cols, rows)
+    offsets_h, offsets_v = cell_offsets(cols, rows, grid.spacing)
+    replay = {(round(float(offsets_h[gx]), 9), round(float(offsets_v[gy]), 9)) for gy, gx in
+              {(gy, gx) for gy in ((rows - 1) // 2, rows // 2) for gx in ((cols - 1) // 2, cols // 2)}}
+    drawn = {tuple(round(v, 9) for v in start_offset("cell", grid, np.random.default_rng(seed))) for seed in range(64)}
+    assert drawn == replay and len(replay) == (2 - cols % 2) * (2 - rows % 2)
+
+
+def test_centre_starts_are_face_aligned_and_draw_nothing():
+    for mode in ("center", "any"):
+        rng = np.random.default_rng(5)
+        assert start_offset(mode, Grid(20, 20), rng) == (0.0, 0.0)
+        assert rng.integers(1 << 30) == np.random.default_rng(5).integers(1 << 30)  # the placement's stream is untouched
+
+
+def test_random_starts_stay_inside_the_grid():
+    grid = Grid(20, 10)
+    drawn = np.array([start_offset("random", grid, np.random.default_rng(s)) for s in range(200)])
+    assert np.all(np.abs(drawn[:, 0]) <= 0.19) and np.all(np.abs(drawn[:, 1]) <= 0.09) and len(np.unique(drawn[:, 0])) == 200

@@ -350,3 +350,25 @@ def test_agreement_says_whether_replay_lies_inside_the_live_interval():
     assert model.split("|")[4].strip() == "yes" and model.split("|")[6].strip() == "no"
     assert stay.split("|")[4].strip() == "no" and stay.split("|")[6].strip() == "yes"
     assert "| parallax |" not in table
+
+
+def test_the_agreement_file_reads_a_comparison_and_its_trials(tmp_path):
+    import json
+
+    from training.trial.matrix import write_agreement
+
+    def d(mean, low, high):
+        return {"mean": mean, "low": low, "high": high}
+
+    (tmp_path / "compare").mkdir()
+    (tmp_path / "compare" / "summary.json").write_text(json.dumps({"paired": {"s0": {"parallax": d(0.02, 0.01, 0.03)},
+                                                                               "stay": {"parallax": d(-0.1, -0.12, -0.08)}}}))
+    replay = {"center_detected": {"paired": {"parallax": d(0.025, 0.0, 0.05)}}, "nearest": {"center_detected": {"paired": {"parallax": d(0.04, 0, 0.1)}}}}
+    baselines = {"center_detected": {"stay": {"paired": {"parallax": d(-0.11, -0.2, 0)}}}, "nearest": {"center_detected": {}}}
+    (tmp_path / "s0").mkdir()
+    (tmp_path / "s0" / "trial.json").write_text(json.dumps({"iterations": [{}, replay], "baselines": baselines}))
+    text = write_agreement(tmp_path / "compare", {"s0": tmp_path / "s0"}, tmp_path / "agreement.md")
+    assert (tmp_path / "agreement.md").read_text() == text
+    s0 = next(line for line in text.splitlines() if line.startswith("| s0"))
+    stay = next(line for line in text.splitlines() if line.startswith("| stay"))
+    assert s0.split("|")[4].strip() == "yes" and s0.split("|")[6].strip() == "no" and stay.split("|")[4].strip() == "yes"

@@ -259,7 +259,7 @@ def test_a_damaged_version_file_is_named_and_nothing_is_overwritten(fault, comma
 
 # ---------------------------------------------------------------- TOML inputs: configs, label specs, scenario packs
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True)
