@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         version = open_version(copy)
         from datacards.viewer import write_viewer
 
-        scenes = int(version.info.counts["scenes"])
+        scenes = version.info.counts.scenes
         start = time.perf_counter()
         write_viewer(version, scenes_per_split=scenes)
         viewer_seconds = time.perf_counter() - start

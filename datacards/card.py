@@ -79,23 +79,23 @@ def configs_and_info(version: DatasetVersion) -> tuple[list[dict], list[dict]]:
 
 def research_only(info) -> bool:
     """True unless the humans' source says it may be published (versions made before it said so: the pack)."""
-    return not info.assets["humans"].get("publishable", False)
+    return not info.assets.humans.publishable
 
 
 def licence_note(info) -> str:
-    humans = info.assets["humans"]
+    humans = info.assets.humans
     if research_only(info):
-        return (humans["license"].removeprefix("research-only: ").capitalize()
+        return (humans.license.removeprefix("research-only: ").capitalize()
                 + ". `make publish` pushes it only with `RESEARCH_ONLY=1`.")
-    return ("Humans: " + humans["license"].removeprefix("open: ") + ". Occluders: the licence of each source "
+    return ("Humans: " + humans.license.removeprefix("open: ") + ". Occluders: the licence of each source "
             "(table under Assets). Keep those notices when you redistribute.")
 
 
 def humans_limitations(info, duplicates: str) -> str:
     """The card's limitation bullets on the people in the scenes, for the source they come from."""
-    humans = info.assets["humans"]
-    if humans.get("source") == "anny":
-        return (f"- **Synthetic faces.** {humans['count']} generated anny identities (MakeHuman mesh) with painted skin,\n"
+    humans = info.assets.humans
+    if humans.source == "anny":
+        return (f"- **Synthetic faces.** {humans.count} generated anny identities (MakeHuman mesh) with painted skin,\n"
                 "  eyes, brows, lips and hair and baked shading, rendered with one lighting set-up and a plain backdrop;\n"
                 "  they have no hair volume, beards, glasses or expressions, and real faces, skin and lighting vary far\n"
                 "  more. Scores do not transfer one to one to real cameras.\n"
@@ -125,10 +125,10 @@ def front_matter(version: DatasetVersion) -> dict:
         "pretty_name": f"activeface {info.name} {info.version}",
         "license": "other",
         "license_name": "research-only" if research_only(info) else "open-mixed",
-        "license_details": info.assets["humans"]["license"],
+        "license_details": info.assets.humans.license,
         "task_categories": TASKS,
         "tags": TAGS,
-        "size_categories": [size_category(int(info.counts["cells"]))],
+        "size_categories": [size_category(info.counts.cells)],
         "configs": configs,
         "dataset_info": infos,
     }
@@ -141,12 +141,12 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
     values = {
         "front_matter": yaml.safe_dump(front_matter(version), sort_keys=False, allow_unicode=True, width=120).strip(),
         "pretty_name": f"activeface {info.name} {info.version}",
-        "summary": (f"{info.counts['scenes']} simulated scenes, {info.counts['cells']:,} grid cells "
-                    f"({info.counts['detected']:,} with a detected face, one WebDataset sample each)."
+        "summary": (f"{info.counts.scenes} simulated scenes, {info.counts.cells:,} grid cells "
+                    f"({info.counts.detected:,} with a detected face, one WebDataset sample each)."
                     + no_train_warning(info)),
         "license_title": "research-only" if research_only(info) else "open (per source below; publishable)",
         "license_note": licence_note(info),
-        "grid_desc": f"{grid['cols']}x{grid['rows']} ({grid['spacing'] * 100:g} cm spacing, {grid['distance']:g} m from the face, aim: {grid['aim']})",
+        "grid_desc": f"{grid.cols}x{grid.rows} ({grid.spacing * 100:g} cm spacing, {grid.distance:g} m from the face, aim: {grid.aim})",
         "made_table": made_table(info),
         "config_yaml": yaml.safe_dump(info.config, sort_keys=True, default_flow_style=None, width=100).strip(),
         "assets": assets_section(info),
@@ -168,7 +168,7 @@ def render_card(version: DatasetVersion, figures: list[Path]) -> str:
 
 def no_train_warning(info) -> str:
     """A loud line for a version that cannot train a policy (splits.train_scenes = 0)."""
-    if info.counts.get("scenes_train", 0):
+    if info.counts.scenes_by_split.get("train", 0):
         return ""
     return ("\n\n> **WARNING: this version has no train scenes** (`splits.train_scenes = 0`): it serves replay, evaluation "
             "and labels, but `activeface-train` refuses it. Sweep with train scenes to train a policy.")

@@ -89,7 +89,7 @@ def publish(args: PublishSettings) -> int:
     version = open_version(args.data)
     check_output(args.dist, "--dist")
     if args.push and research_only(version.info) and not args.research_only:
-        raise PublishError(f"{version.path}: its humans are research-only ({version.info.assets['humans']['license']}); "
+        raise PublishError(f"{version.path}: its humans are research-only ({version.info.assets.humans.license}); "
                            "pushing it needs --research-only (make publish RESEARCH_ONLY=1), or build it with "
                            "assets.humans = \"anny\"")
     token = push_preflight(args.push) if args.push else None  # refuse before writing anything

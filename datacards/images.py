@@ -55,7 +55,7 @@ def _rows(version: DatasetVersion, split: str):
 def mirror_is_current(version: DatasetVersion) -> bool:
     """The mirror listed in info.json exists with the recorded sizes (shards are immutable)."""
     entries = [f for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
-    return (sum(f["rows"] for f in entries) == version.info.counts.get("detected")
+    return (sum(f["rows"] for f in entries) == version.info.counts.detected
             and all(version.file(f["path"]).is_file() and version.file(f["path"]).stat().st_size == f["bytes"] for f in entries))
 
 

@@ -39,7 +39,7 @@ def made_table(info: DatasetInfo) -> str:
         ("created", info.created_at),
         ("code version", f"`{info.code_version}`"),
         ("scenario", info.config["scene"]["scenario"]),
-        ("grid", f"{info.grid['cols']}x{info.grid['rows']}, {info.grid['spacing']} m spacing, {info.grid['distance']} m, aim {info.grid['aim']}"),
+        ("grid", f"{info.grid.cols}x{info.grid.rows}, {info.grid.spacing} m spacing, {info.grid.distance} m, aim {info.grid.aim}"),
         ("camera", f"{info.config['camera']['width']}x{info.config['camera']['height']}, vertical FOV {info.config['camera']['fovy']}°, near {info.config['camera']['near']} m"),
         ("render path", render_path(info.config)),
         ("face backend", f"{face.get('detector')} (upsample {face.get('upsample')}), {face.get('alignment')}, {face.get('embedding')}, dlib {face.get('dlib_version')}"),
@@ -51,20 +51,20 @@ def made_table(info: DatasetInfo) -> str:
 
 
 def assets_section(info: DatasetInfo) -> str:
-    humans, objects = info.assets["humans"], info.assets["objects"]
+    humans, objects = info.assets.humans, info.assets.objects
     parts = [
-        f"**Humans**: {humans['count']} {'generated identities (anny)' if humans.get('source') == 'anny' else 'MakeHuman characters'} "
-        f"(sha256 `{humans['hash'][:16]}…`). Licence: {humans['license']}."
-        + (f" Left out (a gallery view without a detection): {humans['skipped']}." if humans.get("skipped") else ""),
+        f"**Humans**: {humans.count} {'generated identities (anny)' if humans.source == 'anny' else 'MakeHuman characters'} "
+        f"(sha256 `{humans.hash[:16]}…`). Licence: {humans.license}."
+        + (f" Left out (a gallery view without a detection): {humans.skipped}." if humans.skipped else ""),
         "",
-        f"**Occluders**: {objects['count']} objects (pool sha256 `{objects['hash'][:16]}…`), "
+        f"**Occluders**: {objects.count} objects (pool sha256 `{objects.hash[:16]}…`), "
         "meshes extracted from registry wheels plus procedural shapes, each rescaled to a plausible size.",
         "",
     ]
-    items = objects.get("items") or _catalog_items(objects.get("path"))
+    items = objects.items or _catalog_items(objects.path)
     by_source = Counter(item["source"] for item in items)
     rows = []
-    for package, meta in sorted(objects.get("sources", {}).items()):
+    for package, meta in sorted(objects.sources.items()):
         count = sum(n for s, n in by_source.items() if s.startswith(f"{package}=="))
         rows.append([f"{package}=={meta['version']}", meta["license"], count or "-", f"`{meta.get('wheel_sha256', '')[:16]}…`"])
     if by_source.get("procedural"):
@@ -128,8 +128,7 @@ def statistics_section(version: DatasetVersion) -> str:
                      _fmt(q.get("spearman_score_occlusion")), _fmt(q.get("rank1_unoccluded"), pct=True)])
     parts = [_table(["split", "cells", "detected", "detection rate", "mean score (occ. < 5 %)", "mean score (occ. ≥ 5 %)",
                      "Spearman(score, occlusion)", "rank-1 (occ. < 5 %)"], rows)]
-    scenes = {k: v for k, v in info.counts.items() if k.startswith("scenes_")}
-    parts.append("Scenes per split: " + ", ".join(f"{k[7:]} {v}" for k, v in scenes.items()) + ".")
+    parts.append("Scenes per split: " + ", ".join(f"{k} {v}" for k, v in info.counts.scenes_by_split.items()) + ".")
     by_occ = quality["overall"].get("detection_by_occlusion", {})
     parts.append("Detection rate by occlusion: " + ", ".join(f"{k}: {_fmt(v, pct=True)}" for k, v in by_occ.items()) + ".")
     parts.append("Realism report (as printed by the sweep):\n\n```\n" + format_report(quality) + "\n```")

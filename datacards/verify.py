@@ -101,8 +101,8 @@ def verify_version(path: str | os.PathLike) -> VerifyReport:
         _check_scenes(scenes, scores, report)
     actual = {"cells": sum(t.num_rows for _, _, t in scores), "detected": len(detected)}
     for name, value in actual.items():
-        if version.info.counts.get(name, value) != value:
-            report.problems.append(f"{INFO_FILE}: counts.{name} is {version.info.counts[name]} but the score tables hold {value}")
+        if getattr(version.info.counts, name) != value:
+            report.problems.append(f"{INFO_FILE}: counts.{name} is {getattr(version.info.counts, name)} but the score tables hold {value}")
     return report
 
 

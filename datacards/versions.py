@@ -58,8 +58,8 @@ def _version_row(path: Path) -> dict:
     except DatasetError as exc:
         row["status"] = f"broken ({exc})"
         return row
-    row.update(name=info.name, created_at=info.created_at, cells=info.counts.get("cells"),
-               detected=info.counts.get("detected"))
+    row.update(name=info.name, created_at=info.created_at, cells=info.counts.cells,
+               detected=info.counts.detected)
     row.update(_config_summary(info.config))
     return row
 
@@ -118,7 +118,7 @@ def diff_versions(a: Path, b: Path) -> dict:
         "a": f"{old.name}/{old.version}", "b": f"{new.name}/{new.version}",
         "config": _changes(flatten(old.config), flatten(new.config)),
         "inputs": _changes(_inputs(old), _inputs(new)),
-        "counts": _changes(old.counts, new.counts),
+        "counts": _changes(old.counts.to_dict(), new.counts.to_dict()),
         "quality": {k: (quality_old.get(k), quality_new.get(k)) for k in sorted(set(quality_old) | set(quality_new))},
         "labels": {"added": sorted(set(new.labels) - set(old.labels)), "removed": sorted(set(old.labels) - set(new.labels)),
                    "changed": labels_changed},
@@ -129,7 +129,7 @@ def _inputs(info) -> dict:
     """Hashes of what the data was made from, besides the config."""
     out = {"code_version": info.code_version}
     for kind in ("humans", "objects"):
-        out[f"assets.{kind}.hash"] = info.assets.get(kind, {}).get("hash")
+        out[f"assets.{kind}.hash"] = getattr(info.assets, kind).hash
     for model, digest in info.face_backend.get("models", {}).items():
         out[f"face_backend.models.{model}"] = digest
     return out

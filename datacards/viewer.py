@@ -125,7 +125,7 @@ def _write_pages(version: DatasetVersion, scratch: Path, scenes_per_split: int) 
                     scene_id, gy, gx = parse_key(key)
                     if scene_id in wanted:
                         crops[scene_id][(gy, gx)] = tuple(_read_member(fh, members[m]) for m in (FACE, DEPTH))
-    rows, cols = info.grid["rows"], info.grid["cols"]
+    rows, cols = info.grid.rows, info.grid.cols
     index_rows = []
     for row in chosen:
         scene_id = row["scene_id"]
@@ -150,7 +150,7 @@ def _write_pages(version: DatasetVersion, scratch: Path, scenes_per_split: int) 
         index_rows.append([Markup(link(scene_page(scene_id), f"scene {scene_id}")), row["split"], row["human_id"], objects,
                            f"{row['center_occlusion']:.2f}", int(detected.sum()), best])
     figures = sorted(version.file(FIGURES_DIR).glob("*.png"))
-    body = [f"<p>{info.counts['scenes']} scenes, {info.counts['cells']:,} cells, {info.counts['detected']:,} with a face. "
+    body = [f"<p>{info.counts.scenes} scenes, {info.counts.cells:,} cells, {info.counts.detected:,} with a face. "
             f"The {link('../' + CARD_FILE, 'dataset card')} has the provenance, licences and statistics.</p>",
             f"<h2>Scenes (the first {scenes_per_split} of each split)</h2>",
             table(["scene", "split", "human", "occluders", "centre occlusion", "cells with a face", "best score (%)"], index_rows)]

@@ -69,7 +69,7 @@ def execute(args: argparse.Namespace | LabelSettings) -> int:
     specs = select_specs(args.method, args.spec)
     check_writable(version.path, "--data")  # a read-only version is refused before labelling
     for name, spec in specs.items():
-        check_fits_grid(spec, version.info.grid["cols"], version.info.grid["rows"], f"label spec {name!r}")
+        check_fits_grid(spec, version.info.grid.cols, version.info.grid.rows, f"label spec {name!r}")
     from labelers.store import apply_specs, read_scores
 
     start = time.perf_counter()

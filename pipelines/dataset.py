@@ -52,8 +52,13 @@ from schemas.info import (
     SCENES_FILE,
     SCORES_DIR,
     WORK_DIR,
+    AssetsInfo,
+    CountsInfo,
     DatasetError,
     DatasetInfo,
+    GridInfo,
+    HumansInfo,
+    ObjectsInfo,
     open_version,
 )
 from schemas.samples import sample_count
@@ -210,13 +215,12 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
     info = DatasetInfo(
         codebase_version=CODEBASE_VERSION, name=config.dataset.name, version=inputs.version_id,
         config=config.to_dict(), seed=config.dataset.seed,
-        assets={
-            "humans": {"path": str(inputs.pack.root), "hash": inputs.pack.pack_hash, "count": len(inputs.pack.ids),
-                       "source": inputs.pack.source, "license": inputs.pack.license, "publishable": inputs.pack.publishable,
-                       "skipped": list(gallery.skipped)},
-            "objects": {"path": str(inputs.objects_dir), "hash": inputs.objects_hash, "count": len(inputs.object_ids), "sources": inputs.object_sources,
-                        "items": inputs.object_items},
-        },
+        assets=AssetsInfo(
+            humans=HumansInfo(path=str(inputs.pack.root), hash=inputs.pack.pack_hash, count=len(inputs.pack.ids), source=inputs.pack.source,
+                              license=inputs.pack.license, publishable=inputs.pack.publishable, skipped=list(gallery.skipped)),
+            objects=ObjectsInfo(path=str(inputs.objects_dir), hash=inputs.objects_hash, count=len(inputs.object_ids),
+                                sources=inputs.object_sources, items=inputs.object_items),
+        ),
         face_backend=backend.describe(),
         grid=_grid_info(config),
         splits={**pools.to_dict(), "disjoint": pools.check(), "duplicates": duplicate_check(gallery, config.splits.duplicate_distance)},
@@ -237,21 +241,18 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
     return version_dir
 
 
-def _grid_info(config: SweepConfig) -> dict:
+def _grid_info(config: SweepConfig) -> GridInfo:
     h, v = cell_offsets(config.grid.cols, config.grid.rows, config.grid.spacing)
-    return {"cols": config.grid.cols, "rows": config.grid.rows, "spacing": config.grid.spacing,
-            "distance": config.grid.distance, "aim": config.grid.aim,
-            "offset_h": [round(float(x), 6) for x in h], "offset_v": [round(float(x), 6) for x in v],
-            "axes": "gx grows to the drone's right (world +y), gy grows upward (world +z); the drone looks along -x"}
+    return GridInfo(cols=config.grid.cols, rows=config.grid.rows, spacing=config.grid.spacing, distance=config.grid.distance,
+                    aim=config.grid.aim, offset_h=[round(float(x), 6) for x in h], offset_v=[round(float(x), 6) for x in v],
+                    axes="gx grows to the drone's right (world +y), gy grows upward (world +z); the drone looks along -x")
 
 
-def _counts(scenes: pa.Table, scores: pa.Table, files: list[Path]) -> dict:
-    counts = {"scenes": scenes.num_rows, "cells": scores.num_rows,
-              "detected": int(pc.sum(scores.column("detected")).as_py() or 0),
-              "shards": sum(1 for p in files if p.suffix == ".tar")}
-    for split in sorted(set(scenes.column("split").to_pylist())):
-        counts[f"scenes_{split}"] = scenes.column("split").to_pylist().count(split)
-    return counts
+def _counts(scenes: pa.Table, scores: pa.Table, files: list[Path]) -> CountsInfo:
+    splits = scenes.column("split").to_pylist()
+    return CountsInfo(scenes=scenes.num_rows, cells=scores.num_rows, detected=int(pc.sum(scores.column("detected")).as_py() or 0),
+                      shards=sum(1 for p in files if p.suffix == ".tar"),
+                      scenes_by_split={split: splits.count(split) for split in sorted(set(splits))})
 
 
 def _file_entry(version_dir: Path, path: Path) -> dict:

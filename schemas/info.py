@@ -2,7 +2,7 @@
 
     from schemas.info import open_version
     version = open_version("data/default/latest")   # refuses unfinished versions
-    version.info.counts, version.scores_files()
+    version.info.counts.cells, version.info.grid.cols, version.scores_files()
 
 Path templates live here as constants so that no stage spells a file name twice.
 """
@@ -41,6 +41,98 @@ class DatasetError(UserError, RuntimeError):
     """A dataset version is missing, unfinished, or inconsistent (the message says the fix)."""
 
 
+@dataclass(frozen=True)
+class GridInfo:
+    """info.json's `grid`: the camera grid the version was swept on."""
+
+    cols: int
+    rows: int
+    spacing: float  # metres between cells
+    distance: float  # metres from the face
+    aim: str
+    axes: str  # how gx and gy map to the world
+    offset_h: list[float]  # metres, per column
+    offset_v: list[float]  # metres, per row
+
+    @classmethod
+    def from_dict(cls, raw: dict, source: str) -> "GridInfo":
+        return cls(**_section(cls, raw, "grid", source))
+
+
+@dataclass(frozen=True)
+class CountsInfo:
+    """info.json's `counts`: what the version holds. In the file, the scenes per split are `scenes_<split>` keys."""
+
+    scenes: int
+    cells: int
+    detected: int
+    shards: int
+    scenes_by_split: dict[str, int] = field(default_factory=dict)  # only the splits the version has
+
+    def to_dict(self) -> dict[str, int]:
+        return {"scenes": self.scenes, "cells": self.cells, "detected": self.detected, "shards": self.shards,
+                **{f"scenes_{split}": n for split, n in self.scenes_by_split.items()}}
+
+    @classmethod
+    def from_dict(cls, raw: dict, source: str) -> "CountsInfo":
+        by_split = {k[len("scenes_"):]: v for k, v in raw.items() if k.startswith("scenes_")}
+        unknown = sorted(f"scenes_{s}" for s in by_split if s not in SPLITS)
+        if unknown:
+            raise DatasetError(f"{source}: counts has unknown keys {unknown}; the version is corrupt, rebuild it (make dataset)")
+        plain = {k: v for k, v in raw.items() if not k.startswith("scenes_")}
+        return cls(**_section(cls, plain, "counts", source, skip=("scenes_by_split",)), scenes_by_split=by_split)
+
+
+@dataclass(frozen=True)
+class HumansInfo:
+    """info.json's `assets.humans`: the people in the scenes."""
+
+    path: str
+    hash: str
+    count: int
+    source: str  # "anny" (generated) or "pack"
+    license: str
+    publishable: bool
+    skipped: list[int]  # humans left out: a gallery view without a detection
+
+
+@dataclass(frozen=True)
+class ObjectsInfo:
+    """info.json's `assets.objects`: the occluders."""
+
+    path: str
+    hash: str
+    count: int
+    sources: dict[str, Any]  # per source package: version, licence, ...
+    items: list[dict[str, Any]]  # object_id, kind, source, license, size_m
+
+
+@dataclass(frozen=True)
+class AssetsInfo:
+    humans: HumansInfo
+    objects: ObjectsInfo
+
+    @classmethod
+    def from_dict(cls, raw: dict, source: str) -> "AssetsInfo":
+        _section(cls, raw, "assets", source)
+        parts = {}
+        for name, kind in (("humans", HumansInfo), ("objects", ObjectsInfo)):
+            if not isinstance(raw[name], dict):
+                raise DatasetError(f"{source}: assets.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
+            parts[name] = kind(**_section(kind, raw[name], f"assets.{name}", source))
+        return cls(**parts)
+
+
+def _section(cls, raw: dict, name: str, source: str, skip: tuple[str, ...] = ()) -> dict:
+    """`raw` checked to hold exactly the fields of section `cls` (less `skip`), with the message a reader needs."""
+    names = {f.name for f in dataclasses.fields(cls)} - set(skip)
+    missing, unknown = sorted(names - set(raw)), sorted(set(raw) - names)
+    if missing or unknown:
+        raise DatasetError(f"{source}: {name} lacks keys {missing} or has unknown keys {unknown}; the version is corrupt, "
+                           "rebuild it (make dataset)")
+    return dict(raw)
+
+
 @dataclass
 class DatasetInfo:
     codebase_version: str
@@ -48,11 +140,11 @@ class DatasetInfo:
     version: str
     config: dict[str, Any]
     seed: int
-    assets: dict[str, Any]
+    assets: AssetsInfo
     face_backend: dict[str, Any]
-    grid: dict[str, Any]
+    grid: GridInfo
     splits: dict[str, Any]
-    counts: dict[str, Any]
+    counts: CountsInfo
     quality: dict[str, Any]
     files: list[dict[str, Any]]
     created_at: str
@@ -68,7 +160,8 @@ class DatasetInfo:
         return self.labels.get(column, {}).get("hash", "unknown")
 
     def to_json(self) -> str:
-        return json_text(dataclasses.asdict(self), sort_keys=True)  # allow_nan=False: a reader's strict_json accepts it
+        plain = {**dataclasses.asdict(self), "counts": self.counts.to_dict()}
+        return json_text(plain, sort_keys=True)  # allow_nan=False: a reader's strict_json accepts it
 
     @classmethod
     def from_json(cls, text: str, source: str) -> "DatasetInfo":
@@ -91,7 +184,8 @@ class DatasetInfo:
         problem = _info_problem(raw)
         if problem:
             raise DatasetError(f"{source}: {problem}; the version is corrupt, rebuild it (make dataset)")
-        return cls(**raw)
+        return cls(**{**raw, "assets": AssetsInfo.from_dict(raw["assets"], source), "grid": GridInfo.from_dict(raw["grid"], source),
+                      "counts": CountsInfo.from_dict(raw["counts"], source)})
 
 
 def _count(value) -> bool:

@@ -216,7 +216,7 @@ def test_every_replay_policy_walks_the_recorded_grids_one_cell_per_axis(name, sm
     by_walk: dict = {}
     for row in rows:
         by_walk.setdefault((row["start_set"], row["walk"]), []).append(row)
-    cols, rows_n = version.info.grid["cols"], version.info.grid["rows"]
+    cols, rows_n = version.info.grid.cols, version.info.grid.rows
     for steps in by_walk.values():
         steps.sort(key=lambda r: r["step"])
         for before, after in zip(steps, steps[1:]):

@@ -84,7 +84,7 @@ def test_every_config_loads_offline_with_datasets(carded, tmp_path, monkeypatch)
         sizes[config] = {split: ds.num_rows for split, ds in loaded.items()}
     assert sizes["scores"] == {"train": 2 * 64, "validation": 64}
     assert sizes["scenes"] == {"full": 3}
-    assert sum(sizes["images"].values()) == info.counts["detected"]
+    assert sum(sizes["images"].values()) == info.counts.detected
     image = loaded["train"][0]["face"]
     assert image.size == (128, 160)
 

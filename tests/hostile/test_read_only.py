@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 
@@ -81,5 +82,5 @@ def test_a_version_without_train_scenes_is_flagged_loudly_in_its_card(smoke_labe
 
     info = open_version(smoke_labelled).info
     assert no_train_warning(info) == ""
-    info.counts = {k: v for k, v in info.counts.items() if k != "scenes_train"}  # what splits.train_scenes = 0 sweeps
+    info.counts = dataclasses.replace(info.counts, scenes_by_split={"val": 1})  # what splits.train_scenes = 0 sweeps
     assert "WARNING: this version has no train scenes" in no_train_warning(info)

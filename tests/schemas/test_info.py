@@ -2,19 +2,52 @@ import json
 
 import pytest
 
-from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, DatasetError, DatasetInfo, open_version
+from schemas.info import (
+    CODEBASE_VERSION,
+    IN_PROGRESS_FILE,
+    INFO_FILE,
+    AssetsInfo,
+    CountsInfo,
+    DatasetError,
+    DatasetInfo,
+    GridInfo,
+    HumansInfo,
+    ObjectsInfo,
+    open_version,
+)
+
+GRID = GridInfo(cols=20, rows=20, spacing=0.02, distance=2.0, aim="straight", axes="gx right, gy up", offset_h=[-0.01, 0.01],
+                offset_v=[-0.01, 0.01])
+ASSETS = AssetsInfo(HumansInfo(path="h", hash="0" * 64, count=2, source="anny", license="open: CC0", publishable=True, skipped=[]),
+                    ObjectsInfo(path="o", hash="1" * 64, count=1, sources={}, items=[]))
 
 
 def make_info(**changes):
-    fields = dict(codebase_version=CODEBASE_VERSION, name="t", version="v1.0.0-abcdef12", config={}, seed=0, assets={},
-                  face_backend={}, grid={"cols": 20, "rows": 20}, splits={}, counts={}, quality={}, files=[], created_at="now", code_version="x")
+    fields = dict(codebase_version=CODEBASE_VERSION, name="t", version="v1.0.0-abcdef12", config={}, seed=0, assets=ASSETS,
+                  face_backend={}, grid=GRID, splits={}, counts=CountsInfo(scenes=1, cells=400, detected=200, shards=1), quality={}, files=[], created_at="now", code_version="x")
     fields.update(changes)
     return DatasetInfo(**fields)
 
 
 def test_round_trip():
-    info = make_info(counts={"cells": 3})
+    info = make_info(counts=CountsInfo(scenes=2, cells=3, detected=1, shards=1, scenes_by_split={"train": 1, "val": 1}))
     assert DatasetInfo.from_json(info.to_json(), "info.json") == info
+    assert json.loads(info.to_json())["counts"] == {"scenes": 2, "cells": 3, "detected": 1, "shards": 1, "scenes_train": 1, "scenes_val": 1}
+
+
+@pytest.mark.parametrize("section, edit, needle", [
+    ("grid", lambda g: g.pop("spacing"), r"grid lacks keys \['spacing'\]"),
+    ("grid", lambda g: g.update(zoom=2), r"grid .* unknown keys \['zoom'\]"),
+    ("counts", lambda c: c.pop("shards"), r"counts lacks keys \['shards'\]"),
+    ("assets", lambda a: a["humans"].pop("license"), r"assets.humans lacks keys \['license'\]"),
+    ("assets", lambda a: a.update(humans=[]), r"assets.humans is not an object"),
+    ("counts", lambda c: c.update(scenes_holdout=3), r"counts has unknown keys \['scenes_holdout'\]"),
+])
+def test_a_typed_section_with_missing_or_unknown_keys_is_named(section, edit, needle):
+    raw = json.loads(make_info().to_json())
+    edit(raw[section])
+    with pytest.raises(DatasetError, match=needle):
+        DatasetInfo.from_json(json.dumps(raw), "info.json")
 
 
 def test_other_codebase_version_is_refused():

@@ -91,7 +91,7 @@ def transfer_source(state: dict, version):
     if trained.info.version != state["dataset_version"]:
         raise ArgumentError(f"--transfer: {state['config']['data']} is now {trained.info.version}, not the checkpoint's "
                             f"{state['dataset_version']}")
-    if trained.info.assets["humans"]["hash"] == version.info.assets["humans"]["hash"]:
+    if trained.info.assets.humans.hash == version.info.assets.humans.hash:
         raise ArgumentError(f"--transfer: {version.info.version} has the same humans as the checkpoint's training version "
                             f"{trained.info.version}, so its val humans may be ones the model trained on; pass its own --data")
     return trained
