@@ -46,6 +46,7 @@ if [ "$STAGE" = left ] || [ "$STAGE" = all ]; then
 fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-move-lost-s0 --inputs rgb,depth,cell --target move --lost
+  trial rgbd-feat-left-move-lost-s0 --inputs rgb,depth,cell,left --target move --lost
 fi
 if [ "$STAGE" = live ]; then
   START="${LIVE_START:-center}" EPISODES="${EPISODES:-300}"
