@@ -146,9 +146,11 @@ def test_killing_a_worker_node_mid_sweep_gives_the_same_version(cluster, smoke_r
     seconds = time.monotonic() - started
     assert sweep.returncode == 0, stderr
     assert "a worker was lost" in stderr, f"the killed node held no scene in flight: {stderr}"
-    # the version path is the last line the sweep prints; Ray's own raylet may log after it at shutdown (seen once in 2026-12)
-    ours_lines = [line for line in stdout.strip().splitlines() if "(raylet)" not in line]
-    version = Path(ours_lines[-1])
+    # the sweep prints its version path; Ray's raylet may log after it at shutdown, over several lines ("(raylet)" and then
+    # indented "[state-dump]" lines, seen twice in 2026-12), so the path is the last line naming a folder under `out`
+    printed = [Path(line.strip()) for line in stdout.splitlines() if line.strip().startswith(str(out))]
+    assert printed, f"the sweep printed no version path under {out}: {stdout[-2000:]}"
+    version = printed[-1]
     assert version.name == reference.name  # same version id
     ours, theirs = (json.loads((v / "info.json").read_text()) for v in (version, reference))
     assert {f["path"]: f["sha256"] for f in ours["files"]} == {f["path"]: f["sha256"] for f in theirs["files"]}
