@@ -59,6 +59,11 @@ def _default(f: dataclasses.Field):
     return _NO_DEFAULT
 
 
+def default_of(cls, name: str):
+    """The default of field `name` of dataclass `cls` (a flag's default read from the value it fills, declared once)."""
+    return _default(next(f for f in dataclasses.fields(cls) if f.name == name))
+
+
 def _base(kind):
     """The type without None (`int | None` -> int)."""
     if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Union:

@@ -24,7 +24,7 @@ from core.env import REPO_ROOT
 from core.errors import UserError
 from core.tomlfile import Override, build_dataclass, parse_override, read_toml
 from pipelines.assets.generated import GeneratedHumans
-from pipelines.assets.scenarios import ScenarioError, load_scenario
+from pipelines.assets.scenarios import ScenarioError, ScenarioPack, load_scenario
 from pipelines.face.backends import BACKENDS, RUNTIMES
 from pipelines.face.gallery import GallerySettings
 from pipelines.face.observe import FACE_BOX_SIZE
@@ -189,13 +189,18 @@ def validate(config: SweepConfig) -> SweepConfig:
         if not ok():
             allowed = allowed() if callable(allowed) else allowed
             raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}", key)
-    try:
-        pack = load_scenario(c.scene.scenario)
-    except ScenarioError as exc:
-        raise ConfigError(f"config key 'scene.scenario': {exc}", "scene.scenario") from exc
+    pack = resolve_scenario(c)
     if pack.distance_range[1] >= c.grid.distance:
         raise ConfigError(f"scenario {pack.name!r}: distance_range {list(pack.distance_range)} must stay below grid.distance {c.grid.distance}")
     return config
+
+
+def resolve_scenario(config: SweepConfig) -> ScenarioPack:
+    """The scenario pack `scene.scenario` names, read from its file; a bad name or file is a ConfigError on that key."""
+    try:
+        return load_scenario(config.scene.scenario)
+    except ScenarioError as exc:
+        raise ConfigError(f"config key 'scene.scenario': {exc}", "scene.scenario") from exc
 
 
 def _is_semver(text: str) -> bool:

@@ -17,8 +17,8 @@ from typing import Any
 
 from pipelines.assets.humans import HumanPack
 from pipelines.assets.occluder import Occluder
-from pipelines.assets.scenarios import ScenarioError, ScenarioPack, load_scenario, scenario_objects
-from pipelines.config import ConfigError, SweepConfig
+from pipelines.assets.scenarios import ScenarioPack, scenario_objects
+from pipelines.config import SweepConfig, resolve_scenario
 from pipelines.sim.staging import StageSettings
 
 _OBJECTS: dict[tuple, dict[str, Occluder]] = {}  # (scenario, objects dir, seed) -> occluders, per process
@@ -32,9 +32,10 @@ class ResolvedConfig:
 
     def objects(self) -> dict[str, Occluder]:
         """The occluders of the scenario (OBJECT_SOURCES[scenario.source]); loaded once per process, never pickled."""
-        key = (self.scenario, str(self.config.objects_dir()), self.config.dataset.seed)
+        folder, seed = self.config.objects_dir(), self.config.dataset.seed
+        key = (self.scenario, str(folder), seed)
         if key not in _OBJECTS:
-            _OBJECTS[key] = scenario_objects(self.scenario, self.config.objects_dir(), self.config.dataset.seed)
+            _OBJECTS[key] = scenario_objects(self.scenario, folder, seed)
         return _OBJECTS[key]
 
     def recipe(self) -> dict[str, Any]:
@@ -44,14 +45,6 @@ class ResolvedConfig:
     def stage_settings(self) -> StageSettings:
         config = self.config
         return StageSettings(self.scenario, self.humans, config.grid, config.camera, config.scene)
-
-
-
-def resolve_scenario(config: SweepConfig) -> ScenarioPack:
-    try:
-        return load_scenario(config.scene.scenario)
-    except ScenarioError as exc:
-        raise ConfigError(f"config key 'scene.scenario': {exc}", "scene.scenario") from exc
 
 
 def resolve_humans(config: SweepConfig, progress=None) -> HumanPack:

@@ -8,10 +8,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 from core.errors import UserError
-from core.settings import option
+from core.settings import default_of, option
 from schemas.inputs import CELL_FEATURES, DEFAULT_POLICY_INPUTS, check_policy_inputs
 from training.trial.targets import TARGETS
 
@@ -96,12 +96,6 @@ class TrialSettings:
         out = asdict(self)
         out["args"] = self.args.to_dict()
         return out
-
-
-def default_of(cls, name: str):
-    """The default of field `name` of dataclass `cls` (a flag's default is the value's, declared once)."""
-    f = next(f for f in fields(cls) if f.name == name)
-    return f.default_factory() if callable(f.default_factory) else f.default
 
 
 DEFAULT_MATRIX = "runs/trials/matrix"
