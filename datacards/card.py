@@ -137,7 +137,7 @@ def front_matter(version: DatasetVersion) -> dict:
 def render_card(version: DatasetVersion, figures: list[Path]) -> str:
     info = version.info
     grid = info.grid
-    groups = info.splits.get("duplicates", {}).get("groups", [])
+    groups = info.splits.duplicates.get("groups", [])
     values = {
         "front_matter": yaml.safe_dump(front_matter(version), sort_keys=False, allow_unicode=True, width=120).strip(),
         "pretty_name": f"activeface {info.name} {info.version}",

@@ -42,7 +42,7 @@ def made_table(info: DatasetInfo) -> str:
         ("grid", f"{info.grid.cols}x{info.grid.rows}, {info.grid.spacing} m spacing, {info.grid.distance} m, aim {info.grid.aim}"),
         ("camera", f"{info.config['camera']['width']}x{info.config['camera']['height']}, vertical FOV {info.config['camera']['fovy']}°, near {info.config['camera']['near']} m"),
         ("render path", render_path(info.config)),
-        ("face backend", f"{face.get('detector')} (upsample {face.get('upsample')}), {face.get('alignment')}, {face.get('embedding')}, dlib {face.get('dlib_version')}"),
+        ("face backend", f"{face.detector} (upsample {face.upsample}), {face.alignment}, {face.embedding}, dlib {face.dlib_version}"),
         ("score", "exp(−L2 distance to the nearest gallery embedding); gallery: 5 unoccluded views per human"),
     ]
     rows += [(f"model sha256 ({name})", f"`{digest}`") for name, digest in sorted(face.get("models", {}).items())]
@@ -85,10 +85,10 @@ def _catalog_items(path: str | None) -> list[dict]:
 
 def splits_section(info: DatasetInfo) -> str:
     s = info.splits
-    disjoint = ", ".join(f"{k.replace('_', ' ')}: {'yes' if v else 'NO'}" for k, v in s.get("disjoint", {}).items())
-    dup = s.get("duplicates", {})
+    disjoint = ", ".join(f"{k.replace('_', ' ')}: {'yes' if v else 'NO'}" for k, v in s.disjoint.items())
+    dup = s.duplicates
     lines = [
-        _table(["pool", "humans", "objects"], [[p, ", ".join(map(str, s["humans"][p])), len(s["objects"][p])] for p in ("train", "val")]),
+        _table(["pool", "humans", "objects"], [[p, ", ".join(map(str, s.humans[p])), len(s.objects[p])] for p in ("train", "val")]),
         "",
         f"Disjointness checked: {disjoint}. `test` scenes draw from the held-out (val) pools.",
         "",

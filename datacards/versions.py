@@ -130,7 +130,7 @@ def _inputs(info) -> dict:
     out = {"code_version": info.code_version}
     for kind in ("humans", "objects"):
         out[f"assets.{kind}.hash"] = getattr(info.assets, kind).hash
-    for model, digest in info.face_backend.get("models", {}).items():
+    for model, digest in info.face_backend.models.items():
         out[f"face_backend.models.{model}"] = digest
     return out
 

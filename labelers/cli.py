@@ -18,7 +18,7 @@ from core.cli import ArgumentParser, run
 from core.files import check_writable
 from core.settings import add_options, settings_of
 from labelers.settings import LabelSettings
-from labelers.spec import SpecError, builtin_specs, check_fits_grid, load_spec
+from labelers.spec import check_fits_grid, load_spec, select_specs
 from schemas.info import CARD_FILE, LABELS_FILE, open_version
 from schemas.tables import check_version_tables
 
@@ -28,27 +28,6 @@ SETTINGS = LabelSettings
 def get_args_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="activeface-labels", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     return add_options(parser, LabelSettings)
-
-
-def select_specs(method: str | None, spec_files: list[str]) -> dict:
-    builtin = builtin_specs()
-    chosen = {}
-    if method is None and not spec_files:
-        method = "all"
-    if method is not None:
-        names = list(builtin) if method == "all" else [m.strip() for m in method.split(",") if m.strip()]
-        if not names:
-            raise SpecError(f"--method {method!r} names no method; choose 'all' or from {list(builtin)}")
-        for name in names:
-            if name not in builtin:
-                raise SpecError(f"unknown method {name!r}; choose 'all' or from {list(builtin)}, or pass --spec FILE for a variant")
-            chosen[name] = builtin[name]
-    for path in spec_files:
-        spec = load_spec(path)
-        if spec.name in builtin and spec != builtin[spec.name]:
-            raise SpecError(f"{path}: name {spec.name!r} is a built-in method; give the variant its own name (e.g. {spec.name}_zero)")
-        chosen[spec.name] = spec
-    return chosen
 
 
 def execute(args: argparse.Namespace | LabelSettings) -> int:

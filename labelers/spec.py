@@ -145,3 +145,26 @@ BUILTIN = ("ds", "ir", "ss", "ec", "plan")  # the four thesis methods in their d
 def builtin_specs() -> dict[str, LabelSpec]:
     """The built-in methods, in their documented order."""
     return {name: load_spec(SPEC_DIR / f"{name}.toml") for name in BUILTIN}
+
+
+def select_specs(method: str | None, spec_files: list[str]) -> dict[str, LabelSpec]:
+    """The specs a labels run makes: `method` ("all", or a comma list of built-in names; None with no files: all) and
+    the variant spec files, by name; a variant may not reuse a built-in's name with other fields."""
+    builtin = builtin_specs()
+    chosen = {}
+    if method is None and not spec_files:
+        method = "all"
+    if method is not None:
+        names = list(builtin) if method == "all" else [m.strip() for m in method.split(",") if m.strip()]
+        if not names:
+            raise SpecError(f"--method {method!r} names no method; choose 'all' or from {list(builtin)}")
+        for name in names:
+            if name not in builtin:
+                raise SpecError(f"unknown method {name!r}; choose 'all' or from {list(builtin)}, or pass --spec FILE for a variant")
+            chosen[name] = builtin[name]
+    for path in spec_files:
+        spec = load_spec(path)
+        if spec.name in builtin and spec != builtin[spec.name]:
+            raise SpecError(f"{path}: name {spec.name!r} is a built-in method; give the variant its own name (e.g. {spec.name}_zero)")
+        chosen[spec.name] = spec
+    return chosen

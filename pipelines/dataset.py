@@ -56,9 +56,11 @@ from schemas.info import (
     CountsInfo,
     DatasetError,
     DatasetInfo,
+    FaceBackendInfo,
     GridInfo,
     HumansInfo,
     ObjectsInfo,
+    SplitsInfo,
     open_version,
 )
 from schemas.samples import sample_count
@@ -221,9 +223,9 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
             objects=ObjectsInfo(path=str(inputs.objects_dir), hash=inputs.objects_hash, count=len(inputs.object_ids),
                                 sources=inputs.object_sources, items=inputs.object_items),
         ),
-        face_backend=backend.describe(),
+        face_backend=FaceBackendInfo(**backend.describe()),
         grid=_grid_info(config),
-        splits={**pools.to_dict(), "disjoint": pools.check(), "duplicates": duplicate_check(gallery, config.splits.duplicate_distance)},
+        splits=SplitsInfo(**pools.to_dict(), disjoint=pools.check(), duplicates=duplicate_check(gallery, config.splits.duplicate_distance)),
         counts=_counts(scenes, scores, files),
         quality=quality,
         files=[_file_entry(version_dir, p) for p in files],

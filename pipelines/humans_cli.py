@@ -27,17 +27,8 @@ from core.errors import ArgumentError
 from core.files import new_folder
 from core.settings import add_options, option, settings_of
 from pipelines.assets.humans import HumanPack
-from pipelines.assets.proto import ProtoError, ThesisSource, convert_protos
+from pipelines.assets.proto import ProtoError, ThesisSource, convert_protos, protos_folder
 from schemas.info import check_output
-
-
-def protos_folder(source: Path) -> Path:
-    """The folder holding human_XX_standing.proto: the checkout, its Webots_Files or the protos folder itself."""
-    for folder in (source / "Webots_Files" / "protos", source / "protos", source):
-        if any(folder.glob("human_*_standing.proto")):
-            return folder
-    raise ArgumentError(f"--from {str(source)!r} holds no human_XX_standing.proto (looked in Webots_Files/protos, protos and "
-                        "the folder itself); pass a checkout of github.com/Loufakis/active-perception-face-recognition")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -13,7 +13,7 @@ import dataclasses
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from core.errors import UserError
 from core.files import check_writable, json_text, read_text, sha256_file, strict_json
@@ -41,9 +41,21 @@ class DatasetError(UserError, RuntimeError):
     """A dataset version is missing, unfinished, or inconsistent (the message says the fix)."""
 
 
+class _Section:
+    """An info.json section read as exactly its dataclass's fields (`KEY`: its name in the file)."""
+
+    KEY: ClassVar[str]
+
+    @classmethod
+    def from_dict(cls, raw: dict, source: str):
+        return cls(**_section(cls, raw, cls.KEY, source))
+
+
 @dataclass(frozen=True)
-class GridInfo:
+class GridInfo(_Section):
     """info.json's `grid`: the camera grid the version was swept on."""
+
+    KEY = "grid"
 
     cols: int
     rows: int
@@ -53,10 +65,6 @@ class GridInfo:
     axes: str  # how gx and gy map to the world
     offset_h: list[float]  # metres, per column
     offset_v: list[float]  # metres, per row
-
-    @classmethod
-    def from_dict(cls, raw: dict, source: str) -> "GridInfo":
-        return cls(**_section(cls, raw, "grid", source))
 
 
 @dataclass(frozen=True)
@@ -123,6 +131,35 @@ class AssetsInfo:
         return cls(**parts)
 
 
+@dataclass(frozen=True)
+class SplitsInfo(_Section):
+    """info.json's `splits`: which humans and objects each split drew from, and the checks made on them."""
+
+    KEY = "splits"
+
+    humans: dict[str, list[int]]  # split -> human ids
+    objects: dict[str, list[str]]  # split -> object ids
+    identity_groups: list[list[int]]  # humans that count as one identity (look-alikes, known duplicates)
+    disjoint: dict[str, bool]  # humans_disjoint, identities_disjoint, objects_disjoint
+    duplicates: dict[str, Any]  # the gallery's look-alike check: threshold, distances, groups found
+
+
+@dataclass(frozen=True)
+class FaceBackendInfo(_Section):
+    """info.json's `face_backend`: the face pipeline that scored every cell (FaceBackend.describe())."""
+
+    KEY = "face_backend"
+
+    name: str
+    detector: str
+    upsample: int
+    alignment: str
+    embedding: str
+    embedding_runtime: str
+    dlib_version: str
+    models: dict[str, str]  # model file -> sha256
+
+
 def _section(cls, raw: dict, name: str, source: str, skip: tuple[str, ...] = ()) -> dict:
     """`raw` checked to hold exactly the fields of section `cls` (less `skip`), with the message a reader needs."""
     names = {f.name for f in dataclasses.fields(cls)} - set(skip)
@@ -141,9 +178,9 @@ class DatasetInfo:
     config: dict[str, Any]
     seed: int
     assets: AssetsInfo
-    face_backend: dict[str, Any]
+    face_backend: FaceBackendInfo
     grid: GridInfo
-    splits: dict[str, Any]
+    splits: SplitsInfo
     counts: CountsInfo
     quality: dict[str, Any]
     files: list[dict[str, Any]]
@@ -185,7 +222,8 @@ class DatasetInfo:
         if problem:
             raise DatasetError(f"{source}: {problem}; the version is corrupt, rebuild it (make dataset)")
         return cls(**{**raw, "assets": AssetsInfo.from_dict(raw["assets"], source), "grid": GridInfo.from_dict(raw["grid"], source),
-                      "counts": CountsInfo.from_dict(raw["counts"], source)})
+                      "counts": CountsInfo.from_dict(raw["counts"], source), "splits": SplitsInfo.from_dict(raw["splits"], source),
+                      "face_backend": FaceBackendInfo.from_dict(raw["face_backend"], source)})
 
 
 def _count(value) -> bool:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.errors import UserError
+from core.errors import ArgumentError, UserError
 from core.files import read_text
 from pipelines.assets.humans import smooth_normals
 
@@ -308,3 +308,12 @@ def convert_protos(protos: Path, out: Path, log=print, source: ThesisSource | No
     absent = [{"human": human, "error": why} for human, why in (source.absent.items() if source else ())]
     (out / "summary.json").write_text(json.dumps(sorted(metas + absent, key=lambda m: m["human"]), indent=1, allow_nan=False))
     return metas
+
+
+def protos_folder(source: Path) -> Path:
+    """The folder holding human_XX_standing.proto: the checkout, its Webots_Files or the protos folder itself."""
+    for folder in (source / "Webots_Files" / "protos", source / "protos", source):
+        if any(folder.glob("human_*_standing.proto")):
+            return folder
+    raise ArgumentError(f"--from {str(source)!r} holds no human_XX_standing.proto (looked in Webots_Files/protos, protos and "
+                        "the folder itself); pass a checkout of github.com/Loufakis/active-perception-face-recognition")

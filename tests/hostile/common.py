@@ -9,7 +9,7 @@ from pathlib import Path
 COMMANDS = {
     "assets": "pipelines.make_assets", "dataset": "pipelines.cli", "labels": "labelers.cli", "card": "datacards.cli",
     "train": "training.train", "eval": "training.evaluate", "replay": "training.replay", "policy": "training.recipe",
-    "experiments": "training.experiments", "compare": "training.compare", "checkpoint": "training.net.checkpoint",
+    "experiments": "training.experiments", "compare": "training.compare", "checkpoint": "training.checkpoint_cli",
     "humans": "pipelines.humans_cli",
 }
 

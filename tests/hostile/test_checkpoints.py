@@ -63,7 +63,8 @@ def test_a_safe_checkpoint_still_drives_every_reader(workspace, tmp_path, capsys
 def test_a_trusted_old_checkpoint_converts_to_a_safe_one(workspace, tmp_path, capsys):
     import torch
 
-    from training.net.checkpoint import load_checkpoint, main
+    from training.checkpoint_cli import main
+    from training.net.checkpoint import load_checkpoint
 
     old = tmp_path / "old.pt"
     state = torch.load(workspace / "runs" / "tiny" / "best.pt", weights_only=True)
@@ -85,12 +86,12 @@ def run_command_main(main, argv, capsys):
 
 
 def test_an_sb3_agent_is_read_as_weights_only(tmp_path):
-    """`training.sb3:Agent` never unpickles the archive's data entry: a payload planted there does not run."""
+    """`training.policies.ppo:Agent` never unpickles the archive's data entry: a payload planted there does not run."""
     import gymnasium as gym
     from stable_baselines3 import PPO
 
     from core.errors import UserError
-    from training.sb3 import Agent, agent_spaces
+    from training.policies.ppo import Agent, agent_spaces
 
     class Still(gym.Env):
         def __init__(self):

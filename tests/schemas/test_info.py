@@ -10,9 +10,11 @@ from schemas.info import (
     CountsInfo,
     DatasetError,
     DatasetInfo,
+    FaceBackendInfo,
     GridInfo,
     HumansInfo,
     ObjectsInfo,
+    SplitsInfo,
     open_version,
 )
 
@@ -20,11 +22,15 @@ GRID = GridInfo(cols=20, rows=20, spacing=0.02, distance=2.0, aim="straight", ax
                 offset_v=[-0.01, 0.01])
 ASSETS = AssetsInfo(HumansInfo(path="h", hash="0" * 64, count=2, source="anny", license="open: CC0", publishable=True, skipped=[]),
                     ObjectsInfo(path="o", hash="1" * 64, count=1, sources={}, items=[]))
+FACE = FaceBackendInfo(name="dlib", detector="dlib HOG", upsample=0, alignment="5-point", embedding="dlib ResNet (128-d)",
+                       embedding_runtime="torch", dlib_version="20.0", models={"embedding": "2" * 64})
+SPLITS = SplitsInfo(humans={"train": [1], "val": [2]}, objects={"train": ["a"], "val": ["b"]}, identity_groups=[],
+                    disjoint={"humans_disjoint": True}, duplicates={"groups": []})
 
 
 def make_info(**changes):
     fields = dict(codebase_version=CODEBASE_VERSION, name="t", version="v1.0.0-abcdef12", config={}, seed=0, assets=ASSETS,
-                  face_backend={}, grid=GRID, splits={}, counts=CountsInfo(scenes=1, cells=400, detected=200, shards=1), quality={}, files=[], created_at="now", code_version="x")
+                  face_backend=FACE, grid=GRID, splits=SPLITS, counts=CountsInfo(scenes=1, cells=400, detected=200, shards=1), quality={}, files=[], created_at="now", code_version="x")
     fields.update(changes)
     return DatasetInfo(**fields)
 
@@ -42,6 +48,8 @@ def test_round_trip():
     ("assets", lambda a: a["humans"].pop("license"), r"assets.humans lacks keys \['license'\]"),
     ("assets", lambda a: a.update(humans=[]), r"assets.humans is not an object"),
     ("counts", lambda c: c.update(scenes_holdout=3), r"counts has unknown keys \['scenes_holdout'\]"),
+    ("splits", lambda s: s.pop("disjoint"), r"splits lacks keys \['disjoint'\]"),
+    ("face_backend", lambda f: f.update(gpu=True), r"face_backend .* unknown keys \['gpu'\]"),
 ])
 def test_a_typed_section_with_missing_or_unknown_keys_is_named(section, edit, needle):
     raw = json.loads(make_info().to_json())

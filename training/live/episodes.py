@@ -94,9 +94,9 @@ def val_world(info, scenario: str | None = None) -> tuple[ResolvedConfig, Galler
     pack name or file, instead of its own) read once, its gallery, and its held-out humans and objects."""
     world = resolve(config_from_dict(info.config, [("scene.scenario", scenario)] if scenario else None))  # a value, never TOML text
     gallery = render_gallery(world.humans, world.config.gallery_settings())
-    humans = info.splits["humans"]
+    humans = info.splits.humans
     if scenario is None or world.scenario.name == load_scenario(info.config["scene"]["scenario"]).name:
-        objects = info.splits["objects"]
+        objects = info.splits.objects
     else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
         config = world.config
         objects = split_assets(gallery.identity, sorted(world.objects()), config.splits, config.dataset.seed).objects

@@ -27,6 +27,7 @@ from core.seeds import TRIAL_ORDER, TRIAL_VISITS
 from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
+from training.trial.margin import tune_last_margin, with_stay_margin
 from training.trial.net import Inputs, TrialNet, decide, save_trial
 from training.trial.replay import REPLAY_BORDER, ReplayBench, table_policy
 from training.trial.settings import TrialArgs, TrialError, TrialSettings
@@ -81,9 +82,9 @@ def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray
 
 
 @torch.no_grad()
-def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024) -> np.ndarray:
+def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024, last_margin: float = 0.0) -> np.ndarray:
     """(N, 2) the net's move on every cached sample; a net that reads `left`: (steps + 1, N, 2), row k with k moves
-    to go (row 0: stay)."""
+    to go (row 0: stay), row 1 with `last_margin` added to stay's output (training.trial.margin)."""
     net.eval()
     n = len(data.s)
     timed = net.args.reads_left
@@ -93,7 +94,8 @@ def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: 
         images, features, order = data.batch(np.arange(first, min(first + batch, n)), inputs, shown)
         seen = net.look(images)  # the crops once; the head per number of moves left
         for left in range(1, steps + 1) if timed else [0]:
-            out[left, order] = decide(net, net.decide_on(seen, inputs.with_left(features, left) if timed else features))
+            raw = net.decide_on(seen, inputs.with_left(features, left) if timed else features)
+            out[left, order] = decide(net, with_stay_margin(raw, last_margin) if left == 1 else raw)
     return out if timed else out[0]
 
 
@@ -138,6 +140,23 @@ def train_epochs(net: TrialNet, inputs: Inputs, data: SplitData, pool: np.ndarra
     return rows
 
 
+def settle_last_margin(net: TrialNet, inputs: Inputs, train: SplitData, bench: ReplayBench, iterations: list[dict],
+                       settings: TrialSettings) -> dict:
+    """Tune the last move's stay margin on the train grids; the last iteration's replay becomes the net's with it (what
+    trial.pt flies), the one without kept in the returned record. Nets it does not apply to: margin 0."""
+    started = time.perf_counter()
+    tuned = tune_last_margin(net, inputs, train, settings.steps)
+    if tuned["margin"]:
+        last = iterations[-1]
+        tuned["without"] = {k: v for k, v in last.items() if isinstance(v, dict)}
+        replayed = bench.score(moves_on(net, inputs, bench.val, settings.steps, last_margin=tuned["margin"]))
+        iterations[-1] = {**{k: v for k, v in last.items() if not isinstance(v, dict)}, **replayed}
+        print(f"last move's stay margin {tuned['margin']:g} (train walks: {tuned['curve']}); " + bench.line(last["iteration"], replayed),
+              flush=True)
+    tuned["seconds"] = round(time.perf_counter() - started, 1)
+    return tuned
+
+
 def run_trial(settings: TrialSettings) -> dict:
     """Train, replay and (with `dagger`) iterate; writes <out>/trial.pt (last iteration) and <out>/trial.json."""
     from core.files import json_text, write_text_atomic
@@ -174,9 +193,11 @@ def run_trial(settings: TrialSettings) -> dict:
             visits = visited(train, moves_on(net, inputs, train, settings.steps), settings.steps)
             drawn = np.random.default_rng([settings.seed, TRIAL_VISITS, iteration]).permutation(len(visits))[:base]
             pool = np.concatenate([pool, visits[drawn]])
-    save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history, settings.steps)
+    margin = settle_last_margin(net, inputs, train, bench, iterations, settings) if settings.last_margin else None
+    save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history, settings.steps,
+               last_margin=margin["margin"] if margin else 0.0)
     record = {"settings": settings.to_dict(), "dataset": version.info.version, "data": str(version.path),
               "prepare_seconds": prepared, "seconds": round(time.perf_counter() - clock, 1), "baselines": bench.baselines,
-              "iterations": iterations, "history": history}
+              "iterations": iterations, "history": history, **({"last_margin": margin} if margin else {})}
     write_text_atomic(out / "trial.json", json_text(record))
     return record

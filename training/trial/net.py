@@ -107,13 +107,16 @@ class TrialNet(nn.Module):
         return self.head(torch.cat([seen, features], 1))
 
 
-def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, data: str, history: list, steps: int = 10) -> Path:
-    """`steps`: the moves per walk its targets planned for (a net that reads `left` never saw more)."""
+def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, data: str, history: list, steps: int = 10,
+               last_margin: float = 0.0) -> Path:
+    """`steps`: the moves per walk its targets planned for (a net that reads `left` never saw more); `last_margin`: added to
+    stay's output where one move is left (training.trial.margin)."""
     from training.net.checkpoint import save_checkpoint
 
     return save_checkpoint(path, {"kind": KIND, "args": net.args.to_dict(), "model": net.state_dict(),
                                   "feature_mean": inputs.feature_mean.tolist(), "feature_std": inputs.feature_std.tolist(),
-                                  "dataset_version": dataset_version, "data": data, "history": history, "steps": steps})
+                                  "dataset_version": dataset_version, "data": data, "history": history, "steps": steps,
+                                  "last_margin": float(last_margin)})
 
 
 def is_trial(path: str | Path) -> bool:

@@ -7,7 +7,8 @@
 `activeface-eval --checkpoint <trial.pt>` flies it as the `model` policy (training.live.policies
 picks this class for a trial checkpoint). Face lost: a net trained with `--lost` decides on the crop
 at the projected face box; otherwise it undoes the last move, as every crop policy does. A net that
-reads `left` is told the episode's moves left (capped at the walk length it was trained for).
+reads `left` is told the episode's moves left (capped at the walk length it was trained for), and with one
+move left adds its checkpoint's stay margin to stay's output (training.trial.margin).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from schemas.samples import decode_depth, decode_face
 from training.crops.reader import fit_crops
 from training.policies.moves import MOVES, Context
 from training.trial.cache import FEATURES, depth_to_u8
+from training.trial.margin import with_stay_margin
 from training.trial.net import decide, load_trial
 
 
@@ -30,13 +32,18 @@ class TrialPolicy:
         self.net, self.inputs, state = load_trial(checkpoint)
         self.args = self.net.args
         self.planned = int(state.get("steps", 10))  # moves per walk it was trained for: more left reads as that many
+        self.last_margin = float(state.get("last_margin", 0.0))  # added to stay's output with one move left
         self.acts_when_lost = self.args.acts_when_lost if acts_when_lost is None else acts_when_lost
         self.label_column = f"trial:{self.args.target}"
 
     @torch.no_grad()
     def moves(self, rgb: np.ndarray, depth: np.ndarray, features: np.ndarray, left: np.ndarray | None = None) -> np.ndarray:
         """(B, 2) moves of a batch of uint8 crops at the net's size, raw features (B, len(FEATURES)) and moves left (B,)."""
-        return decide(self.net, self.net(*self.inputs.tensors(rgb, depth, features, left)))
+        out = self.net(*self.inputs.tensors(rgb, depth, features, left))
+        if left is not None and self.last_margin:
+            last = torch.as_tensor(np.asarray(left) == 1)
+            out = torch.where(last[:, None], with_stay_margin(out, self.last_margin), out.float())
+        return decide(self.net, out)
 
     def _move(self, rgb: np.ndarray, depth_mm: np.ndarray, features, left: int | None) -> tuple[int, int]:
         if self.args.features and features is None:

@@ -77,6 +77,7 @@ class TrialSettings:
     steps: int = 10  # moves per replay walk; the targets plan for as many
     workers: int = 2  # processes building the crop cache
     threads: int = 2  # torch threads
+    last_margin: bool = False  # tune the last move's stay margin on the train grids (training.trial.margin); opt-in
     progress: bool = True
 
     def __post_init__(self):
@@ -126,6 +127,8 @@ class TrialCommand:
     steps: int = option(default_of(TrialSettings, "steps"), "moves per replay walk")
     workers: int = option(default_of(TrialSettings, "workers"), "processes building the crop cache")
     threads: int = option(default_of(TrialSettings, "threads"), "torch threads")
+    last_margin: bool = option(False, "tune the last move's stay margin on the train grids (nets that read `left`; "
+                               "training/trial/margin.py)")
     matrix: str = option(DEFAULT_MATRIX, "experiment matrix path without suffix; '' for none")
     no_progress: bool = option(False, "no progress bars")
 
@@ -140,7 +143,8 @@ class TrialCommand:
             raise TrialError(f"{exc}; see --help for the ranges") from None
         return TrialSettings(data=self.data, out=self.out, args=args, epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
                              seed=self.seed, dagger=self.dagger, dagger_epochs=self.dagger_epochs, steps=self.steps,
-                             workers=self.workers, threads=self.threads, progress=not self.no_progress)
+                             workers=self.workers, threads=self.threads, last_margin=self.last_margin,
+                             progress=not self.no_progress)
 
 
 def parse_size(text: str) -> tuple[int, int]:

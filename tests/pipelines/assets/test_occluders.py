@@ -23,7 +23,7 @@ from pipelines.assets.occluder import Occluder, OccluderPoolError
 from pipelines.assets.pool import load_pool, pool_hash, write_pool
 from pipelines.assets.procedural_objects import build_procedural
 from pipelines.config import SweepConfig
-from pipelines.make_assets import build_pool
+from pipelines.occluder_pool import build_pool
 from pipelines.sim.scene import compile_occluder
 
 SOURCES = {"pybullet": {"version": "3.2.7", "license": "zlib", "wheel_sha256": "0" * 64}}

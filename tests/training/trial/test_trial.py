@@ -260,7 +260,7 @@ def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smo
     assert not (tmp_path / "dagger").exists()
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-        assert main(base + ["--out", str(tmp_path / "t")]) == 0
+        assert main(base + ["--out", str(tmp_path / "t"), "--last-margin"]) == 0
     record = json.loads((tmp_path / "t" / "trial.json").read_text())
     assert record["settings"]["args"]["inputs"][-1] == "left" and "gain_over_stay" in record["iterations"][0]["interior_detected"]
     policy = TrialPolicy(str(tmp_path / "t" / "trial.pt"))
@@ -278,6 +278,33 @@ def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smo
     assert policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0, left=3)) in [tuple(m) for m in MOVES.tolist()]
     with pytest.raises(InputError, match="'left'"):  # a live caller that does not say the moves left is refused
         policy.decide(Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0))
+    # the last move's stay margin: tuned on the train walks, stored, and what replay and live decide with
+    from training.trial.margin import MARGINS
+    tuned = record["last_margin"]
+    assert tuned["margin"] in MARGINS and set(tuned["curve"]) == {f"{m:g}" for m in MARGINS}
+    assert tuned["curve"][f"{tuned['margin']:g}"] == max(tuned["curve"].values())
+    assert torch.load(tmp_path / "t" / "trial.pt", weights_only=True)["last_margin"] == tuned["margin"] == policy.last_margin
+    policy.last_margin = 1e9  # no move beats stay by that much: the last move stays, earlier ones are the net's
+    context = lambda left: Context(crops, (0, 0), np.random.default_rng(0), look=lambda dh, dv: 0.0, left=left)  # noqa: E731
+    assert policy.decide(context(1)) == (0, 0)
+    policy.last_margin = -1e9  # stay never wins: the last move is a move
+    assert policy.decide(context(1)) != (0, 0)
+    with pytest.MonkeyPatch.context() as patch:  # without --last-margin (the default): no margin tuned or stored
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+        assert main(base + ["--out", str(tmp_path / "plain")]) == 0
+    assert "last_margin" not in json.loads((tmp_path / "plain" / "trial.json").read_text())
+    assert TrialPolicy(str(tmp_path / "plain" / "trial.pt")).last_margin == 0.0
+
+
+def test_the_stay_margin_is_added_to_stay_s_output_only():
+    from training.trial.margin import STAY, with_stay_margin
+
+    assert tuple(MOVES[STAY]) == (0, 0)
+    out = torch.zeros((2, 9))
+    out[:, 4] = 0.5
+    raised = with_stay_margin(out, 1.0)
+    assert raised[:, STAY].tolist() == [1.0, 1.0] and raised[:, 4].tolist() == [0.5, 0.5] and out[:, STAY].tolist() == [0.0, 0.0]
+    assert with_stay_margin(out, 0.0) is out
 
 
 def test_trial_net_acts_on_the_gymnasium_env_s_rgbd_observations(smoke_trial):
