@@ -45,7 +45,7 @@ def made_table(info: DatasetInfo) -> str:
         ("face backend", f"{face.detector} (upsample {face.upsample}), {face.alignment}, {face.embedding}, dlib {face.dlib_version}"),
         ("score", "exp(−L2 distance to the nearest gallery embedding); gallery: 5 unoccluded views per human"),
     ]
-    rows += [(f"model sha256 ({name})", f"`{digest}`") for name, digest in sorted(face.get("models", {}).items())]
+    rows += [(f"model sha256 ({name})", f"`{digest}`") for name, digest in sorted(face.models.items())]
     rows += [("dataset seed", info.seed), ("scene seeds", "per scene, in `scenes.seed` (derived from the dataset seed)")]
     return "\n".join(f"| {k} | {v} |" for k, v in rows)
 

@@ -19,6 +19,23 @@ from core.cli import ArgumentParser, run
 from core.errors import ArgumentError, UserError
 from core.files import atomic_path
 from core.settings import add_options, option, settings_of
+from training.policies.ppo import agent_spaces, small
+
+
+def small_env(data: str, steps: int, seed: int = 0):
+    import gymnasium as gym
+
+    from training.env import ActiveFaceEnv
+
+    class Small(gym.ObservationWrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.observation_space = agent_spaces()[0]
+
+        def observation(self, obs):
+            return small(obs["face"], obs["depth"], obs["detected"])
+
+    return Small(ActiveFaceEnv(data, steps=steps))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,8 +65,6 @@ def execute(args: argparse.Namespace | PPOSettings) -> int:
     except ImportError as exc:
         raise UserError("stable-baselines3 is an optional extra: pip install '.[rl]'") from exc
     torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
-    from training.policies.ppo import small_env
-
     env = small_env(args.data, args.steps)
     agent = PPO("MultiInputPolicy", env, n_steps=min(256, args.timesteps), batch_size=64, n_epochs=4, learning_rate=3e-4,
                 gamma=0.9, seed=args.seed, device="cpu", verbose=1)

@@ -7,7 +7,7 @@ The agent sees what the HydraNet sees, made small for an MLP-free CNN: the face 
 80x64 (uint8, an "image" to SB3) and the depth crop at 20x16 (metres / 4, clipped to
 [0, 1]), plus the detected flag. `Agent` applies the same transform to the evaluator's
 crops (a lost face: zeros and detected 0) and acts deterministically. `activeface-ppo`
-(training/sb3.py) trains one on `small_env`.
+(training/sb3.py) trains one.
 """
 
 from __future__ import annotations
@@ -33,22 +33,6 @@ def small(face: np.ndarray, depth: np.ndarray, detected: int) -> dict:
             "depth": np.clip(cv2.resize(depth.astype(np.float32), DEPTH_SIZE[::-1], interpolation=cv2.INTER_AREA) / DEPTH_MAX_MM,
                              0, 1).astype(np.float32),
             "detected": np.array([detected], np.float32)}
-
-
-def small_env(data: str, steps: int, seed: int = 0):
-    import gymnasium as gym
-
-    from training.env import ActiveFaceEnv
-
-    class Small(gym.ObservationWrapper):
-        def __init__(self, env):
-            super().__init__(env)
-            self.observation_space = agent_spaces()[0]
-
-        def observation(self, obs):
-            return small(obs["face"], obs["depth"], obs["detected"])
-
-    return Small(ActiveFaceEnv(data, steps=steps))
 
 
 def agent_spaces():

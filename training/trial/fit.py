@@ -145,7 +145,7 @@ def settle_last_margin(net: TrialNet, inputs: Inputs, train: SplitData, bench: R
     """Tune the last move's stay margin on the train grids; the last iteration's replay becomes the net's with it (what
     trial.pt flies), the one without kept in the returned record. Nets it does not apply to: margin 0."""
     started = time.perf_counter()
-    tuned = tune_last_margin(net, inputs, train, settings.steps)
+    tuned = tune_last_margin(net, inputs, train, settings.steps, moves_on(net, inputs, train, settings.steps))
     if tuned["margin"]:
         last = iterations[-1]
         tuned["without"] = {k: v for k, v in last.items() if isinstance(v, dict)}

@@ -1,7 +1,7 @@
 """The last move's stay margin: on an episode's final move, stay unless another move's output beats stay's by more than it.
 
     from training.trial.margin import tune_last_margin, with_stay_margin
-    tuned = tune_last_margin(net, inputs, train, steps=10)   # {"margin": 1.0, "curve": {"0": 0.9312, ...}, ...}
+    tuned = tune_last_margin(net, inputs, train, 10, moves_on(net, inputs, train, 10))   # {"margin": 1.0, "curve": {"0": 0.9312, ...}, ...}
     moves = decide(net, with_stay_margin(out, tuned["margin"]))
 
 A last move cannot be undone: one onto a cell where the face is lost scores 0 however small the
@@ -23,6 +23,7 @@ import torch
 from labelers.plan import MOVES
 from training.offline.walks import starts, walk
 from training.trial.net import Inputs, TrialNet, decide
+from training.trial.replay import table_policy
 
 MARGINS = (0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)  # in the net's output units: logits of `move`, values of `value`
 STAY = int(np.flatnonzero((MOVES == 0).all(1))[0])  # index of (0, 0) among the 9 moves
@@ -55,15 +56,12 @@ def last_outputs(net: TrialNet, inputs: Inputs, data, batch: int = 1024) -> np.n
     return out
 
 
-def tune_last_margin(net: TrialNet, inputs: Inputs, data, steps: int, moves: np.ndarray | None = None) -> dict:
+def tune_last_margin(net: TrialNet, inputs: Inputs, data, steps: int, moves: np.ndarray) -> dict:
     """The margin of MARGINS with the best mean final score of the net's walks over `data`'s grids (the train split),
-    smallest first on ties; `moves`: the net's (steps + 1, N, 2) moves without a margin, if already made."""
-    from training.trial.fit import moves_on
-    from training.trial.replay import table_policy
-
+    smallest first on ties; `moves`: the net's (steps + 1, N, 2) moves on `data` without a margin (fit.moves_on)."""
     if not tunable(net):
         return {"margin": 0.0, "curve": {}, "walks": 0}
-    base = moves_on(net, inputs, data, steps) if moves is None else moves
+    base = moves
     last = torch.from_numpy(last_outputs(net, inputs, data))
     grids = dataclasses.replace(data.grids, border=TUNE_BORDER)
     start = starts(grids, "interior")
