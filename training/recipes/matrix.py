@@ -150,5 +150,3 @@ def run_matrix(args, recipe, columns: list[str], two_view: list[str]) -> int:
     print((out / "results.md").read_text())
     print(f"wrote {out / 'results.md'}")
     return 0
-
-

@@ -27,8 +27,8 @@ from core.seeds import TRIAL_ORDER, TRIAL_VISITS
 from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
-from training.trial.margin import tune_last_margin, with_stay_margin
-from training.trial.net import Inputs, TrialNet, decide, save_trial
+from training.trial.margin import tune_last_margin
+from training.trial.net import Inputs, TrialNet, moves_of, save_trial
 from training.trial.replay import REPLAY_BORDER, ReplayBench, table_policy
 from training.trial.settings import TrialArgs, TrialError, TrialSettings
 from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels, best_by_left
@@ -82,21 +82,26 @@ def loss_of(net: TrialNet, out: torch.Tensor, data: SplitData, order: np.ndarray
 
 
 @torch.no_grad()
-def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024, last_margin: float = 0.0) -> np.ndarray:
-    """(N, 2) the net's move on every cached sample; a net that reads `left`: (steps + 1, N, 2), row k with k moves
-    to go (row 0: stay), row 1 with `last_margin` added to stay's output (training.trial.margin)."""
+def outputs_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024) -> np.ndarray:
+    """(steps + 1, N, outputs) the net's raw outputs on every cached sample, row k with k moves to go (row 0 unused), for a
+    net that reads `left`; (1, N, outputs) for one that does not. The crops go through the conv body once."""
     net.eval()
     n = len(data.s)
     timed = net.args.reads_left
-    out = np.zeros((steps + 1 if timed else 1, n, 2), np.int64)
+    out = np.zeros((steps + 1 if timed else 1, n, net.args.outputs), np.float32)
     shown = np.ones(n, np.int64) if timed else None  # a placeholder: each head call below sets its own moves left
     for first in range(0, n, batch):
         images, features, order = data.batch(np.arange(first, min(first + batch, n)), inputs, shown)
         seen = net.look(images)  # the crops once; the head per number of moves left
         for left in range(1, steps + 1) if timed else [0]:
-            raw = net.decide_on(seen, inputs.with_left(features, left) if timed else features)
-            out[left, order] = decide(net, with_stay_margin(raw, last_margin) if left == 1 else raw)
-    return out if timed else out[0]
+            out[left, order] = net.decide_on(seen, inputs.with_left(features, left) if timed else features).float().numpy()
+    return out
+
+
+def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024, last_margin: float = 0.0) -> np.ndarray:
+    """(N, 2) the net's move on every cached sample; a net that reads `left`: (steps + 1, N, 2), row k with k moves
+    to go (row 0: stay), row 1 with `last_margin` added to stay's output (training.trial.margin)."""
+    return moves_of(net, outputs_on(net, inputs, data, steps, batch), last_margin)
 
 
 def visited(data: SplitData, moves: np.ndarray, steps: int) -> np.ndarray:
@@ -145,7 +150,7 @@ def settle_last_margin(net: TrialNet, inputs: Inputs, train: SplitData, bench: R
     """Tune the last move's stay margin on the train grids; the last iteration's replay becomes the net's with it (what
     trial.pt flies), the one without kept in the returned record. Nets it does not apply to: margin 0."""
     started = time.perf_counter()
-    tuned = tune_last_margin(net, inputs, train, settings.steps, moves_on(net, inputs, train, settings.steps))
+    tuned = tune_last_margin(net, train, settings.steps, outputs_on(net, inputs, train, settings.steps))
     if tuned["margin"]:
         last = iterations[-1]
         tuned["without"] = {k: v for k, v in last.items() if isinstance(v, dict)}

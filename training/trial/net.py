@@ -12,7 +12,7 @@ that reads `left` (the moves left in the episode) gets it as left / LEFT_SCALE a
 and decides per move to go: its `move` target is the exact plan's first move with that many left.
 
 A checkpoint is plain data (torch.load weights_only): {"kind": "trial", "args", "model",
-"feature_mean", "feature_std", "dataset_version", "data", "history", "steps"}.
+"feature_mean", "feature_std", "dataset_version", "data", "history", "steps", "last_margin"}.
 """
 
 from __future__ import annotations
@@ -165,4 +165,28 @@ def decide(net: TrialNet, out: torch.Tensor) -> np.ndarray:
     if net.args.target == "axes":
         return np.stack([out[:, :3].argmax(1).numpy() - 1, out[:, 3:].argmax(1).numpy() - 1], 1)
     return MOVES[out.argmax(1).numpy()]
+
+
+STAY = 0  # index of (0, 0) among labelers.plan.MOVES (stay first)
+
+
+def with_stay_margin(out: torch.Tensor, margin: float) -> torch.Tensor:
+    """The net's (B, 9) outputs with `margin` added to stay's (the last move's stay margin, training.trial.margin)."""
+    if not margin:
+        return out
+    out = out.float().clone()
+    out[:, STAY] += margin
+    return out
+
+
+def moves_of(net: TrialNet, outputs: np.ndarray, last_margin: float = 0.0) -> np.ndarray:
+    """Moves from the net's raw outputs on a split (training.trial.fit.outputs_on): (N, 2) for a net that does not read
+    `left`; (steps + 1, N, 2) for one that does, row k with k moves to go, row 0 stay, row 1 with `last_margin`."""
+    if not net.args.reads_left:
+        return decide(net, torch.from_numpy(outputs[0]))
+    moves = np.zeros((*outputs.shape[:2], 2), np.int64)
+    for left in range(1, len(outputs)):
+        row = torch.from_numpy(outputs[left])
+        moves[left] = decide(net, with_stay_margin(row, last_margin) if left == 1 else row)
+    return moves
 

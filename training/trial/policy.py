@@ -21,8 +21,7 @@ from schemas.samples import decode_depth, decode_face
 from training.crops.reader import fit_crops
 from training.policies.moves import MOVES, Context
 from training.trial.cache import FEATURES, depth_to_u8
-from training.trial.margin import with_stay_margin
-from training.trial.net import decide, load_trial
+from training.trial.net import decide, load_trial, with_stay_margin
 
 
 class TrialPolicy:

@@ -297,7 +297,7 @@ def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smo
 
 
 def test_the_stay_margin_is_added_to_stay_s_output_only():
-    from training.trial.margin import STAY, with_stay_margin
+    from training.trial.net import STAY, with_stay_margin
 
     assert tuple(MOVES[STAY]) == (0, 0)
     out = torch.zeros((2, 9))
