@@ -15,6 +15,7 @@ an interrupted build leaves nothing half-made. A cache whose shards changed sinc
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -120,6 +121,20 @@ class _Decode:
         return rgb, depth, np.stack([dh, dv], 1).astype(np.int8)
 
 
+def _allocated_memmap(path: Path, shape: tuple[int, ...]) -> np.memmap:
+    """A uint8 .npy memory map whose blocks are reserved now: a full disk raises ENOSPC here, naming the
+    file, instead of killing the process with SIGBUS at the first write into a sparse page."""
+    array = np.lib.format.open_memmap(path, "w+", np.uint8, shape)
+    with open(path, "r+b") as handle:
+        try:
+            os.posix_fallocate(handle.fileno(), 0, os.fstat(handle.fileno()).st_size)
+        except OSError as exc:
+            if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+                return array  # a file system without reservation: stay sparse
+            raise OSError(exc.errno, f"{exc.strerror} (the crop cache needs {array.nbytes / 2**20:.0f} MiB)", str(path)) from None
+    return array
+
+
 def _build(version: DatasetVersion, camera, split: str, size: tuple[int, int], folder: Path, workers: int, progress: bool) -> None:
     import torch
     from tqdm import tqdm
@@ -134,8 +149,12 @@ def _build(version: DatasetVersion, camera, split: str, size: tuple[int, int], f
     tmp = folder.with_name(folder.name + f".tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    rgb = np.lib.format.open_memmap(tmp / "rgb.npy", "w+", np.uint8, (len(keys),) + size + (3,))
-    depth = np.lib.format.open_memmap(tmp / "depth.npy", "w+", np.uint8, (len(keys),) + size)
+    try:
+        rgb = _allocated_memmap(tmp / "rgb.npy", (len(keys),) + size + (3,))
+        depth = _allocated_memmap(tmp / "depth.npy", (len(keys),) + size)
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     parallax = np.zeros((len(keys), 2), np.int8)
     chunks = [keys[i:i + CHUNK] for i in range(0, len(keys), CHUNK)]
     torch.set_num_threads(1)

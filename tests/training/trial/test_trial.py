@@ -197,6 +197,28 @@ def test_cache_holds_every_stored_crop_as_the_live_policy_resizes_it(smoke_trial
     assert np.array_equal(cache.rgb[i], rgb) and np.array_equal(cache.depth[i], depth_to_u8(depth_mm))
 
 
+def test_a_full_disk_at_the_cache_build_is_one_error_line_and_leaves_no_partial_cache(smoke_run, tmp_path, capsys):
+    import errno
+    import os
+
+    from training.trial.__main__ import main
+
+    def full(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    _, version = smoke_run
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+        patch.delenv("ACTIVEFACE_CACHE", raising=False)
+        patch.setattr(os, "posix_fallocate", full)
+        code = main(["--data", str(version), "--out", str(tmp_path / "t"), "--size", "32x24", "--epochs", "1",
+                     "--workers", "0", "--threads", "1", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("error:") == 1 and "rgb.npy" in err and "MiB" in err
+    assert not [p for p in (tmp_path / "cache").rglob("*") if p.is_dir() and ".tmp-" in p.name]
+    assert not (tmp_path / "t" / "trial.pt").exists()
+
+
 def test_trial_records_iterations_and_matrix(smoke_trial):
     _, out, _ = smoke_trial
     record = json.loads((out / "t" / "trial.json").read_text())
