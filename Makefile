@@ -51,12 +51,13 @@ help:
 
 setup: $(SETUP_STAMP)
 
-# what every job needs: the GL packages and the pinned dependencies (make dataset sets up no more)
+# what every job needs: the GL packages and the pinned dependencies (make dataset sets up no more); --no-compile:
+# each module is byte-compiled when first imported, not all ~17,000 files (torch, the CUDA libraries...) up front
 $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	bash scripts/setup_system.sh $(GL_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e .
+	$(PY) -m pip install --quiet --no-compile -e .
 	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
 	$(PY) -m pipelines.humans_cli --warm
 	touch $@
@@ -66,7 +67,7 @@ setup-dev: $(DEV_STAMP)
 
 $(DEV_STAMP): $(SETUP_STAMP)
 	bash scripts/setup_system.sh $(BROWSER_PACKAGES)
-	$(PY) -m pip install --quiet -e '.[dev,ray,rl]'
+	$(PY) -m pip install --quiet --no-compile -e '.[dev,ray,rl]'
 	$(PY) -c "import pytest, ray, stable_baselines3, selenium; print('setup-dev ok: pytest', pytest.__version__, '| ray', ray.__version__)"
 	touch $@
 

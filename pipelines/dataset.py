@@ -148,7 +148,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         start_workers("pipelines.engine")  # the workers' imports run beside the gallery
     backend = backend_for(config.face)  # also describes itself in info.json
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
-        gallery = render_gallery(inputs.pack, config.gallery_settings(), bar, backend)
+        gallery = render_gallery(inputs.pack, config.gallery_settings(), bar, backend, _gallery_workers(config))
     phases.done("gallery")
 
     # every input has been read (a bad human pack fails above), so the version folder starts here
@@ -241,6 +241,11 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
     log(format_report(quality))
     log(phases.line(stats.startup_seconds))
     return version_dir
+
+
+def _gallery_workers(config: SweepConfig) -> int:
+    """The sweep's local workers render the missing gallery too (Ray sweeps keep it in this process)."""
+    return config.engine.workers if config.engine.kind == "local" else 1
 
 
 def _grid_info(config: SweepConfig) -> GridInfo:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import tarfile
 from pathlib import Path
 
 import pyarrow as pa
@@ -22,7 +23,7 @@ from pipelines.sections import OutputSection
 from pipelines.sweep import SceneResult
 from schemas.failpoints import hit
 from schemas.info import SCENES_FILE, SCORES_DIR, SCORES_FILE, SHARD_PATTERN, SHARDS_DIR, SPLITS, WORK_DIR
-from schemas.samples import read_samples
+from schemas.samples import sample_blocks
 from schemas.tables import SCENES, SCORES, read_table, write_table
 
 SCORES_PART_ROWS = 500_000
@@ -96,24 +97,51 @@ def finalize_tables(version_dir: Path, output: OutputSection, scene_ids: list[in
 
 
 def _write_shards(version_dir: Path, split: str, scene_ids: list[int], output: OutputSection) -> list[Path]:
+    """The split's shards as byte copies of the scene tars' sample blocks, cut where webdataset's ShardWriter
+    cuts (a new shard before a sample once `shard_max_count` samples or `shard_max_bytes` member bytes are
+    in) and closed as tarfile closes: the same bytes as re-encoding every sample, without decoding them."""
     final_pattern = str(version_dir / SHARD_PATTERN.format(split=split))
     tmp_pattern = str(version_dir / SHARDS_DIR / f".tmp-{split}-%06d.tar")
-    count = 0
-    with wds.ShardWriter(tmp_pattern, maxcount=output.shard_max_count, maxsize=output.shard_max_bytes,
-                         verbose=0, mtime=TAR_MTIME) as sink:
+    tmps: list[Path] = []
+    sink = None
+    count = size = 0
+    try:
         for scene_id in scene_ids:
-            for sample in read_samples(scene_dir(version_dir, scene_id) / "samples.tar", SCENE_FIX):
-                sink.write(sample)
-                count += 1
-                hit("shard_write")
-        shard_count = sink.shard
-    paths = []
-    for index in range(shard_count):
-        tmp = Path(tmp_pattern % index)
-        if count == 0:  # ShardWriter opens one shard even when nothing is written
+            path = scene_dir(version_dir, scene_id) / "samples.tar"
+            blocks = sample_blocks(path, SCENE_FIX)
+            with open(path, "rb") as source:
+                for start, end, data_bytes in blocks:
+                    if sink is None or count >= output.shard_max_count or size >= output.shard_max_bytes:
+                        if sink is not None:
+                            _close_tar(sink)
+                        tmps.append(Path(tmp_pattern % len(tmps)))
+                        sink = open(tmps[-1], "wb")
+                        count = size = 0
+                    source.seek(start)
+                    sink.write(source.read(end - start))
+                    count += 1
+                    size += data_bytes
+                    hit("shard_write")
+    except BaseException:
+        if sink is not None:
+            sink.close()
+        for tmp in tmps:
             tmp.unlink(missing_ok=True)
-            continue
+        raise
+    if sink is not None:
+        _close_tar(sink)
+    paths = []
+    for index, tmp in enumerate(tmps):
         final = Path(final_pattern % index)
         os.replace(tmp, final)
         paths.append(final)
     return paths
+
+
+def _close_tar(sink) -> None:
+    """End a tar as tarfile.close does: two zero blocks, then zeros up to a whole record."""
+    sink.write(bytes(2 * tarfile.BLOCKSIZE))
+    remainder = sink.tell() % tarfile.RECORDSIZE
+    if remainder:
+        sink.write(bytes(tarfile.RECORDSIZE - remainder))
+    sink.close()

@@ -5,6 +5,7 @@
     parse_key("s000012_y03_x07")                       # (12, 3, 7)
     samples = read_samples(Path("shards/train-000000.tar"))   # [{"__key__": ..., "face.jpg": b..., ...}]
     where = scan_shard("shards/train-000000.tar")      # {key: {member: (offset, size)}}, headers only
+    sample_blocks("samples.tar")                       # [(start, end, member bytes)] per sample, for byte copies
 
 A sample is one detected grid cell: `face.jpg` (RGB crop), `depth.png` (16-bit depth in
 millimetres, same crop) and `json` (the cell's score row). A member's name is the key,
@@ -141,38 +142,111 @@ def read_samples(path: str | os.PathLike, fix: str = "rebuild the version (make 
     return samples
 
 
-def sample_count(path: str | os.PathLike) -> int:
-    """Distinct keys in a tar (headers only)."""
+BLOCK = tarfile.BLOCKSIZE
+
+
+def tar_members(path: str | os.PathLike, fix: str) -> Iterator[tuple[int, str, int, int]]:
+    """(header offset, member name, data offset, size) of each member of a tar, in file order, read from its
+    headers alone: plain files, each optionally behind one PAX header, as webdataset's TarWriter writes them
+    (its float mtime gives every member a PAX header). About 6x faster than tarfile, which builds a TarInfo each.
+
+    ShardError (naming the file, then `fix`): a header with a bad checksum or of another type, data that runs
+    past the end, no end-of-archive block, anything but zero blocks after it."""
+    def corrupt(why: str) -> ShardError:
+        return ShardError(f"{path}: corrupt tar ({why}); {fix}")
+
     try:
-        with tarfile.open(path) as tar:
-            return len({key for key, _, _ in members(tar)})
-    except (tarfile.TarError, OSError) as exc:
-        raise ShardError(f"{path}: corrupt sample tar ({exc}); rebuild the version (make dataset)") from exc
+        size = os.path.getsize(path)
+        with open(path, "rb") as fh:
+            offset = 0
+            while True:
+                start, header = offset, fh.read(BLOCK)
+                if len(header) < BLOCK:
+                    raise corrupt(f"it breaks off at byte {offset}, before the end-of-archive block")
+                if not header.strip(b"\0"):
+                    if fh.read().strip(b"\0"):
+                        raise corrupt(f"unreadable data after byte {offset}")
+                    return
+                kind, name, length = _header(header)
+                records: dict[bytes, bytes] = {}
+                if kind == b"x":  # a PAX header: its records, then the member's own header
+                    records = _pax_records(fh.read(_padded(length))[:length])
+                    offset += BLOCK + _padded(length)
+                    kind, name, length = _header(fh.read(BLOCK))
+                if kind not in (b"0", b"\0"):
+                    raise corrupt(f"byte {offset}: not the header of a plain file")
+                name = records.get(b"path", name).decode("utf-8", "replace")
+                length = int(records.get(b"size", length))
+                if offset + BLOCK + length > size:
+                    raise corrupt(f"{name} runs past the end of the file")
+                yield start, name, offset + BLOCK, length
+                offset += BLOCK + _padded(length)
+                fh.seek(offset)
+    except (OSError, ValueError) as exc:
+        raise corrupt(str(exc)) from exc
+
+
+def _padded(length: int) -> int:
+    return -(-length // BLOCK) * BLOCK
+
+
+def _header(header: bytes) -> tuple[bytes | None, bytes, int]:
+    """(type flag, name, size) of a ustar header with a valid checksum; type None when it is not one."""
+    try:
+        checksum = int(header[148:156].replace(b"\0", b" ").strip() or b"0", 8)
+        size = int(header[124:136].replace(b"\0", b" ").strip() or b"0", 8)
+    except ValueError:
+        return None, b"", 0
+    if len(header) < BLOCK or checksum != sum(header[:148]) + 8 * 32 + sum(header[156:]):
+        return None, b"", 0
+    name, prefix = header[:100].rstrip(b"\0"), header[345:500].rstrip(b"\0")
+    return header[156:157], (prefix + b"/" + name if prefix else name), size
+
+
+def _pax_records(data: bytes) -> dict[bytes, bytes]:
+    """`<length> <key>=<value>\\n` records of a PAX header."""
+    records, i = {}, 0
+    while i < len(data):
+        space = data.index(b" ", i)
+        length = int(data[i:space])
+        key, _, value = data[space + 1:i + length - 1].partition(b"=")
+        records[key] = value
+        i += length
+    return records
+
+
+def sample_blocks(path: str | os.PathLike, fix: str = "rebuild the version (make dataset)") -> list[tuple[int, int, int]]:
+    """(start, end, member bytes) of each sample's contiguous run of tar blocks (headers and padded data), in
+    file order, from the headers only (tar_members); ShardError also when a sample's members are not one run."""
+    blocks: list[tuple[int, int, int]] = []
+    seen: set[str] = set()
+    last = None
+    for start, name, data, length in tar_members(path, fix):
+        key, end = name.partition(".")[0], data + _padded(length)
+        if key == last:
+            blocks[-1] = (blocks[-1][0], end, blocks[-1][2] + length)
+        elif key in seen:
+            raise ShardError(f"{path}: corrupt tar (sample {key}'s members are not one run); {fix}")
+        else:
+            seen.add(key)
+            last = key
+            blocks.append((start, end, length))
+    return blocks
+
+
+def sample_count(path: str | os.PathLike) -> int:
+    """Distinct keys in a tar (headers only, tar_members)."""
+    return len({name.partition(".")[0] for _, name, _, _ in tar_members(path, "rebuild the version (make dataset)")})
 
 
 def scan_shard(path: str | os.PathLike) -> dict[str, dict[str, tuple[int, int]]]:
-    """{key: {member: (data offset, size)}} of a tar shard, from its headers only.
-
-    Refused with ShardError: headers that break off, data past the end of the file,
-    anything but zero blocks after the last member, a member that appears twice."""
-    broken = f"{path}: corrupt shard ({{}}); rebuild the version or delete and re-sweep it"
+    """{key: {member: (data offset, size)}} of a tar shard, from its headers only (tar_members, which refuses
+    broken headers, data past the end, trailing garbage); also refused: a member that appears twice."""
     samples: dict[str, dict[str, tuple[int, int]]] = {}
-    try:
-        size = os.path.getsize(path)
-        with tarfile.open(path, "r:") as tar:
-            for key, member, info in members(tar):
-                if info.offset_data + info.size > size:
-                    raise ShardError(broken.format(f"{info.name} runs past the end of the file"))
-                if member in samples.setdefault(key, {}):
-                    raise ShardError(f"{path}: sample {key} appears twice in the shards ({info.name}); the version is "
-                                     "corrupt, `make verify` lists the problems")
-                samples[key][member] = (info.offset_data, info.size)
-            end = tar.offset
-        with open(path, "rb") as fh:  # tarfile stops quietly at a broken header: only zero blocks may follow
-            fh.seek(end)
-            if fh.read().strip(b"\x00"):
-                raise ShardError(broken.format(f"unreadable data after byte {end}"))
-    except (tarfile.TarError, OSError) as exc:
-        raise ShardError(broken.format(exc)) from exc
+    for _, name, data, length in tar_members(path, "rebuild the version or delete and re-sweep it"):
+        key, _, member = name.partition(".")
+        if member in samples.setdefault(key, {}):
+            raise ShardError(f"{path}: sample {key} appears twice in the shards ({name}); the version is "
+                             "corrupt, `make verify` lists the problems")
+        samples[key][member] = (data, length)
     return samples
-

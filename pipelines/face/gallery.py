@@ -3,6 +3,7 @@
     from pipelines.face.gallery import build_gallery
     gallery = build_gallery(pack, observer, config.gallery_settings())   # renders only humans missing from the cache
     gallery = render_gallery(pack, config.gallery_settings())          # the same with a GL context of its own
+    gallery = render_gallery(pack, settings, workers=2)                # missing humans on 2 local processes
     match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
 
 Score = exp(-distance to the nearest gallery embedding) (docs/method.md §2).
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.engines import process_map
 from core.errors import UserError
 from core.files import atomic_path
 from pipelines.assets.humans import HumanPack
@@ -138,34 +140,92 @@ def render_views(pack: HumanPack, human_id: int, observer: Observer, config: Gal
 
 
 def build_gallery(pack: HumanPack, observer: Observer, config: GallerySettings, progress=None) -> Gallery:
-    """Embeddings of every human's 5 views, from the cache where present."""
+    """Embeddings of every human's 5 views, from the cache where present, the rest rendered by `observer`."""
+    def render(missing: list[int]) -> Iterator[tuple[int, np.ndarray]]:
+        return ((human_id, _render_or_skip(pack, human_id, observer, config)) for human_id in missing)
+
+    return _assemble(pack, config, _embeddings(pack, config, observer.backend.describe(), render, progress))
+
+
+def render_gallery(pack: HumanPack, config: GallerySettings, progress=None, backend=None, workers: int = 1) -> Gallery:
+    """build_gallery with a renderer of its own (freed after) and `backend`, by default the config's; with
+    `workers` > 1 the humans missing from the cache render on that many local processes (the same bits:
+    each human's views are rendered and embedded alone, on GALLERY_THREADS threads)."""
+    backend = backend or backend_for(config.face)
+
+    def render(missing: list[int]) -> Iterator[tuple[int, np.ndarray]]:
+        if workers > 1 and len(missing) > 1:
+            return process_map(_start_worker, (pack, config), _render_in_worker, missing, min(workers, len(missing)))
+        return _render_here(pack, config, backend, missing)
+
+    return _assemble(pack, config, _embeddings(pack, config, backend.describe(), render, progress))
+
+
+def _render_here(pack: HumanPack, config: GallerySettings, backend, missing: list[int]) -> Iterator[tuple[int, np.ndarray]]:
+    renderer = Renderer(config.camera.width, config.camera.height)
+    try:
+        observer = Observer(renderer, backend, config.camera, config.face)
+        for human_id in missing:
+            yield human_id, _render_or_skip(pack, human_id, observer, config)
+    finally:
+        renderer.close()
+
+
+def _render_or_skip(pack: HumanPack, human_id: int, observer: Observer, config: GallerySettings) -> np.ndarray:
+    """A human's (5, D) gallery embeddings; (0, 0) when a view has no face and the pack skips such humans."""
+    try:
+        with embedding_threads(GALLERY_THREADS):
+            return render_views(pack, human_id, observer, config)
+    except GalleryError:
+        if not pack.skip_undetected:
+            raise
+        return np.zeros((0, 0), np.float32)  # remembered: this identity has a view no detector finds
+
+
+_WORKER: dict = {}  # a gallery worker process's pack, settings and observer
+
+
+def _start_worker(pack: HumanPack, config: GallerySettings) -> None:
+    renderer = Renderer(config.camera.width, config.camera.height)  # freed when the worker exits
+    _WORKER.update(pack=pack, config=config, observer=Observer(renderer, backend_for(config.face), config.camera, config.face))
+
+
+def _render_in_worker(human_id: int) -> tuple[int, np.ndarray]:
+    return human_id, _render_or_skip(_WORKER["pack"], human_id, _WORKER["observer"], _WORKER["config"])
+
+
+def _embeddings(pack: HumanPack, config: GallerySettings, backend_info: dict, render, progress) -> dict[int, np.ndarray]:
+    """{human id: embeddings} read from the cache, the missing ones from render(missing) and cached."""
     folder = config.cache_dir / "gallery"
     folder.mkdir(parents=True, exist_ok=True)
-    info = observer.backend.describe()
-    ids, vectors, skipped = [], [], []
-    for human_id in pack.ids:
-        path = folder / f"human_{human_id:02d}-{cache_key(pack, human_id, config, info)}.npy"
+    paths = {h: folder / f"human_{h:02d}-{cache_key(pack, h, config, backend_info)}.npy" for h in pack.ids}
+    found: dict[int, np.ndarray] = {}
+    for human_id, path in paths.items():
         try:
             emb = np.load(path)
             if emb.shape[0] not in (len(VIEWS), 0):
                 raise ValueError(f"{path}: {emb.shape[0]} views")
         except (OSError, ValueError, EOFError):  # missing or corrupt cache entry: render it again
-            try:
-                with embedding_threads(GALLERY_THREADS):
-                    emb = render_views(pack, human_id, observer, config)
-            except GalleryError:
-                if not pack.skip_undetected:
-                    raise
-                emb = np.zeros((0, 0), np.float32)  # remembered: this identity has a view no detector finds
-            with atomic_path(path, suffix=".npy") as tmp:
-                np.save(tmp, emb)
+            continue
+        found[human_id] = emb
         if progress is not None:
             progress.update(1)
-        if emb.shape[0] == 0:
-            skipped.append(human_id)
-            continue
-        ids.extend([human_id] * len(VIEWS))
-        vectors.append(emb)
+    for human_id, emb in render([h for h in pack.ids if h not in found]):
+        with atomic_path(paths[human_id], suffix=".npy") as tmp:
+            np.save(tmp, emb)
+        found[human_id] = emb
+        if progress is not None:
+            progress.update(1)
+    return found
+
+
+def _assemble(pack: HumanPack, config: GallerySettings, found: dict[int, np.ndarray]) -> Gallery:
+    ids, vectors = [], []
+    skipped = [h for h in pack.ids if found[h].shape[0] == 0]
+    for human_id in pack.ids:
+        if found[human_id].shape[0]:
+            ids.extend([human_id] * len(VIEWS))
+            vectors.append(found[human_id])
     if len(vectors) < 2:
         raise GalleryError(f"only {len(vectors)} of {len(pack.ids)} humans have all {len(VIEWS)} gallery views detected; "
                            "check camera.fovy and the gallery angles")
@@ -173,16 +233,6 @@ def build_gallery(pack: HumanPack, observer: Observer, config: GallerySettings, 
     human_ids = np.array(ids, dtype=np.int16)
     groups = identity_groups(human_ids, embeddings, config.splits.duplicate_distance, config.splits.known_duplicates)
     return Gallery(human_ids, embeddings, groups, tuple(skipped))
-
-
-def render_gallery(pack: HumanPack, config: GallerySettings, progress=None, backend=None) -> Gallery:
-    """build_gallery with a renderer of its own (freed after) and `backend`, by default the config's."""
-    renderer = Renderer(config.camera.width, config.camera.height)
-    try:
-        observer = Observer(renderer, backend or backend_for(config.face), config.camera, config.face)
-        return build_gallery(pack, observer, config, progress)
-    finally:
-        renderer.close()
 
 
 def identity_groups(human_ids: np.ndarray, embeddings: np.ndarray, threshold: float, known: tuple[tuple[int, ...], ...] = ()) -> dict[int, int]:

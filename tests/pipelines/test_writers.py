@@ -66,3 +66,41 @@ def test_corrupt_sample_tar_is_named(tmp_path):
     tar.write_bytes(b"not a tar at all" * 40)
     with pytest.raises(ShardError, match="samples.tar: corrupt"):
         read_samples(tar)
+
+
+@pytest.mark.parametrize("cut", [["output.shard_max_count=4"], ["output.shard_max_bytes=1000000"]])
+def test_shards_are_the_bytes_webdataset_s_shard_writer_writes(tmp_path, cut):
+    import random
+
+    from pipelines.writers import TAR_MTIME
+
+    rng = random.Random(7)
+    config = load_config(None, cut)
+    results = []
+    for scene_id in range(4):
+        result = fake_result(scene_id, "train", detected=(0, 1, 2))
+        for sample in result.samples:  # sizes around block edges: 0, 511, 512, 513, ...
+            sample["face.jpg"] = rng.randbytes(rng.choice([0, 511, 512, 513, 400_000, 400_000]))
+        write_scene_result(tmp_path, result)
+        results.append(result)
+    files = [p for p in finalize_tables(tmp_path, config.output, [0, 1, 2, 3]) if p.suffix == ".tar"]
+    assert len(files) >= 2
+    expected = tmp_path / "expected"
+    expected.mkdir()
+    with wds.ShardWriter(str(expected / "%06d.tar"), maxcount=config.output.shard_max_count,
+                         maxsize=config.output.shard_max_bytes, verbose=0, mtime=TAR_MTIME) as sink:
+        for result in results:
+            for sample in result.samples:
+                sink.write(sample)
+    assert [p.read_bytes() for p in files] == [p.read_bytes() for p in sorted(expected.iterdir())]
+
+
+def test_finalize_names_a_corrupt_scene_tar_and_keeps_no_partial_shard(tmp_path):
+    config = load_config(None)
+    for scene_id in range(2):
+        write_scene_result(tmp_path, fake_result(scene_id, "train"))
+    tar = scene_dir(tmp_path, 1) / "samples.tar"
+    tar.write_bytes(tar.read_bytes()[:700])
+    with pytest.raises(ShardError, match="scene-000001/samples.tar: corrupt"):
+        finalize_tables(tmp_path, config.output, [0, 1])
+    assert not list((tmp_path / "shards").glob("*.tar"))

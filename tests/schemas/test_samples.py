@@ -19,6 +19,7 @@ from schemas.samples import (
     encode_face,
     parse_key,
     read_samples,
+    sample_blocks,
     sample_count,
     sample_key,
     scan_shard,
@@ -103,3 +104,29 @@ def test_the_index_refuses_a_repeated_member_and_trailing_garbage(tmp_path):
         scan_shard(broken)
     with pytest.raises(ShardError, match="corrupt sample tar.*rebuild"):
         read_samples(broken)
+
+
+def test_sample_blocks_are_each_sample_s_bytes_and_refuse_broken_tars(tmp_path):
+    import webdataset as wds
+
+    path = tmp_path / "samples.tar"
+    samples = [{"__key__": "s000001_y00_x00", FACE: b"F" * 700, DEPTH: b"D"}, {"__key__": "s000001_y00_x01", FACE: b""}]
+    with wds.TarWriter(str(path), mtime=0.0) as sink:  # float mtime: every member behind a PAX header
+        for sample in samples:
+            sink.write(sample)
+    data = path.read_bytes()
+    blocks = sample_blocks(path)
+    assert [(end - start) % 512 for start, end, _ in blocks] == [0, 0] and blocks[0][0] == 0 and blocks[0][1] == blocks[1][0]
+    assert [n for _, _, n in blocks] == [701, 0]
+    with tarfile.open(fileobj=io.BytesIO(data[blocks[0][0]:blocks[0][1]] + bytes(1024))) as tar:
+        assert {m.name: tar.extractfile(m).read() for m in tar} == {f"s000001_y00_x00.{DEPTH}": b"D", f"s000001_y00_x00.{FACE}": b"F" * 700}
+
+    cases = {"checksum": data[:20] + b"X" + data[21:], "no end block": data[:blocks[1][1]], "runs past": data[:2000]}
+    for why, broken in cases.items():
+        path.write_bytes(broken)
+        with pytest.raises(ShardError, match="samples.tar: corrupt tar"):
+            sample_blocks(path)
+    split = tmp_path / "split.tar"
+    _tar(split, [(f"s000001_y00_x00.{FACE}", b"a"), (f"s000001_y00_x01.{FACE}", b"b"), (f"s000001_y00_x00.{DEPTH}", b"c")])
+    with pytest.raises(ShardError, match="not one run"):
+        sample_blocks(split)

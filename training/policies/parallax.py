@@ -35,17 +35,23 @@ class ParallaxRule:
                 and self.max_depth_m > 0 and self.min_pixels >= 1):
             raise ValueError(f"parallax rule parameters out of range: {self}")
 
-    def face_depth(self, depth_m: np.ndarray) -> np.ndarray:
+    def face_depth(self, depth_m: np.ndarray, depth_mm: np.ndarray | None = None) -> np.ndarray:
         """(N,) face depth in metres (the `face_percentile` of the central box's valid depths,
-        lower value); NaN when the centre holds no valid depth."""
+        lower value); NaN when the centre holds no valid depth. With `depth_mm` (the same crops as
+        uint16 millimetres) the order statistic is taken on those: the same value, sorted ~6x faster."""
         n, height, width = depth_m.shape
         dy, dx = int(height * (1 - self.centre_fraction) / 2), int(width * (1 - self.centre_fraction) / 2)
         centre = depth_m[:, dy:height - dy, dx:width - dx].reshape(n, -1)
         valid = (centre > 0) & (centre < self.max_depth_m)
-        ordered = np.sort(np.where(valid, centre, np.inf), axis=1)  # invalid values sort last
         count = valid.sum(axis=1)
         rank = np.floor((np.maximum(count, 1) - 1) * self.face_percentile / 100).astype(np.int64)
-        out = np.take_along_axis(ordered, rank[:, None], axis=1)[:, 0]
+        if depth_mm is None:
+            ordered = np.sort(np.where(valid, centre, np.inf), axis=1)  # invalid values sort last
+            out = np.take_along_axis(ordered, rank[:, None], axis=1)[:, 0]
+        else:  # metres are mm / 1000, monotone in mm: the k-th of either is the same pixel's value
+            centre_mm = np.asarray(depth_mm)[:, dy:height - dy, dx:width - dx].reshape(n, -1)
+            ordered = np.sort(np.where(valid, centre_mm, np.iinfo(np.uint16).max).astype(np.uint16), axis=1)
+            out = np.take_along_axis(ordered, rank[:, None], axis=1)[:, 0].astype(np.float64) / 1000.0
         return np.where(count > 0, out, np.nan)
 
     def occluder_mask(self, depth_mm: np.ndarray) -> np.ndarray:
@@ -53,7 +59,8 @@ class ParallaxRule:
         depth_m = np.asarray(depth_mm, dtype=np.float64) / 1000.0
         if depth_m.ndim != 3:
             raise ValueError(f"depth crops must be (N, H, W), got shape {depth_m.shape}")
-        face = self.face_depth(depth_m)
+        integer = np.asarray(depth_mm).dtype == np.uint16
+        face = self.face_depth(depth_m, depth_mm if integer else None)
         limit = np.nan_to_num(face - self.margin_m, nan=-1.0)[:, None, None]
         return (depth_m > 0) & (depth_m < limit)
 

@@ -109,3 +109,17 @@ def test_the_gallery_cache_does_not_depend_on_culling(converted_pack):
     pack = HumanPack(load_config(None, [("assets.humans", str(converted_pack))]).humans_dir())
     keys = {cache_key(pack, pack.ids[0], load_config(None, o).gallery_settings(), {"name": "fake"}) for o in ([], ["camera.cull=true"])}
     assert len(keys) == 1  # the gallery never culls: switching culling on reuses the gallery
+
+
+def test_a_gallery_rendered_on_two_worker_processes_is_the_one_rendered_here_bit_for_bit(tmp_path, converted_pack):
+    from pipelines.face.gallery import render_gallery
+
+    galleries = {}
+    for workers in (1, 2):
+        config = load_config(None, [f'assets.cache="{tmp_path / str(workers)}"', ("assets.humans", str(converted_pack))])
+        settings = config.gallery_settings()
+        galleries[workers] = render_gallery(HumanPack(config.humans_dir()), settings, workers=workers)
+        assert len(list((settings.cache_dir / "gallery").glob("*.npy"))) == len(HumanPack(config.humans_dir()).ids)
+    one, two = galleries[1], galleries[2]
+    assert np.array_equal(one.human_ids, two.human_ids) and one.embeddings.tobytes() == two.embeddings.tobytes()
+    assert one.identity == two.identity and one.skipped == two.skipped

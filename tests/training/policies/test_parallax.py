@@ -48,3 +48,15 @@ def test_bad_parameters_and_shapes_are_refused():
         ParallaxRule(margin_m=0)
     with pytest.raises(ValueError, match=r"\(N, H, W\)"):
         ParallaxRule().moves(crop())
+
+
+def test_the_millimetre_order_statistic_is_the_metre_one_bit_for_bit():
+    rng = np.random.default_rng(3)
+    depth = rng.integers(0, 6000, size=(64, 40, 32)).astype(np.uint16)  # 0 and >= 4 m: invalid pixels
+    depth[5] = 0  # no valid centre: NaN
+    depth[6] = 5000
+    rule = ParallaxRule()
+    metres = depth.astype(np.float64) / 1000.0
+    assert np.array_equal(rule.face_depth(metres, depth), rule.face_depth(metres), equal_nan=True)
+    assert np.isnan(rule.face_depth(metres, depth)[[5, 6]]).all()
+    assert all(np.array_equal(a, b) for a, b in zip(rule.moves(depth), rule.moves(depth.astype(np.int32))))
