@@ -51,7 +51,7 @@ def _image_features() -> list:
 def configs_and_info(version: DatasetVersion) -> tuple[list[dict], list[dict]]:
     """`configs` (data_files per split) and `dataset_info` (features, split sizes) of the card."""
     splits = sorted({p.name.split("-")[0] for p in version.scores_files()}, key=list(HF_SPLITS).index)
-    rows = {f["path"]: f.get("rows", f.get("samples", 0)) for f in version.info.files}
+    rows = {f.path: f.rows if f.rows is not None else f.samples or 0 for f in version.info.files}
     configs, infos = [], []
 
     def add(name: str, files: dict[str, str], features: list, sizes: dict[str, int], default: bool = False) -> None:

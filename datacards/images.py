@@ -13,7 +13,7 @@ from __future__ import annotations
 import pyarrow.parquet as pq
 
 from core.files import sha256_file, strict_json, write_text_atomic
-from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion
+from schemas.info import IMAGES_DIR, IMAGES_FILE, INFO_FILE, SPLITS, DatasetVersion, FileEntry
 from schemas.samples import DEPTH, FACE, META, ShardError, is_whole, parse_key, read_samples
 from schemas.tables import IMAGES, write_table
 
@@ -54,16 +54,16 @@ def _rows(version: DatasetVersion, split: str):
 
 def mirror_is_current(version: DatasetVersion) -> bool:
     """The mirror listed in info.json exists with the recorded sizes (shards are immutable)."""
-    entries = [f for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
-    return (sum(f["rows"] for f in entries) == version.info.counts.detected
-            and all(version.file(f["path"]).is_file() and version.file(f["path"]).stat().st_size == f["bytes"] for f in entries))
+    entries = [f for f in version.info.files if f.path.startswith(f"{IMAGES_DIR}/")]
+    return (sum(f.rows or 0 for f in entries) == version.info.counts.detected
+            and all(version.file(f.path).is_file() and version.file(f.path).stat().st_size == f.bytes for f in entries))
 
 
 def write_image_mirror(version: DatasetVersion, force: bool = False) -> list:
     """(Re)write images/*.parquet from the shards and record them in info.json."""
     folder = version.file(IMAGES_DIR)
     if not force and mirror_is_current(version):
-        return [version.file(f["path"]) for f in version.info.files if f["path"].startswith(f"{IMAGES_DIR}/")]
+        return [version.file(f.path) for f in version.info.files if f.path.startswith(f"{IMAGES_DIR}/")]
     for shard in version.shard_files():  # every sample checked before the first file is replaced
         for sample in read_samples(shard):
             checked_sample(sample, shard)
@@ -81,8 +81,8 @@ def write_image_mirror(version: DatasetVersion, force: bool = False) -> list:
         if stale not in written:
             stale.unlink()
     info = version.info
-    entries = [{"path": str(p.relative_to(version.path)), "sha256": sha256_file(p), "bytes": p.stat().st_size,
-                "rows": pq.ParquetFile(p).metadata.num_rows} for p in written]
-    info.files = [f for f in info.files if not f["path"].startswith(f"{IMAGES_DIR}/")] + entries
+    entries = [FileEntry(str(p.relative_to(version.path)), sha256_file(p), p.stat().st_size, rows=pq.ParquetFile(p).metadata.num_rows)
+               for p in written]
+    info.files = [f for f in info.files if not f.path.startswith(f"{IMAGES_DIR}/")] + entries
     write_text_atomic(version.file(INFO_FILE), info.to_json())
     return written

@@ -34,7 +34,7 @@ def export_version(version: DatasetVersion, dist: Path) -> Path:
     for config in meta["configs"]:
         for entry in config["data_files"]:
             files |= {str(p.relative_to(version.path)) for p in version.path.glob(entry["path"])}
-    files |= {entry["path"] for entry in version.info.files}  # shards too: the training format
+    files |= {entry.path for entry in version.info.files}  # shards too: the training format
     files |= {str(p.relative_to(version.path)) for p in version.file(FIGURES_DIR).glob("*.png")}
     target = dist / f"{version.info.name}-{version.info.version}"
     tmp = dist / f".tmp-{target.name}-{os.getpid()}"

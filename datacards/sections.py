@@ -121,17 +121,16 @@ def statistics_section(version: DatasetVersion) -> str:
     info = version.info
     quality = info.quality
     rows = []
-    for split in [k for k in quality if k not in ("goals",)]:
-        q = quality[split]
-        rows.append([split, q["cells"], q["detected"], f"{100 * q['detection_rate']:.1f} %" if q["detection_rate"] is not None else "-",
-                     _fmt(q.get("mean_score_unoccluded")), _fmt(q.get("mean_score_occluded")),
-                     _fmt(q.get("spearman_score_occlusion")), _fmt(q.get("rank1_unoccluded"), pct=True)])
+    for split, q in quality.splits.items():
+        rows.append([split, q.cells, q.detected, f"{100 * q.detection_rate:.1f} %" if q.detection_rate is not None else "-",
+                     _fmt(q.mean_score_unoccluded), _fmt(q.mean_score_occluded),
+                     _fmt(q.spearman_score_occlusion), _fmt(q.rank1_unoccluded, pct=True)])
     parts = [_table(["split", "cells", "detected", "detection rate", "mean score (occ. < 5 %)", "mean score (occ. ≥ 5 %)",
                      "Spearman(score, occlusion)", "rank-1 (occ. < 5 %)"], rows)]
     parts.append("Scenes per split: " + ", ".join(f"{k} {v}" for k, v in info.counts.scenes_by_split.items()) + ".")
-    by_occ = quality["overall"].get("detection_by_occlusion", {})
+    by_occ = quality.overall.detection_by_occlusion
     parts.append("Detection rate by occlusion: " + ", ".join(f"{k}: {_fmt(v, pct=True)}" for k, v in by_occ.items()) + ".")
-    parts.append("Realism report (as printed by the sweep):\n\n```\n" + format_report(quality) + "\n```")
+    parts.append("Realism report (as printed by the sweep):\n\n```\n" + format_report(quality.to_dict()) + "\n```")
     if info.labels:
         rows = []
         for name, entry in info.labels.items():

@@ -79,7 +79,7 @@ def verify_version(path: str | os.PathLike) -> VerifyReport:
         return report
     report.path = version.path
     report.info_sha256 = sha256_file(version.path / INFO_FILE)
-    entries = {e.get("path"): e for e in version.info.files}
+    entries = {e.path: e for e in version.info.files}
     _check_files(version, entries, report)
 
     scenes = _read(version, SCENES_FILE, SCENES, entries, report)
@@ -115,18 +115,18 @@ def _check_files(version: DatasetVersion, entries: dict, report: VerifyReport) -
             continue
         size = path.stat().st_size
         report.count("bytes", size)
-        if size != entry.get("bytes"):
-            report.problems.append(f"{rel}: sha256 mismatch, {size} bytes where {INFO_FILE} records {entry.get('bytes')} "
+        if size != entry.bytes:
+            report.problems.append(f"{rel}: sha256 mismatch, {size} bytes where {INFO_FILE} records {entry.bytes} "
                                    "(file changed since the sweep)")
-        elif sha256_file(path) != entry.get("sha256"):
+        elif sha256_file(path) != entry.sha256:
             report.problems.append(f"{rel}: sha256 mismatch (file changed since the sweep)")
-        if "rows" in entry:  # any listed Parquet file, including ones no check below reads
+        if entry.rows is not None:  # any listed Parquet file, including ones no check below reads
             try:
                 rows = pq.ParquetFile(path).metadata.num_rows
             except (pa.ArrowException, OSError):
                 rows = "unreadable"
-            if rows != entry["rows"]:
-                report.problems.append(f"{rel}: {rows} rows where {INFO_FILE} records {entry['rows']}")
+            if rows != entry.rows:
+                report.problems.append(f"{rel}: {rows} rows where {INFO_FILE} records {entry.rows}")
     owned = {INFO_FILE, CARD_FILE, STAMP_FILE}  # written by the sweep, `make card` and verify itself, beside the listed files
     for path in sorted(p for p in version.path.rglob("*") if p.is_file() or p.is_symlink()):
         rel = str(path.relative_to(version.path))
@@ -237,7 +237,7 @@ def _check_shards(version: DatasetVersion, entries: dict, sampled: dict, report:
             continue
         report.count("shards")
         report.count("samples", len(samples))
-        recorded = entries.get(rel, {}).get("samples")
+        recorded = entries[rel].samples if rel in entries else None
         if recorded is not None and recorded != len(samples):
             report.problems.append(f"{rel}: {len(samples)} samples where {INFO_FILE} records {recorded}")
         duplicates, extra, other_split, members, differ = [], [], [], list(member_problems), []

@@ -11,6 +11,7 @@ hold `.in_progress.json` (the config and start time) and are listed as "in progr
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -106,11 +107,11 @@ def diff_versions(a: Path, b: Path) -> dict:
     """What changed from version a to version b (finished versions; raises DatasetError otherwise).
 
     config and counts hold only changed keys (old, new); quality holds every number of
-    quality["overall"] (old, new); labels lists added, removed and changed (by spec hash) columns.
+    quality.overall (old, new); labels lists added, removed and changed (by spec hash) columns.
     """
     old, new = open_version(a).info, open_version(b).info
-    quality_old = {k: v for k, v in flatten(old.quality.get("overall", {})).items() if _is_number(v)}
-    quality_new = {k: v for k, v in flatten(new.quality.get("overall", {})).items() if _is_number(v)}
+    quality_old = {k: v for k, v in flatten(dataclasses.asdict(old.quality.overall)).items() if _is_number(v)}
+    quality_new = {k: v for k, v in flatten(dataclasses.asdict(new.quality.overall)).items() if _is_number(v)}
     labels_changed = {n: (old.labels[n].get("hash"), new.labels[n].get("hash"))
                       for n in sorted(set(old.labels) & set(new.labels))
                       if old.labels[n].get("hash") != new.labels[n].get("hash")}

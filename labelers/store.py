@@ -21,7 +21,7 @@ from core.files import sha256_file, write_text_atomic
 from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
-from schemas.info import INFO_FILE, LABELS_FILE, SCORES_DIR, DatasetVersion
+from schemas.info import INFO_FILE, LABELS_FILE, SCORES_DIR, DatasetVersion, FileEntry
 from schemas.tables import LABEL_KEYS, SCORES, label_spec_table, label_vectors, read_label_table, read_table, scene_splits, write_table
 
 META_PREFIX = "activeface.label."
@@ -30,7 +30,7 @@ KEYS = list(LABEL_KEYS)
 
 def scores_hash(version: DatasetVersion) -> str:
     """Hash of the score files the labels derive from (their sha256 in info.json)."""
-    entries = sorted((f["path"], f["sha256"]) for f in version.info.files if f["path"].startswith(SCORES_DIR + "/"))
+    entries = sorted((f.path, f.sha256) for f in version.info.files if f.path.startswith(SCORES_DIR + "/"))
     return hashlib.sha256(json.dumps(entries).encode()).hexdigest()[:16]
 
 
@@ -130,8 +130,8 @@ def _update_info(version: DatasetVersion, table: pa.Table, lineage: dict, path) 
     info = version.info
     info.labels = {n: {**lineage[n], "rows": int(np.asarray(table.column(n).is_valid()).sum()),
                        "class_balance": class_balance(table, n, split_of)} for n in lineage}
-    entry = {"path": LABELS_FILE, "sha256": sha256_file(path), "bytes": path.stat().st_size, "rows": table.num_rows}
-    info.files = [f for f in info.files if f["path"] != LABELS_FILE] + [entry]
+    entry = FileEntry(LABELS_FILE, sha256_file(path), path.stat().st_size, rows=table.num_rows)
+    info.files = [f for f in info.files if f.path != LABELS_FILE] + [entry]
     write_text_atomic(version.file(INFO_FILE), info.to_json())
 
 

@@ -57,9 +57,11 @@ from schemas.info import (
     DatasetError,
     DatasetInfo,
     FaceBackendInfo,
+    FileEntry,
     GridInfo,
     HumansInfo,
     ObjectsInfo,
+    QualityInfo,
     SplitsInfo,
     open_version,
 )
@@ -227,7 +229,7 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
         grid=_grid_info(config),
         splits=SplitsInfo(**pools.to_dict(), disjoint=pools.check(), duplicates=duplicate_check(gallery, config.splits.duplicate_distance)),
         counts=_counts(scenes, scores, files),
-        quality=quality,
+        quality=QualityInfo.from_dict(quality, "the realism report"),
         files=[_file_entry(version_dir, p) for p in files],
         created_at=_now(), code_version=code_version(),
         extra={"last_run": _run_summary(stats)},
@@ -262,13 +264,10 @@ def _counts(scenes: pa.Table, scores: pa.Table, files: list[Path]) -> CountsInfo
                       scenes_by_split={split: splits.count(split) for split in sorted(set(splits))})
 
 
-def _file_entry(version_dir: Path, path: Path) -> dict:
-    entry = {"path": str(path.relative_to(version_dir)), "sha256": sha256_file(path), "bytes": path.stat().st_size}
-    if path.suffix == ".parquet":
-        entry["rows"] = pq.ParquetFile(path).metadata.num_rows
-    elif path.suffix == ".tar":
-        entry["samples"] = sample_count(path)
-    return entry
+def _file_entry(version_dir: Path, path: Path) -> FileEntry:
+    return FileEntry(str(path.relative_to(version_dir)), sha256_file(path), path.stat().st_size,
+                     rows=pq.ParquetFile(path).metadata.num_rows if path.suffix == ".parquet" else None,
+                     samples=sample_count(path) if path.suffix == ".tar" else None)
 
 
 def _run_summary(stats: RunStats) -> dict:

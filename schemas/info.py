@@ -160,6 +160,90 @@ class FaceBackendInfo(_Section):
     models: dict[str, str]  # model file -> sha256
 
 
+@dataclass(frozen=True)
+class SplitQuality:
+    """One row of info.json's `quality` (`overall` or a split): the realism report's numbers
+    (pipelines/quality.py). None where a number is undefined (no detected cell, no variation)."""
+
+    cells: int
+    detected: int
+    detection_rate: float | None
+    spearman_score_occlusion: float | None  # over detected cells
+    rank1_unoccluded: float | None  # detected cells with occlusion < 5 %
+    rank1_all: float | None
+    unoccluded_detected_cells: int
+    mean_score_unoccluded: float | None
+    mean_score_occluded: float | None
+    detection_by_occlusion: dict[str, float | None]  # occlusion bin "lo-hi" -> detection rate
+
+
+@dataclass(frozen=True)
+class QualityGoal:
+    """A realism goal of info.json's `quality.goals`: e.g. goal "<= -0.5", the measured value, met or not."""
+
+    goal: str
+    value: float | None
+    met: bool
+
+
+@dataclass(frozen=True)
+class QualityInfo:
+    """info.json's `quality`: `overall`, then one entry per split, and `goals`. In the file the splits are top-level keys."""
+
+    splits: dict[str, SplitQuality]  # "overall" first
+    goals: dict[str, QualityGoal]
+
+    @property
+    def overall(self) -> SplitQuality:
+        return self.splits["overall"]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**{name: dataclasses.asdict(q) for name, q in self.splits.items()},
+                "goals": {name: dataclasses.asdict(g) for name, g in self.goals.items()}}
+
+    @classmethod
+    def from_dict(cls, raw: dict, source: str) -> "QualityInfo":
+        unknown = sorted(k for k in raw if k not in ("overall", "goals", *SPLITS))
+        if unknown or "overall" not in raw or not isinstance(raw.get("goals"), dict):
+            raise DatasetError(f"{source}: quality needs `overall` and `goals` and holds only splits besides, not {unknown}; "
+                               "the version is corrupt, rebuild it (make dataset)")
+        splits = {}
+        for name in ["overall"] + [k for k in raw if k not in ("overall", "goals")]:
+            if not isinstance(raw[name], dict):
+                raise DatasetError(f"{source}: quality.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
+            splits[name] = SplitQuality(**_section(SplitQuality, raw[name], f"quality.{name}", source))
+        goals = {}
+        for name, goal in raw["goals"].items():
+            if not isinstance(goal, dict):
+                raise DatasetError(f"{source}: quality.goals.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
+            goals[name] = QualityGoal(**_section(QualityGoal, goal, f"quality.goals.{name}", source))
+        return cls(splits, goals)
+
+
+@dataclass(frozen=True)
+class FileEntry:
+    """One entry of info.json's `files`: a file of the version (path relative to it), its size and sha256;
+    a Parquet file also its rows, a shard its samples."""
+
+    path: str
+    sha256: str
+    bytes: int
+    rows: int | None = None
+    samples: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+
+    @classmethod
+    def from_dict(cls, raw: dict, source: str) -> "FileEntry":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(raw) - names)
+        if unknown:
+            raise DatasetError(f"{source}: files entry {raw.get('path')!r} has unknown keys {unknown}; the version is corrupt, "
+                               "rebuild it (make dataset)")
+        return cls(**raw)
+
+
 def _section(cls, raw: dict, name: str, source: str, skip: tuple[str, ...] = ()) -> dict:
     """`raw` checked to hold exactly the fields of section `cls` (less `skip`), with the message a reader needs."""
     names = {f.name for f in dataclasses.fields(cls)} - set(skip)
@@ -182,8 +266,8 @@ class DatasetInfo:
     grid: GridInfo
     splits: SplitsInfo
     counts: CountsInfo
-    quality: dict[str, Any]
-    files: list[dict[str, Any]]
+    quality: QualityInfo
+    files: list[FileEntry]
     created_at: str
     code_version: str
     labels: dict[str, Any] = field(default_factory=dict)  # method -> spec, hash, class balance
@@ -197,7 +281,8 @@ class DatasetInfo:
         return self.labels.get(column, {}).get("hash", "unknown")
 
     def to_json(self) -> str:
-        plain = {**dataclasses.asdict(self), "counts": self.counts.to_dict()}
+        plain = {**dataclasses.asdict(self), "counts": self.counts.to_dict(), "quality": self.quality.to_dict(),
+                 "files": [f.to_dict() for f in self.files]}
         return json_text(plain, sort_keys=True)  # allow_nan=False: a reader's strict_json accepts it
 
     @classmethod
@@ -223,7 +308,9 @@ class DatasetInfo:
             raise DatasetError(f"{source}: {problem}; the version is corrupt, rebuild it (make dataset)")
         return cls(**{**raw, "assets": AssetsInfo.from_dict(raw["assets"], source), "grid": GridInfo.from_dict(raw["grid"], source),
                       "counts": CountsInfo.from_dict(raw["counts"], source), "splits": SplitsInfo.from_dict(raw["splits"], source),
-                      "face_backend": FaceBackendInfo.from_dict(raw["face_backend"], source)})
+                      "face_backend": FaceBackendInfo.from_dict(raw["face_backend"], source),
+                      "quality": QualityInfo.from_dict(raw["quality"], source),
+                      "files": [FileEntry.from_dict(entry, source) for entry in raw["files"]]})
 
 
 def _count(value) -> bool:
@@ -305,16 +392,16 @@ def open_version(path: str | os.PathLike, check_files: bool = True, rewrites: tu
     version = DatasetVersion(path=path, info=DatasetInfo.from_json(read_text(info_path, DatasetError, "version file"), str(info_path)))
     if check_files:
         for entry in version.info.files:
-            if entry["path"].startswith(rewrites):
+            if entry.path.startswith(rewrites):
                 continue
-            file = path / entry["path"]
-            fix = f"restore it or {_remake(entry['path'])}; `make verify` lists every problem"
+            file = path / entry.path
+            fix = f"restore it or {_remake(entry.path)}; `make verify` lists every problem"
             if not file.is_file():
                 raise DatasetError(f"{file}: missing, but listed in {INFO_FILE}; {fix}")
             size = file.stat().st_size
-            if size != entry["bytes"]:
-                raise DatasetError(f"{file}: {size} bytes, {INFO_FILE} records {entry['bytes']}; truncated or changed: {fix}")
-            if check_sums and sha256_file(file) != entry.get("sha256"):
+            if size != entry.bytes:
+                raise DatasetError(f"{file}: {size} bytes, {INFO_FILE} records {entry.bytes}; truncated or changed: {fix}")
+            if check_sums and sha256_file(file) != entry.sha256:
                 raise DatasetError(f"{file}: its sha256 is not the one {INFO_FILE} records (changed since the sweep); {fix}")
     return version
 

@@ -64,7 +64,7 @@ def test_killed_sweeps_resume_to_the_uninterrupted_version(smoke_run, tmp_path):
     assert final.returncode == 0, final.stderr.read().decode()[-2000:]
     resumed = open_version(version_dir)
     for entry in open_version(reference).info.files:
-        assert sha256_file(resumed.path / entry["path"]) == entry["sha256"], entry["path"]
+        assert sha256_file(resumed.path / entry.path) == entry.sha256, entry.path
     scene_ids = pq.read_table(resumed.path / "scenes.parquet").column("scene_id").to_pylist()
     assert scene_ids == sorted(set(scene_ids)) == [0, 1, 2]
     assert not list(resumed.path.rglob(".*tmp-*")) and not (resumed.path / ".work").exists()
@@ -91,8 +91,8 @@ def test_killed_labels_leave_the_old_table_or_the_new_one(smoke_labelled, tmp_pa
     assert labels(copy).returncode == 0
     assert (copy / "labels.parquet").read_bytes() == before  # same specs, same scores: same bytes
     info = open_version(copy).info
-    entry = next(f for f in info.files if f["path"] == "labels.parquet")
-    assert entry["sha256"] == sha256_file(copy / "labels.parquet")
+    entry = next(f for f in info.files if f.path == "labels.parquet")
+    assert entry.sha256 == sha256_file(copy / "labels.parquet")
 
 
 def test_a_worker_killed_mid_scene_stops_the_sweep_with_an_error_and_the_rerun_finishes(smoke_run, tmp_path):
@@ -108,4 +108,4 @@ def test_a_worker_killed_mid_scene_stops_the_sweep_with_an_error_and_the_rerun_f
     assert final.returncode == 0, final.stderr.read().decode()[-2000:]
     resumed = open_version(tmp_path / "smoke" / reference.name)
     for entry in open_version(reference).info.files:
-        assert sha256_file(resumed.path / entry["path"]) == entry["sha256"], entry["path"]
+        assert sha256_file(resumed.path / entry.path) == entry.sha256, entry.path

@@ -93,7 +93,7 @@ def test_publish_layout_without_pushing(carded, tmp_path):
     folder = export_version(open_version(carded), tmp_path / "dist")
     assert folder.name == f"smoke-{carded.name}"
     for entry in open_version(carded).info.files:
-        assert (folder / entry["path"]).read_bytes() == (carded / entry["path"]).read_bytes()
+        assert (folder / entry.path).read_bytes() == (carded / entry.path).read_bytes()
     assert (folder / CARD_FILE).is_file() and (folder / "figures" / "samples.png").is_file()
     assert check_card(open_version(folder)) == []
 

@@ -7,7 +7,7 @@ import pytest
 from datacards.verify import VerifyReport, write_stamp
 from datacards.versions import diff_versions, flatten, format_diff, format_versions, list_versions
 from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, CountsInfo, DatasetError, DatasetInfo, GridInfo
-from tests.schemas.test_info import ASSETS, FACE, SPLITS
+from tests.schemas.test_info import ASSETS, FACE, SPLITS, quality
 
 CONFIG = {"dataset": {"name": "t", "seed": 3, "version": "1.0.0"}, "grid": {"cols": 20, "rows": 20, "spacing": 0.02},
           "scene": {"scenario": "indoor"}, "splits": {"train_scenes": 12, "val_scenes": 4, "test_scenes": 0}}
@@ -18,7 +18,7 @@ def make_info(version, config=CONFIG, detection_rate=0.5, labels=None, created_a
                        face_backend=FACE, grid=GridInfo(cols=config["grid"]["cols"], rows=config["grid"]["rows"], spacing=0.02, distance=2.0,
                                                      aim="straight", axes="", offset_h=[], offset_v=[]), splits=SPLITS,
                        counts=CountsInfo(scenes=16, cells=6400, detected=int(6400 * detection_rate), shards=1),
-                       quality={"overall": {"detection_rate": detection_rate, "rank1_unoccluded": 1.0}}, files=[],
+                       quality=quality(detection_rate), files=[],
                        created_at=created_at, code_version="x", labels=labels or {})
 
 

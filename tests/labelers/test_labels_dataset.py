@@ -33,7 +33,7 @@ def test_all_methods_label_detected_cells_inside_the_border(version_dir):
     assert {r["key"] for r in rows if r["plan"] is not None} == {r["key"] for r in scores if r["detected"]}  # plan: border 0
     assert set(lineage) == {"ds", "ir", "ss", "ec", "plan"}
     assert version.info.labels["ec"]["hash"] == builtin_specs()["ec"].hash
-    assert any(f["path"] == LABELS_FILE for f in version.info.files)
+    assert any(f.path == LABELS_FILE for f in version.info.files)
 
 
 def test_border_one_variant_and_replacing_one_column_keeps_the_others(version_dir, tmp_path):

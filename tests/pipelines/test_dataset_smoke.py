@@ -61,9 +61,13 @@ def test_info_json_records_provenance_quality_and_files(smoke_run):
     assert info.splits.disjoint == {"humans_disjoint": True, "identities_disjoint": True, "objects_disjoint": True}
     assert info.counts.scenes == 3 and info.counts.cells == 3 * 64
     assert set(info.face_backend.models) == {"landmarks", "embedding"}
-    assert {"overall", "train", "val", "goals"} <= set(info.quality)
+    assert list(info.quality.splits) == ["overall", "train", "val"] and info.quality.overall.cells == 3 * 64
+    assert set(info.quality.goals) == {"spearman_score_occlusion", "rank1_unoccluded"}
+    for entry in info.files:  # a shard's sample count is its distinct keys
+        if entry.path.endswith(".tar"):
+            assert entry.samples == len({s["__key__"] for s in read_samples(path / entry.path)})
     for entry in info.files:
-        assert sha256_file(path / entry["path"]) == entry["sha256"]
+        assert sha256_file(path / entry.path) == entry.sha256
     scenes = read_table(path / "scenes.parquet", SCENES)
     assert scenes.column("split").to_pylist() == ["train", "train", "val"]
     assert not (path / ".work").exists() and not (path / IN_PROGRESS_FILE).exists()
@@ -99,7 +103,7 @@ def test_interrupted_sweep_is_refused_then_resumes_to_identical_files(smoke_run,
     resumed = open_version(partial)
     # same config, other worker count, interrupted: byte-identical tables and shards
     for entry in open_version(reference).info.files:
-        assert sha256_file(resumed.path / entry["path"]) == entry["sha256"], entry["path"]
+        assert sha256_file(resumed.path / entry.path) == entry.sha256, entry.path
 
 
 def test_ray_engine_writes_the_same_version(smoke_run, tmp_path):
@@ -107,4 +111,4 @@ def test_ray_engine_writes_the_same_version(smoke_run, tmp_path):
     assert main(["--config", str(SMOKE), "--out", str(tmp_path), "--engine", "ray", "--workers", "2", "--no-progress"]) == 0
     version = open_version(tmp_path / "smoke" / reference.name)
     for entry in open_version(reference).info.files:
-        assert sha256_file(version.path / entry["path"]) == entry["sha256"], entry["path"]
+        assert sha256_file(version.path / entry.path) == entry.sha256, entry.path

@@ -14,6 +14,9 @@ from schemas.info import (
     GridInfo,
     HumansInfo,
     ObjectsInfo,
+    QualityGoal,
+    QualityInfo,
+    SplitQuality,
     SplitsInfo,
     open_version,
 )
@@ -24,13 +27,20 @@ ASSETS = AssetsInfo(HumansInfo(path="h", hash="0" * 64, count=2, source="anny", 
                     ObjectsInfo(path="o", hash="1" * 64, count=1, sources={}, items=[]))
 FACE = FaceBackendInfo(name="dlib", detector="dlib HOG", upsample=0, alignment="5-point", embedding="dlib ResNet (128-d)",
                        embedding_runtime="torch", dlib_version="20.0", models={"embedding": "2" * 64})
+def quality(detection_rate=0.5, rank1=1.0) -> QualityInfo:
+    row = SplitQuality(cells=400, detected=int(400 * detection_rate), detection_rate=detection_rate, spearman_score_occlusion=-0.8,
+                       rank1_unoccluded=rank1, rank1_all=rank1, unoccluded_detected_cells=10, mean_score_unoccluded=0.9,
+                       mean_score_occluded=None, detection_by_occlusion={"0.00-0.05": 1.0})
+    return QualityInfo({"overall": row, "train": row}, {"rank1_unoccluded": QualityGoal(">= 0.95", rank1, rank1 >= 0.95)})
+
+
 SPLITS = SplitsInfo(humans={"train": [1], "val": [2]}, objects={"train": ["a"], "val": ["b"]}, identity_groups=[],
                     disjoint={"humans_disjoint": True}, duplicates={"groups": []})
 
 
 def make_info(**changes):
     fields = dict(codebase_version=CODEBASE_VERSION, name="t", version="v1.0.0-abcdef12", config={}, seed=0, assets=ASSETS,
-                  face_backend=FACE, grid=GRID, splits=SPLITS, counts=CountsInfo(scenes=1, cells=400, detected=200, shards=1), quality={}, files=[], created_at="now", code_version="x")
+                  face_backend=FACE, grid=GRID, splits=SPLITS, counts=CountsInfo(scenes=1, cells=400, detected=200, shards=1), quality=quality(), files=[], created_at="now", code_version="x")
     fields.update(changes)
     return DatasetInfo(**fields)
 
@@ -39,6 +49,19 @@ def test_round_trip():
     info = make_info(counts=CountsInfo(scenes=2, cells=3, detected=1, shards=1, scenes_by_split={"train": 1, "val": 1}))
     assert DatasetInfo.from_json(info.to_json(), "info.json") == info
     assert json.loads(info.to_json())["counts"] == {"scenes": 2, "cells": 3, "detected": 1, "shards": 1, "scenes_train": 1, "scenes_val": 1}
+
+
+def test_the_quality_section_reads_the_realism_report_as_the_sweep_writes_it():
+    from pipelines.quality import realism_report
+    from schemas.tables import SCENES, SCORES
+    from tests.schemas.test_tables import scene_row, score_row
+
+    scenes = SCENES.from_rows([scene_row(scene_id=0, split="train"), scene_row(scene_id=1, split="val")])
+    scores = SCORES.from_rows([score_row(scene_id=i % 2, gx=i, gy=0, occlusion=0.1 * i, score=0.9 - 0.1 * i) for i in range(6)])
+    report = realism_report(scores, scenes)
+    typed = QualityInfo.from_dict(report, "report")
+    assert typed.to_dict() == report and list(typed.splits)[0] == "overall" and typed.overall.cells == 6
+    assert DatasetInfo.from_json(make_info(quality=typed).to_json(), "info.json").quality == typed
 
 
 @pytest.mark.parametrize("section, edit, needle", [
@@ -50,6 +73,11 @@ def test_round_trip():
     ("counts", lambda c: c.update(scenes_holdout=3), r"counts has unknown keys \['scenes_holdout'\]"),
     ("splits", lambda s: s.pop("disjoint"), r"splits lacks keys \['disjoint'\]"),
     ("face_backend", lambda f: f.update(gpu=True), r"face_backend .* unknown keys \['gpu'\]"),
+    ("quality", lambda q: q["train"].pop("rank1_all"), r"quality.train lacks keys \['rank1_all'\]"),
+    ("quality", lambda q: q.update(holdout={}), r"quality .* not \['holdout'\]"),
+    ("files", lambda f: f.append({"path": "a.parquet", "sha256": "0" * 64, "bytes": 1, "zoom": 1}),
+     r"files entry 'a.parquet' has unknown keys \['zoom'\]"),
+    ("quality", lambda q: q["goals"]["rank1_unoccluded"].pop("met"), r"quality.goals.rank1_unoccluded lacks keys \['met'\]"),
 ])
 def test_a_typed_section_with_missing_or_unknown_keys_is_named(section, edit, needle):
     raw = json.loads(make_info().to_json())
