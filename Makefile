@@ -51,13 +51,15 @@ help:
 
 setup: $(SETUP_STAMP)
 
-# what every job needs: the GL packages and the pinned dependencies (make dataset sets up no more); --no-compile:
-# each module is byte-compiled when first imported, not all ~17,000 files (torch, the CUDA libraries...) up front
+# what every job needs: the GL packages and the pinned dependencies (make dataset sets up no more). pip byte-compiles
+# its ~17,000 files on one core; compileall does it on every core (bytecode matters: with PYTHONDONTWRITEBYTECODE set,
+# an uncompiled venv recompiles torch in every process, +7 s each; a few files written for newer Pythons fail, as in pip)
 $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	bash scripts/setup_system.sh $(GL_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet --no-compile -e .
+	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
 	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
 	$(PY) -m pipelines.humans_cli --warm
 	touch $@
@@ -68,6 +70,7 @@ setup-dev: $(DEV_STAMP)
 $(DEV_STAMP): $(SETUP_STAMP)
 	bash scripts/setup_system.sh $(BROWSER_PACKAGES)
 	$(PY) -m pip install --quiet --no-compile -e '.[dev,ray,rl]'
+	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
 	$(PY) -c "import pytest, ray, stable_baselines3, selenium; print('setup-dev ok: pytest', pytest.__version__, '| ray', ray.__version__)"
 	touch $@
 
