@@ -134,12 +134,12 @@ def statistics_section(version: DatasetVersion) -> str:
     if info.labels:
         rows = []
         for name, entry in info.labels.items():
-            for split, axes in entry["class_balance"].items():
+            for split, axes in entry.class_balance.items():
                 for axis, fractions in axes.items():
-                    rows.append([name, f"`{entry['hash']}`", split, axis] + [_fmt(fractions[c], pct=True) for c in LABEL_CLASSES])
+                    rows.append([name, f"`{entry.hash}`", split, axis] + [_fmt(fractions[c], pct=True) for c in LABEL_CLASSES])
         parts.append("Label class balance (soft labels: the larger outer probability; ties and [0, 1, 0] count as none):\n\n"
                      + _table(["method", "spec hash", "split", "axis"] + list(LABEL_CLASSES), rows))
-        specs = {n: e["spec"] for n, e in info.labels.items()}
+        specs = {n: e.spec for n, e in info.labels.items()}
         parts.append("Label specs:\n\n```json\n" + json.dumps(specs, indent=1, sort_keys=True) + "\n```")
     else:
         parts.append("No labels yet (`make labels METHOD=all`).")

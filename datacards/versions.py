@@ -112,9 +112,8 @@ def diff_versions(a: Path, b: Path) -> dict:
     old, new = open_version(a).info, open_version(b).info
     quality_old = {k: v for k, v in flatten(dataclasses.asdict(old.quality.overall)).items() if _is_number(v)}
     quality_new = {k: v for k, v in flatten(dataclasses.asdict(new.quality.overall)).items() if _is_number(v)}
-    labels_changed = {n: (old.labels[n].get("hash"), new.labels[n].get("hash"))
-                      for n in sorted(set(old.labels) & set(new.labels))
-                      if old.labels[n].get("hash") != new.labels[n].get("hash")}
+    labels_changed = {n: (old.labels[n].hash, new.labels[n].hash) for n in sorted(set(old.labels) & set(new.labels))
+                      if old.labels[n].hash != new.labels[n].hash}
     return {
         "a": f"{old.name}/{old.version}", "b": f"{new.name}/{new.version}",
         "config": _changes(flatten(old.config), flatten(new.config)),

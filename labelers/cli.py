@@ -56,7 +56,7 @@ def execute(args: argparse.Namespace | LabelSettings) -> int:
     print(f"labelled {table.num_rows} cells with {', '.join(specs)} in {time.perf_counter() - start:.2f} s")
     version = open_version(version.path)
     for name in specs:
-        balance = version.info.labels[name]["class_balance"]
+        balance = version.info.labels[name].class_balance
         summary = "; ".join(f"{split} h {_fmt(b['h'])} v {_fmt(b['v'])}" for split, b in balance.items())
         print(f"  {name}: {summary}")
     if not args.no_figures:

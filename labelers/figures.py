@@ -52,7 +52,7 @@ def heatmap_figure(version: DatasetVersion, labels: pa.Table, scores: pa.Table, 
 
 
 def balance_figure(version: DatasetVersion, methods: list[str]) -> Path | None:
-    balance = {n: version.info.labels[n]["class_balance"] for n in methods}
+    balance = {n: version.info.labels[n].class_balance for n in methods}
     splits = sorted({s for b in balance.values() for s in b})
     if not splits:
         return None  # no labelled cell (e.g. a grid smaller than twice the border)

@@ -21,7 +21,7 @@ from core.files import sha256_file, write_text_atomic
 from labelers.engine import LabelError, cell_key_columns, label_table, score_grids
 from labelers.spec import LabelSpec, builtin_specs
 from schemas.failpoints import hit
-from schemas.info import INFO_FILE, LABELS_FILE, SCORES_DIR, DatasetVersion, FileEntry
+from schemas.info import INFO_FILE, LABELS_FILE, SCORES_DIR, DatasetVersion, FileEntry, LabelInfo
 from schemas.tables import LABEL_KEYS, SCORES, label_spec_table, label_vectors, read_label_table, read_table, scene_splits, write_table
 
 META_PREFIX = "activeface.label."
@@ -128,8 +128,8 @@ def _merge(old: pa.Table, new: pa.Table) -> pa.Table:
 def _update_info(version: DatasetVersion, table: pa.Table, lineage: dict, path) -> None:
     split_of = scene_splits(version)
     info = version.info
-    info.labels = {n: {**lineage[n], "rows": int(np.asarray(table.column(n).is_valid()).sum()),
-                       "class_balance": class_balance(table, n, split_of)} for n in lineage}
+    info.labels = {n: LabelInfo(**lineage[n], rows=int(np.asarray(table.column(n).is_valid()).sum()),
+                                class_balance=class_balance(table, n, split_of)) for n in lineage}
     entry = FileEntry(LABELS_FILE, sha256_file(path), path.stat().st_size, rows=table.num_rows)
     info.files = [f for f in info.files if f.path != LABELS_FILE] + [entry]
     write_text_atomic(version.file(INFO_FILE), info.to_json())

@@ -221,6 +221,23 @@ class QualityInfo:
 
 
 @dataclass(frozen=True)
+class LabelInfo:
+    """One entry of info.json's `labels`: how a label column of labels.parquet was made (labelers/store.py)."""
+
+    spec: dict[str, Any]  # the LabelSpec, as its to_dict()
+    hash: str  # the spec's hash
+    scores_hash: str  # of the score files it was made from
+    rows: int  # labelled cells
+    class_balance: dict[str, dict[str, dict[str, float]]]  # split -> axis (h, v) -> class -> fraction
+
+    @classmethod
+    def from_dict(cls, raw: dict, name: str, source: str) -> "LabelInfo":
+        if not isinstance(raw, dict):
+            raise DatasetError(f"{source}: labels.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
+        return cls(**_section(cls, raw, f"labels.{name}", source))
+
+
+@dataclass(frozen=True)
 class FileEntry:
     """One entry of info.json's `files`: a file of the version (path relative to it), its size and sha256;
     a Parquet file also its rows, a shard its samples."""
@@ -270,15 +287,15 @@ class DatasetInfo:
     files: list[FileEntry]
     created_at: str
     code_version: str
-    labels: dict[str, Any] = field(default_factory=dict)  # method -> spec, hash, class balance
+    labels: dict[str, LabelInfo] = field(default_factory=dict)  # label column -> how it was made
     extra: dict[str, Any] = field(default_factory=dict)
 
     def label_spec(self, column: str) -> dict[str, Any]:
         """The spec a label column was made with ({} for a column this version does not hold)."""
-        return self.labels.get(column, {}).get("spec", {})
+        return self.labels[column].spec if column in self.labels else {}
 
     def label_hash(self, column: str) -> str:
-        return self.labels.get(column, {}).get("hash", "unknown")
+        return self.labels[column].hash if column in self.labels else "unknown"
 
     def to_json(self) -> str:
         plain = {**dataclasses.asdict(self), "counts": self.counts.to_dict(), "quality": self.quality.to_dict(),
@@ -310,7 +327,8 @@ class DatasetInfo:
                       "counts": CountsInfo.from_dict(raw["counts"], source), "splits": SplitsInfo.from_dict(raw["splits"], source),
                       "face_backend": FaceBackendInfo.from_dict(raw["face_backend"], source),
                       "quality": QualityInfo.from_dict(raw["quality"], source),
-                      "files": [FileEntry.from_dict(entry, source) for entry in raw["files"]]})
+                      "files": [FileEntry.from_dict(entry, source) for entry in raw["files"]],
+                      "labels": {name: LabelInfo.from_dict(entry, name, source) for name, entry in raw.get("labels", {}).items()}})
 
 
 def _count(value) -> bool:

@@ -6,7 +6,7 @@ import pytest
 
 from datacards.verify import VerifyReport, write_stamp
 from datacards.versions import diff_versions, flatten, format_diff, format_versions, list_versions
-from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, CountsInfo, DatasetError, DatasetInfo, GridInfo
+from schemas.info import CODEBASE_VERSION, IN_PROGRESS_FILE, INFO_FILE, CountsInfo, DatasetError, DatasetInfo, GridInfo, LabelInfo
 from tests.schemas.test_info import ASSETS, FACE, SPLITS, quality
 
 CONFIG = {"dataset": {"name": "t", "seed": 3, "version": "1.0.0"}, "grid": {"cols": 20, "rows": 20, "spacing": 0.02},
@@ -22,6 +22,10 @@ def make_info(version, config=CONFIG, detection_rate=0.5, labels=None, created_a
                        created_at=created_at, code_version="x", labels=labels or {})
 
 
+def label(spec_hash):
+    return LabelInfo(spec={}, hash=spec_hash, scores_hash="s", rows=0, class_balance={})
+
+
 def write_version(root, version, **changes):
     path = root / "t" / version
     path.mkdir(parents=True)
@@ -31,11 +35,11 @@ def write_version(root, version, **changes):
 
 @pytest.fixture
 def root(tmp_path):
-    a = write_version(tmp_path, "v1.0.0-aaaaaaaa", labels={"ds": {"hash": "h1"}, "ir": {"hash": "h2"}})
+    a = write_version(tmp_path, "v1.0.0-aaaaaaaa", labels={"ds": label("h1"), "ir": label("h2")})
     config = json.loads(json.dumps(CONFIG))
     config["grid"]["cols"] = 24
     b = write_version(tmp_path, "v1.0.0-bbbbbbbb", config=config, detection_rate=0.625, created_at="2026-02-01T00:00:00+00:00",
-                      labels={"ds": {"hash": "h9"}, "ec": {"hash": "h3"}})
+                      labels={"ds": label("h9"), "ec": label("h3")})
     (b / "README.md").write_text("# card\n")
     write_stamp(a, VerifyReport(path=a))
     (tmp_path / "t" / "latest").symlink_to(b.name)

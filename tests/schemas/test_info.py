@@ -75,6 +75,7 @@ def test_the_quality_section_reads_the_realism_report_as_the_sweep_writes_it():
     ("face_backend", lambda f: f.update(gpu=True), r"face_backend .* unknown keys \['gpu'\]"),
     ("quality", lambda q: q["train"].pop("rank1_all"), r"quality.train lacks keys \['rank1_all'\]"),
     ("quality", lambda q: q.update(holdout={}), r"quality .* not \['holdout'\]"),
+    ("labels", lambda f: f.update(ds={"spec": {}, "hash": "h", "rows": 1, "class_balance": {}}), r"labels.ds lacks keys \['scores_hash'\]"),
     ("files", lambda f: f.append({"path": "a.parquet", "sha256": "0" * 64, "bytes": 1, "zoom": 1}),
      r"files entry 'a.parquet' has unknown keys \['zoom'\]"),
     ("quality", lambda q: q["goals"]["rank1_unoccluded"].pop("met"), r"quality.goals.rank1_unoccluded lacks keys \['met'\]"),
