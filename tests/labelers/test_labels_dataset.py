@@ -32,7 +32,7 @@ def test_all_methods_label_detected_cells_inside_the_border(version_dir):
     assert {r["key"] for r in rows if r["ec"] is not None} == inside  # the 8x8 grid keeps a 2x2 interior
     assert {r["key"] for r in rows if r["plan"] is not None} == {r["key"] for r in scores if r["detected"]}  # plan: border 0
     assert set(lineage) == {"ds", "ir", "ss", "ec", "plan"}
-    assert version.info.labels["ec"]["hash"] == builtin_specs()["ec"].hash
+    assert version.info.labels["ec"].hash == builtin_specs()["ec"].hash
     assert any(f.path == LABELS_FILE for f in version.info.files)
 
 

@@ -46,7 +46,7 @@ def test_a_short_run_writes_every_run_file(smoke_labelled, tmp_path):
         assert (folder / name).is_file(), name
     state = torch.load(folder / "last.pt", weights_only=True)
     assert state["dataset_version"] == open_version(smoke_labelled).info.version
-    assert state["label_column"] == "ec" and state["label_hash"] == open_version(smoke_labelled).info.labels["ec"]["hash"]
+    assert state["label_column"] == "ec" and state["label_hash"] == open_version(smoke_labelled).info.labels["ec"].hash
     assert state["state"]["step"] == 4 and {"optimizer", "scheduler", "model_args", "config", "rng"} <= set(state)
     row = json.loads((folder / "metrics.jsonl").read_text().splitlines()[0])
     assert {"train_h", "train_v", "train_depth", "val_total", "val_acc_h", "val_acc_v", "lr", "confusion"} <= set(row)
