@@ -157,15 +157,19 @@ def _build(version: DatasetVersion, camera, split: str, size: tuple[int, int], f
         raise
     parallax = np.zeros((len(keys), 2), np.int8)
     chunks = [keys[i:i + CHUNK] for i in range(0, len(keys), CHUNK)]
-    torch.set_num_threads(1)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # decoding wants none; the caller's count comes back for its training (it was kept at 1: 2x per epoch)
     done = 0
     urls = [str(p) for p in version.shard_files(split)]
-    with tqdm(total=len(keys), desc=f"caching {split} crops {size[0]}x{size[1]}", unit="crop", disable=not progress) as bar:
-        for chunk_rgb, chunk_depth, chunk_parallax in stream(_Decode(urls, size), [[c] for c in chunks], lambda items: items[0], workers):
-            n = len(chunk_rgb)
-            rgb[done:done + n], depth[done:done + n], parallax[done:done + n] = chunk_rgb, chunk_depth, chunk_parallax
-            done += n
-            bar.update(n)
+    try:
+        with tqdm(total=len(keys), desc=f"caching {split} crops {size[0]}x{size[1]}", unit="crop", disable=not progress) as bar:
+            for chunk_rgb, chunk_depth, chunk_parallax in stream(_Decode(urls, size), [[c] for c in chunks], lambda items: items[0], workers):
+                n = len(chunk_rgb)
+                rgb[done:done + n], depth[done:done + n], parallax[done:done + n] = chunk_rgb, chunk_depth, chunk_parallax
+                done += n
+                bar.update(n)
+    finally:
+        torch.set_num_threads(threads)
     rgb.flush()
     depth.flush()
     del rgb, depth

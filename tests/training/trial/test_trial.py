@@ -197,6 +197,26 @@ def test_cache_holds_every_stored_crop_as_the_live_policy_resizes_it(smoke_trial
     assert np.array_equal(cache.rgb[i], rgb) and np.array_equal(cache.depth[i], depth_to_u8(depth_mm))
 
 
+def test_building_the_cache_gives_the_caller_its_threads_back(smoke_run, tmp_path):
+    """The build decodes on one thread; a trial that built its cache first trained on one thread too (2x per epoch)."""
+    import torch
+
+    from schemas.info import open_version
+    from training.trial.cache import crop_cache
+
+    _, version = smoke_run
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setenv("XDG_CACHE_HOME", str(tmp_path))
+            patch.delenv("ACTIVEFACE_CACHE", raising=False)
+            cache = crop_cache(open_version(version), "val", (32, 24), workers=0, progress=False)
+        assert len(cache) > 0 and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_a_full_disk_at_the_cache_build_is_one_error_line_and_leaves_no_partial_cache(smoke_run, tmp_path, capsys):
     import errno
     import os
