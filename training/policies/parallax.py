@@ -38,7 +38,7 @@ class ParallaxRule:
     def face_depth(self, depth_m: np.ndarray, depth_mm: np.ndarray | None = None) -> np.ndarray:
         """(N,) face depth in metres (the `face_percentile` of the central box's valid depths,
         lower value); NaN when the centre holds no valid depth. With `depth_mm` (the same crops as
-        uint16 millimetres) the order statistic is taken on those: the same value, sorted ~6x faster."""
+        uint16 millimetres) the order statistic is taken on those: the same value, sorted faster (1.6x, benchmarks/results/stages.json)."""
         n, height, width = depth_m.shape
         dy, dx = int(height * (1 - self.centre_fraction) / 2), int(width * (1 - self.centre_fraction) / 2)
         centre = depth_m[:, dy:height - dy, dx:width - dx].reshape(n, -1)
