@@ -125,9 +125,7 @@ class AssetsInfo:
         _section(cls, raw, "assets", source)
         parts = {}
         for name, kind in (("humans", HumansInfo), ("objects", ObjectsInfo)):
-            if not isinstance(raw[name], dict):
-                raise DatasetError(f"{source}: assets.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
-            parts[name] = kind(**_section(kind, raw[name], f"assets.{name}", source))
+            parts[name] = _typed(kind, raw[name], f"assets.{name}", source)
         return cls(**parts)
 
 
@@ -207,16 +205,9 @@ class QualityInfo:
         if unknown or "overall" not in raw or not isinstance(raw.get("goals"), dict):
             raise DatasetError(f"{source}: quality needs `overall` and `goals` and holds only splits besides, not {unknown}; "
                                "the version is corrupt, rebuild it (make dataset)")
-        splits = {}
-        for name in ["overall"] + [k for k in raw if k not in ("overall", "goals")]:
-            if not isinstance(raw[name], dict):
-                raise DatasetError(f"{source}: quality.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
-            splits[name] = SplitQuality(**_section(SplitQuality, raw[name], f"quality.{name}", source))
-        goals = {}
-        for name, goal in raw["goals"].items():
-            if not isinstance(goal, dict):
-                raise DatasetError(f"{source}: quality.goals.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
-            goals[name] = QualityGoal(**_section(QualityGoal, goal, f"quality.goals.{name}", source))
+        splits = {name: _typed(SplitQuality, raw[name], f"quality.{name}", source)
+                  for name in ["overall"] + [k for k in raw if k not in ("overall", "goals")]}
+        goals = {name: _typed(QualityGoal, goal, f"quality.goals.{name}", source) for name, goal in raw["goals"].items()}
         return cls(splits, goals)
 
 
@@ -229,12 +220,6 @@ class LabelInfo:
     scores_hash: str  # of the score files it was made from
     rows: int  # labelled cells
     class_balance: dict[str, dict[str, dict[str, float]]]  # split -> axis (h, v) -> class -> fraction
-
-    @classmethod
-    def from_dict(cls, raw: dict, name: str, source: str) -> "LabelInfo":
-        if not isinstance(raw, dict):
-            raise DatasetError(f"{source}: labels.{name} is not an object; the version is corrupt, rebuild it (make dataset)")
-        return cls(**_section(cls, raw, f"labels.{name}", source))
 
 
 @dataclass(frozen=True)
@@ -259,6 +244,13 @@ class FileEntry:
             raise DatasetError(f"{source}: files entry {raw.get('path')!r} has unknown keys {unknown}; the version is corrupt, "
                                "rebuild it (make dataset)")
         return cls(**raw)
+
+
+def _typed(cls, raw, name: str, source: str):
+    """cls(**raw), `raw` checked to be an object holding exactly cls's fields (_section)."""
+    if not isinstance(raw, dict):
+        raise DatasetError(f"{source}: {name} is not an object; the version is corrupt, rebuild it (make dataset)")
+    return cls(**_section(cls, raw, name, source))
 
 
 def _section(cls, raw: dict, name: str, source: str, skip: tuple[str, ...] = ()) -> dict:
@@ -328,7 +320,7 @@ class DatasetInfo:
                       "face_backend": FaceBackendInfo.from_dict(raw["face_backend"], source),
                       "quality": QualityInfo.from_dict(raw["quality"], source),
                       "files": [FileEntry.from_dict(entry, source) for entry in raw["files"]],
-                      "labels": {name: LabelInfo.from_dict(entry, name, source) for name, entry in raw.get("labels", {}).items()}})
+                      "labels": {name: _typed(LabelInfo, entry, f"labels.{name}", source) for name, entry in raw.get("labels", {}).items()}})
 
 
 def _count(value) -> bool:

@@ -148,7 +148,8 @@ BLOCK = tarfile.BLOCKSIZE
 def tar_members(path: str | os.PathLike, fix: str) -> Iterator[tuple[int, str, int, int]]:
     """(header offset, member name, data offset, size) of each member of a tar, in file order, read from its
     headers alone: plain files, each optionally behind one PAX header, as webdataset's TarWriter writes them
-    (its float mtime gives every member a PAX header). About 6x faster than tarfile, which builds a TarInfo each.
+    (its float mtime gives every member a PAX header). 4-5x faster than tarfile, which builds a TarInfo each
+    (benchmarks/results/stages.json).
 
     ShardError (naming the file, then `fix`): a header with a bad checksum or of another type, data that runs
     past the end, no end-of-archive block, anything but zero blocks after it."""
