@@ -140,6 +140,7 @@ bench: setup-dev assets
 	$(PY) -m benchmarks.replay $(if $(wildcard $(DATA)/labels.parquet),--data $(DATA))
 	$(PY) -m benchmarks.window
 	$(PY) -m benchmarks.stages
+	$(PY) -m benchmarks.depth_png
 	$(PY) -m benchmarks.sweep $(if $(BASELINE),--baseline $(BASELINE))
 	$(PY) -m benchmarks.memory
 	$(PY) -m benchmarks.cli

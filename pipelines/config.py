@@ -45,7 +45,7 @@ from pipelines.sections import (
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 GENERATED, PACK = "anny", "pack"  # assets.humans: generated identities, or the thesis pack at its usual places
-OPT_IN = (("face", "undetected_crops"), ("camera", "cull"))  # (section, key) of options that are off by default and left out of the recipe
+OPT_IN = (("face", "undetected_crops"), ("camera", "cull"), ("face", "fast_png"))  # (section, key) of options that are off by default and left out of the recipe
 CACHE_ENV = "ACTIVEFACE_CACHE"
 
 

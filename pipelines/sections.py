@@ -110,6 +110,9 @@ class FaceSection:
     # Opt-in: also store the crops of cells without a detection, cut at the projected face box (their
     # score row gets a key, their sample json says detected: false). Left off, versions keep their ids.
     undetected_crops: bool = False
+    # Opt-in: write depth.png at zlib level 4 instead of 6 (schemas/samples.py): the same pixels in ~7 % more
+    # bytes, ~1.5 ms less per stored crop (benchmarks/results/depth_png.json). Left off, versions keep their ids.
+    fast_png: bool = False
 
 
 @dataclass(frozen=True)

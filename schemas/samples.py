@@ -28,6 +28,7 @@ MEMBERS = (FACE, DEPTH, META)
 CROPS = (FACE, DEPTH)
 KEY_PATTERN = re.compile(r"s(\d{6})_y(\d{2})_x(\d{2})")
 PNG_COMPRESSION = 6  # zlib level: the size PIL wrote (level 1: +30 % bytes; benchmarks/results/images.json)
+FAST_PNG_COMPRESSION = 4  # face.fast_png: the same pixels, ~1/2 the encode time for ~7 % more bytes (benchmarks/results/depth_png.json)
 SIGNATURES = {FACE: (b"\xff\xd8", b"\xff\xd9"), DEPTH: (b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82")}  # (head, tail)
 
 
@@ -63,13 +64,13 @@ def encode_face(rgb: np.ndarray, quality: int) -> bytes:
     return data.tobytes()
 
 
-def encode_depth(depth_mm: np.ndarray) -> bytes:
-    """depth.png of an (H, W) uint16 millimetre crop (16-bit greyscale PNG, lossless)."""
+def encode_depth(depth_mm: np.ndarray, level: int = PNG_COMPRESSION) -> bytes:
+    """depth.png of an (H, W) uint16 millimetre crop (16-bit greyscale PNG, lossless, zlib `level`)."""
     import cv2
 
     if depth_mm.dtype != np.uint16 or depth_mm.ndim != 2:
         raise ValueError(f"a depth crop is (H, W) uint16 millimetres, not {depth_mm.shape} {depth_mm.dtype}")
-    ok, data = cv2.imencode(".png", depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+    ok, data = cv2.imencode(".png", depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, int(level)])
     if not ok:
         raise ValueError(f"cannot encode a {depth_mm.shape} depth crop as PNG")
     return data.tobytes()

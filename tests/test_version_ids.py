@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from pipelines.config import load_config
+from pipelines.config import OPT_IN, load_config
 from pipelines.dataset import resolve_inputs
 from tests.conftest import REPO, needs_thesis_pack
 
@@ -54,3 +54,12 @@ def test_procedural_objects_keep_their_source_path_literal():
 
     objects = build_procedural(np.random.default_rng(0)) + build_urban(np.random.default_rng([0, 3]), 4)
     assert objects and all(o.source_path.startswith("procedural_objects.") for o in objects)
+
+
+@pytest.mark.parametrize("section,key", OPT_IN)
+def test_an_opt_in_option_left_off_is_not_in_the_recipe_and_switched_on_is_a_new_version(section, key):
+    from pipelines.resolved import resolve_scenario
+
+    config = load_config(REPO / "configs" / "smoke.toml")
+    assert key not in config.recipe(resolve_scenario(config))[section]
+    assert resolve_inputs(load_config(REPO / "configs" / "smoke.toml", [f"{section}.{key}=true"])).version_id != "v1.0.0-4f7b5ef9"

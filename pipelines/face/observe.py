@@ -27,7 +27,7 @@ from pipelines.face.backends import Detection, FaceBackend
 from pipelines.sections import CameraSection, FaceSection
 from pipelines.sim.render import Frame, Renderer
 from pipelines.sim.scene import Scene, focal_length, project
-from schemas.samples import depth_millimetres, encode_depth, encode_face
+from schemas.samples import FAST_PNG_COMPRESSION, PNG_COMPRESSION, depth_millimetres, encode_depth, encode_face
 
 
 @dataclass
@@ -164,9 +164,9 @@ def crop_arrays(view: View, face: FaceSection) -> tuple[np.ndarray, np.ndarray]:
 
 
 def encode_crops(view: View, face: FaceSection) -> tuple[bytes, bytes]:
-    """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop) of a detected view."""
+    """face.jpg (RGB crop) and depth.png (16-bit millimetres, same crop; zlib level 4 with face.fast_png) of a detected view."""
     rgb, depth_mm = crop_arrays(view, face)
-    return encode_face(rgb, face.jpeg_quality), encode_depth(depth_mm)
+    return encode_face(rgb, face.jpeg_quality), encode_depth(depth_mm, FAST_PNG_COMPRESSION if face.fast_png else PNG_COMPRESSION)
 
 
 def projected_crops(observer: Observer, scene: Scene, human: Human, view: View, face: FaceSection) -> tuple[bytes, bytes] | None:

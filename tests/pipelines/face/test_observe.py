@@ -98,3 +98,16 @@ def test_a_fully_covered_face_is_not_detected_and_is_cropped_where_it_projects(s
     assert np.median(depth) == pytest.approx(1000 * (config.grid.distance - 0.6 - 0.2), abs=60)
     blue = face[..., 2].astype(int) - face[..., 0]
     assert (blue > 50).mean() > 0.95  # the wall's blue fills the crop: no skin in view
+
+
+def test_fast_png_writes_the_same_depth_pixels_and_face_bytes_at_its_own_zlib_level():
+    from schemas.samples import FAST_PNG_COMPRESSION, PNG_COMPRESSION, encode_depth
+
+    v = view((60, 60, 150, 150))
+    yy, xx = np.mgrid[0:240, 0:240]
+    v.frame.depth[:] = (1.5 + 0.002 * xx + 0.001 * yy + 0.4 * (xx > 120)).astype(np.float32)  # smooth, with an occluder edge
+    plain, fast = encode_crops(v, FaceSection()), encode_crops(v, FaceSection(fast_png=True))
+    depth = crop_arrays(v, FaceSection())[1]
+    assert fast[0] == plain[0] and fast[1] != plain[1]
+    assert plain[1] == encode_depth(depth, PNG_COMPRESSION) and fast[1] == encode_depth(depth, FAST_PNG_COMPRESSION)
+    np.testing.assert_array_equal(decode_depth(fast[1]), decode_depth(plain[1]))
