@@ -27,3 +27,4 @@ PREVIOUS_VIEW = 7  # two views: which neighbour a sample is shown with, from its
 PREVIOUS_VIEW_PLAIN = 8  # the same without augmentation, from the training seed and the sample's cell
 TRIAL_ORDER = 11  # a trial's sample order per epoch (training/trial/fit.py)
 TRIAL_VISITS = 12  # the on-policy states a trial iteration adds
+TRIAL_HOLDOUT = 13  # the train scenes a trial holds out to tune the last move's stay margin on (--margin-holdout)

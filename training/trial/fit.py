@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from core.seeds import TRIAL_ORDER, TRIAL_VISITS
+from core.seeds import TRIAL_HOLDOUT, TRIAL_ORDER, TRIAL_VISITS
 from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
@@ -145,12 +145,23 @@ def train_epochs(net: TrialNet, inputs: Inputs, data: SplitData, pool: np.ndarra
     return rows
 
 
+def held_out_scenes(train: SplitData, settings: TrialSettings) -> np.ndarray | None:
+    """The train grid rows left out of the fit to tune the margin on (`margin_holdout` of them, a seeded draw), or None."""
+    if not settings.margin_holdout:
+        return None
+    scenes = len(train.grids.scene_ids)
+    if settings.margin_holdout >= scenes:
+        raise TrialError(f"--margin-holdout {settings.margin_holdout} leaves nothing to fit: the train split has {scenes} scenes")
+    return np.sort(np.random.default_rng([settings.seed, TRIAL_HOLDOUT]).permutation(scenes)[:settings.margin_holdout])
+
+
 def settle_last_margin(net: TrialNet, inputs: Inputs, train: SplitData, bench: ReplayBench, iterations: list[dict],
-                       settings: TrialSettings) -> dict:
-    """Tune the last move's stay margin on the train grids; the last iteration's replay becomes the net's with it (what
-    trial.pt flies), the one without kept in the returned record. Nets it does not apply to: margin 0."""
+                       settings: TrialSettings, held: np.ndarray | None = None) -> dict:
+    """Tune the last move's stay margin on the train grids (only the `held` out rows, when given); the last iteration's
+    replay becomes the net's with it (what trial.pt flies), the one without kept in the returned record. Nets it does
+    not apply to: margin 0."""
     started = time.perf_counter()
-    tuned = tune_last_margin(net, train, settings.steps, outputs_on(net, inputs, train, settings.steps))
+    tuned = tune_last_margin(net, train, settings.steps, outputs_on(net, inputs, train, settings.steps), held)
     if tuned["margin"]:
         last = iterations[-1]
         tuned["without"] = {k: v for k, v in last.items() if isinstance(v, dict)}
@@ -175,7 +186,8 @@ def run_trial(settings: TrialSettings) -> dict:
     val = SplitData(version, "val", args, settings.steps, settings.workers, settings.progress, REPLAY_BORDER)
     bench = ReplayBench(val, settings.steps)
     prepared = round(time.perf_counter() - clock, 1)
-    pool = np.flatnonzero(train.acting)
+    held = held_out_scenes(train, settings)
+    pool = np.flatnonzero(train.acting if held is None else train.acting & ~np.isin(train.s, held))
     if not len(pool):
         raise TrialError(f"{version.path}: the train split has no cell to learn from (no detected face with a stored crop)")
     inputs = Inputs(args).fit_features(train.cache.features[pool])
@@ -198,7 +210,7 @@ def run_trial(settings: TrialSettings) -> dict:
             visits = visited(train, moves_on(net, inputs, train, settings.steps), settings.steps)
             drawn = np.random.default_rng([settings.seed, TRIAL_VISITS, iteration]).permutation(len(visits))[:base]
             pool = np.concatenate([pool, visits[drawn]])
-    margin = settle_last_margin(net, inputs, train, bench, iterations, settings) if settings.last_margin else None
+    margin = settle_last_margin(net, inputs, train, bench, iterations, settings, held) if settings.last_margin else None
     save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history, settings.steps,
                last_margin=margin["margin"] if margin else 0.0)
     record = {"settings": settings.to_dict(), "dataset": version.info.version, "data": str(version.path),

@@ -10,7 +10,8 @@ The margin is added to stay's output (a logit of the `move` target, a value of `
 `rank`; training.trial.net.with_stay_margin) for a net that reads `left`, where one move is left.
 It is tuned on the train grids, never on the val grids the replay reports: the net's own walks
 from every detected interior start, one per margin of MARGINS, and the smallest margin with the
-best mean final score wins. trial.pt stores it; replay, live episodes and the env all decide with it.
+best mean final score wins. On the cells it was fitted on a net is rarely wrong with one move left,
+so `--margin-holdout N` leaves N train scenes out of the fit and tunes on their grids alone. trial.pt stores it; replay, live episodes and the env all decide with it.
 """
 
 from __future__ import annotations
@@ -32,18 +33,22 @@ def tunable(net: TrialNet) -> bool:
     return bool(net.args.reads_left) and net.args.target != "axes"
 
 
-def tune_last_margin(net: TrialNet, data, steps: int, outputs: np.ndarray) -> dict:
+def tune_last_margin(net: TrialNet, data, steps: int, outputs: np.ndarray, scenes: np.ndarray | None = None) -> dict:
     """The margin of MARGINS with the best mean final score of the net's walks over `data`'s grids (the train split),
-    smallest first on ties; `outputs`: the net's raw outputs on `data` (training.trial.fit.outputs_on)."""
+    smallest first on ties; `outputs`: the net's raw outputs on `data` (training.trial.fit.outputs_on); `scenes`: walk
+    from these grid rows only (the held-out scenes), else from every grid."""
     if not tunable(net):
         return {"margin": 0.0, "curve": {}, "walks": 0}
     grids = dataclasses.replace(data.grids, border=TUNE_BORDER)
     start = starts(grids, "interior")
     start = start[grids.detected[start[:, 0], start[:, 1], start[:, 2]]]
+    if scenes is not None:
+        start = start[np.isin(start[:, 0], scenes)]
     curve = {}
     for margin in MARGINS:
         table = table_policy(data, moves_of(net, outputs, margin), data.acting)
         curve[f"{margin:g}"] = round(float(walk(grids, start, table, steps)["score"][:, -1].mean()), 6)
     best = max(curve.values())
     margin = next(m for m in MARGINS if curve[f"{m:g}"] == best)
-    return {"margin": float(margin), "curve": curve, "walks": int(len(start))}
+    return {"margin": float(margin), "curve": curve, "walks": int(len(start)),
+            **({"held_out_scenes": int(len(scenes))} if scenes is not None else {})}

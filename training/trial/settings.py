@@ -78,17 +78,20 @@ class TrialSettings:
     workers: int = 2  # processes building the crop cache
     threads: int = 2  # torch threads
     last_margin: bool = False  # tune the last move's stay margin on the train grids (training.trial.margin); opt-in
+    margin_holdout: int = 0  # train scenes left out of the fit, the margin tuned on their grids only (0: on every train grid)
     progress: bool = True
 
     def __post_init__(self):
         checks = ((self.epochs, 1, 1000, "--epochs"), (self.batch_size, 8, 8192, "--batch-size"), (self.dagger, 0, 20, "--dagger"),
                   (self.dagger_epochs, 1, 1000, "--dagger-epochs"), (self.steps, 1, 50, "--steps"), (self.workers, 0, 64, "--workers"),
-                  (self.threads, 1, 256, "--threads"), (self.seed, 0, 2**63 - 1, "--seed"))
+                  (self.threads, 1, 256, "--threads"), (self.seed, 0, 2**63 - 1, "--seed"), (self.margin_holdout, 0, 10**6, "--margin-holdout"))
         for value, low, high, flag in checks:
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise TrialError(f"{flag} {value!r} is out of range; must be an integer between {low} and {high}")
         if not (math.isfinite(self.lr) and 0 < self.lr <= 1):
             raise TrialError(f"--lr {self.lr!r} must be a finite number in (0, 1]")
+        if self.margin_holdout and not self.last_margin:
+            raise TrialError("--margin-holdout holds out train scenes to tune the last move's margin on: add --last-margin")
         if self.dagger and self.args.reads_left:
             raise TrialError("--dagger with input 'left' is not supported (a visited state would need its moves to go); "
                              "drop one of them")
@@ -129,6 +132,8 @@ class TrialCommand:
     threads: int = option(default_of(TrialSettings, "threads"), "torch threads")
     last_margin: bool = option(False, "tune the last move's stay margin on the train grids (nets that read `left`; "
                                "training/trial/margin.py)")
+    margin_holdout: int = option(default_of(TrialSettings, "margin_holdout"), "with --last-margin: leave this many train scenes "
+                                 "(a seeded draw) out of the fit and tune the margin on their grids only; 0: on every train grid")
     matrix: str = option(DEFAULT_MATRIX, "experiment matrix path without suffix; '' for none")
     no_progress: bool = option(False, "no progress bars")
 
@@ -143,7 +148,7 @@ class TrialCommand:
             raise TrialError(f"{exc}; see --help for the ranges") from None
         return TrialSettings(data=self.data, out=self.out, args=args, epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
                              seed=self.seed, dagger=self.dagger, dagger_epochs=self.dagger_epochs, steps=self.steps,
-                             workers=self.workers, threads=self.threads, last_margin=self.last_margin,
+                             workers=self.workers, threads=self.threads, last_margin=self.last_margin, margin_holdout=self.margin_holdout,
                              progress=not self.no_progress)
 
 

@@ -336,6 +336,16 @@ def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smo
         assert main(base + ["--out", str(tmp_path / "plain")]) == 0
     assert "last_margin" not in json.loads((tmp_path / "plain" / "trial.json").read_text())
     assert TrialPolicy(str(tmp_path / "plain" / "trial.pt")).last_margin == 0.0
+    # --margin-holdout: those train scenes are left out of the fit and the margin is tuned on their walks alone
+    assert main(base + ["--out", str(tmp_path / "h0"), "--margin-holdout", "1"]) != 0  # needs --last-margin
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+        assert main(base + ["--out", str(tmp_path / "h"), "--last-margin", "--margin-holdout", "1"]) == 0
+        assert main(base + ["--out", str(tmp_path / "h9"), "--last-margin", "--margin-holdout", "1000"]) != 0  # nothing left to fit
+    held = json.loads((tmp_path / "h" / "trial.json").read_text())
+    assert held["last_margin"]["held_out_scenes"] == 1 and 0 < held["last_margin"]["walks"] <= tuned["walks"]
+    assert held["iterations"][0]["samples"] < record["iterations"][0]["samples"]  # the held-out scene's cells are not fitted
+    assert held["settings"]["margin_holdout"] == 1 and not (tmp_path / "h9").exists()
 
 
 def test_the_stay_margin_is_added_to_stay_s_output_only():
