@@ -3,7 +3,7 @@
 # inputs (RGB vs RGB-D), targets (9 move values vs the exact first move vs per-axis exact plan labels),
 # on-policy iterations, seeds, the moves left as an input (the winner), and the lost-face model; every trial adds its
 # rows to $RUNS/matrix.md.
-#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|left|lost|live|all]
+#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|left|margin|lost|live|all]
 # STAGE=live flies the baselines once and LIVE_TRIALS (default: the winner's 3 seeds) on the same 300 episodes, then
 # pairs them (activeface-compare) and writes live-<start>/agreement.md (replay's difference from parallax beside each live
 # interval); LIVE_START=any flies from the centre as drawn (the lost-face model), LIVE_START=cell from the recorded centre
@@ -42,6 +42,11 @@ fi
 if [ "$STAGE" = left ] || [ "$STAGE" = all ]; then
   for seed in 0 1 2; do
     trial rgbd-feat-left-move-s$seed --inputs rgb,depth,cell,left --target move --seed $seed
+  done
+fi
+if [ "$STAGE" = margin ]; then  # opt-in: the last move's stay margin tuned on 60 held-out train scenes (fly with LIVE_TRIALS)
+  for seed in 0 1 2; do
+    trial rgbd-feat-left-move-h60-s$seed --inputs rgb,depth,cell,left --target move --seed $seed --last-margin --margin-holdout 60
   done
 fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
