@@ -11,7 +11,8 @@ The margin is added to stay's output (a logit of the `move` target, a value of `
 It is tuned on the train grids, never on the val grids the replay reports: the net's own walks
 from every detected interior start, one per margin of MARGINS, and the smallest margin with the
 best mean final score wins. On the cells it was fitted on a net is rarely wrong with one move left,
-so `--margin-holdout N` leaves N train scenes out of the fit and tunes on their grids alone. trial.pt stores it; replay, live episodes and the env all decide with it.
+so `--margin-holdout N` leaves N train scenes out of the fit and tunes on their grids alone.
+trial.pt stores it; replay, live episodes and the env all decide with it.
 """
 
 from __future__ import annotations
@@ -28,16 +29,11 @@ MARGINS = (0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)  # in the net's output 
 TUNE_BORDER = 3  # the starts the margin is tuned on: detected cells at least this far from every edge, as replay's
 
 
-def tunable(net: TrialNet) -> bool:
-    """Whether a margin applies: the net reads `left` and scores the 9 moves (not the per-axis `axes` target)."""
-    return bool(net.args.reads_left) and net.args.target != "axes"
-
-
 def tune_last_margin(net: TrialNet, data, steps: int, outputs: np.ndarray, scenes: np.ndarray | None = None) -> dict:
     """The margin of MARGINS with the best mean final score of the net's walks over `data`'s grids (the train split),
     smallest first on ties; `outputs`: the net's raw outputs on `data` (training.trial.fit.outputs_on); `scenes`: walk
     from these grid rows only (the held-out scenes), else from every grid."""
-    if not tunable(net):
+    if not net.args.takes_last_margin:
         return {"margin": 0.0, "curve": {}, "walks": 0}
     grids = dataclasses.replace(data.grids, border=TUNE_BORDER)
     start = starts(grids, "interior")

@@ -55,6 +55,11 @@ class TrialArgs:
         return "left" in self.inputs
 
     @property
+    def takes_last_margin(self) -> bool:
+        """Whether the last move's stay margin applies: the net reads `left` (which implies the 9-move `move` target)."""
+        return self.reads_left
+
+    @property
     def outputs(self) -> int:
         return 6 if self.target == "axes" else 9
 
@@ -92,6 +97,9 @@ class TrialSettings:
             raise TrialError(f"--lr {self.lr!r} must be a finite number in (0, 1]")
         if self.margin_holdout and not self.last_margin:
             raise TrialError("--margin-holdout holds out train scenes to tune the last move's margin on: add --last-margin")
+        if self.margin_holdout and not self.args.takes_last_margin:
+            raise TrialError("--margin-holdout would hold out train scenes for a margin this net does not take (it needs input "
+                             "'left'): add it to --inputs or drop --margin-holdout")
         if self.dagger and self.args.reads_left:
             raise TrialError("--dagger with input 'left' is not supported (a visited state would need its moves to go); "
                              "drop one of them")

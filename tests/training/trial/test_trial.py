@@ -51,6 +51,17 @@ def test_trial_args_refuse_privileged_inputs():
         TrialArgs(inputs=("rgb", "left"), target="value")
 
 
+def test_margin_holdout_is_refused_where_no_margin_is_tuned():
+    from training.trial.settings import TrialArgs, TrialError, TrialSettings
+
+    left = TrialArgs(inputs=("rgb", "left"))
+    assert TrialSettings("d", "o", args=left, last_margin=True, margin_holdout=5).margin_holdout == 5
+    with pytest.raises(TrialError, match="add --last-margin"):
+        TrialSettings("d", "o", args=left, margin_holdout=5)
+    with pytest.raises(TrialError, match="does not take"):  # it would drop train scenes for nothing
+        TrialSettings("d", "o", args=TrialArgs(inputs=("rgb",)), last_margin=True, margin_holdout=5)
+
+
 # ---- targets
 
 def _grids(seed=0, n=3, rows=7, cols=6):
