@@ -3,10 +3,10 @@
 # inputs (RGB vs RGB-D), targets (9 move values vs the exact first move vs per-axis exact plan labels),
 # on-policy iterations, seeds, the moves left as an input (the winner), and the lost-face model; every trial adds its
 # rows to $RUNS/matrix.md.
-#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|left|margin|lost|live|all]
+#   bash scripts/trials.sh DATA=/data/policy/latest RUNS=/tmp/trials [STAGE=targets|features|seeds|left|margin|memory|lost|live|all]
 # STAGE=live flies the baselines once and LIVE_TRIALS (default: the winner's 3 seeds) on the same 300 episodes, then
-# pairs them (activeface-compare) and writes live-<start>/agreement.md (replay's difference from parallax beside each live
-# interval); LIVE_START=any flies from the centre as drawn (the lost-face model), LIVE_START=cell from the recorded centre
+# pairs them (activeface-compare) into live-<start>/compare[-<SEEDS_NAME>] with agreement.md there (replay's difference
+# from parallax beside each live interval); LIVE_START=any flies from the centre as drawn (the lost-face model), LIVE_START=cell from the recorded centre
 # cells replay's centre walks start from.
 # Finished trials (a trial.json in their folder) are skipped: rerun to resume. Outputs stay outside the repository.
 set -euo pipefail
@@ -49,6 +49,12 @@ if [ "$STAGE" = margin ]; then  # opt-in: the last move's stay margin tuned on 6
     trial rgbd-feat-left-move-h60-s$seed --inputs rgb,depth,cell,left --target move --seed $seed --last-margin --margin-holdout 60
   done
 fi
+if [ "$STAGE" = memory ]; then  # opt-in: the margin recipe flying with a memory of lost faces (--avoid-lost)
+  for seed in 0 1 2; do
+    trial rgbd-feat-left-move-h60-mem-s$seed --inputs rgb,depth,cell,left --target move --seed $seed --last-margin --margin-holdout 60 \
+        --avoid-lost
+  done
+fi
 if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-move-lost-s0 --inputs rgb,depth,cell --target move --lost
   trial rgbd-feat-left-move-lost-s0 --inputs rgb,depth,cell,left --target move --lost
@@ -68,10 +74,12 @@ if [ "$STAGE" = live ]; then
   done
   seeds=()
   [ "$(echo $LIVE_TRIALS | wc -w)" -ge 2 ] && seeds=(--seeds "${SEEDS_NAME:-model}=$(echo $LIVE_TRIALS | tr ' ' ',')")
-  $PY -m training.compare "${sources[@]}" "${seeds[@]}" --out "$RUNS/live-$START/compare"
+  compare="$RUNS/live-$START/compare${SEEDS_NAME:+-$SEEDS_NAME}"  # one per set of seeds flown
+  $PY -m training.compare "${sources[@]}" "${seeds[@]}" --out "$compare"
   # does replay predict live? each policy's replay difference from parallax beside its live interval
   $PY -c 'import sys; from pathlib import Path; from training.trial.matrix import write_agreement
 runs, start, names = Path(sys.argv[1]), sys.argv[2], sys.argv[3].split()
-print(write_agreement(runs / f"live-{start}" / "compare", {n: runs / n for n in names}, runs / f"live-{start}" / "agreement.md"))' \
-    "$RUNS" "$START" "$LIVE_TRIALS"
+compare = Path(sys.argv[4])
+print(write_agreement(compare, {n: runs / n for n in names}, compare / "agreement.md"))' \
+    "$RUNS" "$START" "$LIVE_TRIALS" "$compare"
 fi

@@ -25,6 +25,8 @@
   confidence, face box as fractions of the frame, nearest-gallery distance and score; 0 without a detection), as a
   trial net reads them from the scores table. No ground truth: `info` has that, for rewards and logging only.
 - `left`: the moves left before the episode is truncated (`steps` at reset, 1 before the last move).
+- `avoid`: (9,) int8 over MOVES, 1 for a move onto a cell where this episode's views showed no face: the drone's own
+  memory by odometry, what a trial net trained with `--avoid-lost` reads (training.trial.policy.TrialPolicy.action).
 - With `views=2` (for two-view policies): also `previous_face`, `previous_depth` and `previous_detected` (the
   view before the last move; at the first step, the current view with `previous_detected` 0) and `last_move`
   ((dh, dv) in {-1, 0, 1}, (0, 0) at the first step).
@@ -47,7 +49,7 @@ from gymnasium import spaces
 from core.errors import ArgumentError
 from schemas.info import open_version
 from schemas.samples import decode_depth, decode_face
-from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, val_world
+from training.live.episodes import EpisodeSetup, EpisodeWorker, LiveView, lost_moves, val_world
 from training.live.settings import START_MODES
 from training.policies.moves import MOVES
 from training.trial.cache import FEATURES
@@ -92,12 +94,13 @@ class ActiveFaceEnv(gym.Env):
         }
         if views == 2:
             view_space |= {f"previous_{k}": v for k, v in view_space.items()} | {"last_move": spaces.Box(-1, 1, (2,), np.int8)}
-        self.observation_space = spaces.Dict(view_space | {"left": spaces.Discrete(steps + 1)})
+        self.observation_space = spaces.Dict(view_space | {"left": spaces.Discrete(steps + 1), "avoid": spaces.MultiBinary(len(MOVES))})
         self.views, self.annotate = views, bool(annotate)
         self._last_move: tuple[int, int] | None = None
         self.action_space = spaces.Discrete(len(MOVES)) if actions == "discrete" else spaces.MultiDiscrete([3, 3])
         self._view = self._staged = None
         self._position = (0, 0)
+        self._lost: set[tuple[int, int]] = set()  # the cells where this episode's views showed no face
         self._step = self._redraws = 0
         self._previous: tuple[LiveView, tuple[int, int]] | None = None  # the view before the last move, and that move
 
@@ -107,7 +110,7 @@ class ActiveFaceEnv(gym.Env):
         super().reset(seed=seed)
         attempt, _, self._staged, self._view = self.worker.first_view(int(self.np_random.integers(0, 2**63 - 1)))
         self._position, self._step, self._redraws = (0, 0), 0, attempt
-        self._previous, self._last_move = None, None
+        self._previous, self._last_move, self._lost = None, None, set()
         row = self._view(0, 0)
         return self._observation(row), self._info(row)
 
@@ -161,7 +164,9 @@ class ActiveFaceEnv(gym.Env):
             if self._previous is None:
                 previous["detected"] = 0
             obs |= {f"previous_{k}": v for k, v in previous.items()} | {"last_move": np.array(move, np.int8)}
-        return obs | {"left": self.steps - self._step}
+        if not row.detected:
+            self._lost.add(self._position)
+        return obs | {"left": self.steps - self._step, "avoid": np.array(lost_moves(self._lost, *self._position), np.int8)}
 
     def _view_observation(self, row: LiveView) -> dict:
         crops = row.crops or row.projected

@@ -30,7 +30,7 @@ def indoor(checkpoint, tmp_path_factory):
 
 
 def test_policy_registry():
-    assert set(POLICIES) == {"model", "stay", "random", "oracle", "parallax"}
+    assert set(POLICIES) == {"model", "stay", "random", "oracle", "parallax", "parallax-memory"}
     with pytest.raises(UnknownName, match="unknown policy"):
         make_policy("teleport")
 

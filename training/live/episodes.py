@@ -34,7 +34,7 @@ from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sweep import camera_rig
 from training.live.policies import make_policy
 from training.media.episodes import EpisodeMedia, episode_folder
-from training.policies.moves import Context
+from training.policies.moves import MOVES, Context
 from training.trial.cache import feature_vector
 
 
@@ -140,6 +140,11 @@ def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) ->
     return attempt, scene_seed, staged, view
 
 
+def lost_moves(lost: set, ih: int, iv: int) -> tuple[bool, ...]:
+    """Per move of MOVES, whether it goes from cell (ih, iv) onto a cell of `lost` (where the face was not seen)."""
+    return tuple((ih + m[0], iv + m[1]) in lost for m in MOVES)
+
+
 class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
@@ -188,8 +193,11 @@ class EpisodeWorker:
             ih = iv = 0
             last = (0, 0)
             previous = None  # the last view's crops, for two-view policies
+            lost = set()  # the cells (by the drone's own odometry) where this policy's flight saw no face
             for step in range(setup.steps + 1):
                 current = view(ih, iv)
+                if not current.detected:
+                    lost.add((ih, iv))
                 rows.append({"episode": plan.episode, "policy": name, "step": step, "seed": seed, "start_redraws": attempt,
                              "human_id": staged.human.human_id, "scenario": self.stager.scenario.name,
                              "face_lost": not current.detected, **current.table_row()})
@@ -199,7 +207,8 @@ class EpisodeWorker:
                     break
                 ctx = Context(current.crops, last, policy_rng,
                               look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
-                              previous=previous, features=current.features, left=setup.steps - step)
+                              previous=previous, features=current.features, left=setup.steps - step,
+                              avoid=frozenset(m for m, hit in zip(MOVES, lost_moves(lost, ih, iv)) if hit))
                 previous = current.crops
                 last = policy.decide(ctx)
                 if media:

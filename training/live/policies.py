@@ -1,4 +1,4 @@
-"""Closed-loop policies, registered by name: model, stay, random, oracle, parallax.
+"""Closed-loop policies, registered by name: model, stay, random, oracle, parallax, parallax-memory.
 
     from training.live.policies import POLICIES, make_policy
     policy = make_policy("model", checkpoint="runs/ec-efficientnet_b0-depth/best.pt")   # or "stay", "oracle", ...
@@ -62,9 +62,15 @@ def _parallax(**kwargs):
     return Parallax(**kwargs)
 
 
+def _parallax_memory(**kwargs):
+    from training.policies.crop import ParallaxMemory
+
+    return ParallaxMemory(**kwargs)
+
+
 # name -> factory(**kwargs) -> policy; the crop policies import torch and OpenCV only when made
 POLICIES: Registry[Callable] = Registry("policy", {"model": _model, "stay": Stay, "random": RandomPolicy, "oracle": Oracle,
-                                                    "parallax": _parallax})
+                                                    "parallax": _parallax, "parallax-memory": _parallax_memory})
 
 
 def make_policy(name: str, **kwargs):

@@ -7,7 +7,8 @@
 
 A move off the grid is blocked on that axis (and the blocked move is what "undo"
 remembers); a table policy with no decision for a cell stays; where the face is lost
-it undoes its last move, as the live model policy does.
+it undoes its last move, as the live model policy does. RememberingPolicy also keeps,
+per walk, the cells where it saw no face and never moves back onto one.
 """
 
 
@@ -158,6 +159,38 @@ class TablePolicy:
     def moves_for(self, grids, s, y, x, last, rng):
         move = np.stack([self.dh[s, y, x], self.dv[s, y, x]], 1).astype(np.int64)
         undecided = move[:, 0] == NO_DECISION
+        move[undecided] = 0
+        undo = undecided & ~grids.detected[s, y, x]
+        move[undo] = -last[undo]
+        return move
+
+
+class RememberingPolicy:
+    """Moves ranked per cell, best first; each walk remembers the cells where it saw no face and takes its best move
+    that does not go back onto one (the drone's own memory, by its odometry: no other cell's score is read). Without it
+    a deterministic policy that moves onto a lost face, undoes the move and decides the same again circles for the rest
+    of the walk. As TablePolicy elsewhere: no decision on a detected cell: stay; face lost without one: undo.
+
+    `ranked`: (L, S, rows, cols, 9) int8 indices into MOVES, -1 where there is no decision; table k serves the steps
+    with k moves to go (a net that reads `left`), the last one every step with more (L = 1: one table for all)."""
+
+    def __init__(self, ranked: np.ndarray):
+        self.ranked = ranked
+        self.lost: np.ndarray | None = None  # (W, rows, cols): the cells each walk has seen without a face
+
+    def moves_at(self, grids, s, y, x, last, rng, step, steps):
+        n, rows, cols = grids.shape
+        if step == 0:
+            self.lost = np.zeros((len(s), rows, cols), bool)
+        w = np.arange(len(s))
+        self.lost[w, y, x] |= ~grids.detected[s, y, x]
+        ranked = self.ranked[min(steps - step, len(self.ranked) - 1), s, y, x].astype(np.int64)  # (W, 9)
+        candidates = MOVES[np.maximum(ranked, 0)]  # (W, 9, 2)
+        ty = np.clip(y[:, None] + candidates[..., 1], 0, rows - 1)
+        tx = np.clip(x[:, None] + candidates[..., 0], 0, cols - 1)
+        free = ~self.lost[w[:, None], ty, tx]
+        move = candidates[w, np.where(free.any(1), free.argmax(1), 0)]  # every move seen lost: the best one anyway
+        undecided = ranked[:, 0] < 0
         move[undecided] = 0
         undo = undecided & ~grids.detected[s, y, x]
         move[undo] = -last[undo]

@@ -82,3 +82,14 @@ class Parallax:
         _, depth_mm = load_crops(*ctx.crops)
         dh, dv = self.rule.moves(depth_mm[None])
         return int(dh[0]), int(dv[0])
+
+
+class ParallaxMemory(Parallax):
+    """The parallax rule with the drone's memory of lost faces (`Context.avoid`): a move onto a cell where this
+    episode saw no face becomes stay. The fair baseline beside a net flown with `--avoid-lost`."""
+
+    name = "parallax-memory"
+
+    def decide(self, ctx: Context) -> tuple[int, int]:
+        move = super().decide(ctx)
+        return (0, 0) if ctx.crops is not None and move in ctx.avoid else move

@@ -45,3 +45,4 @@ class Context:
     previous: tuple[bytes, bytes] | None = None  # the previous view's crops (None at the first step or where it lost the face)
     features: np.ndarray | None = None  # the face pipeline's outputs at this view (training.trial.cache.FEATURES order)
     left: int | None = None  # the moves left in the episode, this one included (the drone's own clock)
+    avoid: frozenset = frozenset()  # moves from here onto a cell where the drone saw no face this episode (its own memory)

@@ -28,8 +28,8 @@ from schemas.info import DatasetVersion, open_version
 from training.offline.walks import Grids, load_grids, starts, walk
 from training.trial.cache import CropCache, crop_cache
 from training.trial.margin import tune_last_margin
-from training.trial.net import Inputs, TrialNet, moves_of, save_trial
-from training.trial.replay import REPLAY_BORDER, ReplayBench, table_policy
+from training.trial.net import Inputs, TrialNet, save_trial
+from training.trial.replay import REPLAY_BORDER, ReplayBench, net_policy
 from training.trial.settings import TrialArgs, TrialError, TrialSettings
 from training.trial.targets import VALUE_SCALE, MoveValues, axes_labels, best_by_left
 
@@ -98,19 +98,18 @@ def outputs_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch
     return out
 
 
-def moves_on(net: TrialNet, inputs: Inputs, data: SplitData, steps: int, batch: int = 1024, last_margin: float = 0.0) -> np.ndarray:
-    """(N, 2) the net's move on every cached sample; a net that reads `left`: (steps + 1, N, 2), row k with k moves
-    to go (row 0: stay), row 1 with `last_margin` added to stay's output (training.trial.margin)."""
-    return moves_of(net, outputs_on(net, inputs, data, steps, batch), last_margin)
+def policy_on(net: TrialNet, inputs: Inputs, data: SplitData, settings: TrialSettings, last_margin: float = 0.0):
+    """The net as a replay policy over the split's grids (training.trial.replay.net_policy), as the trial flies it."""
+    return net_policy(data, net, outputs_on(net, inputs, data, settings.steps), last_margin, settings.avoid_lost)
 
 
-def visited(data: SplitData, moves: np.ndarray, steps: int) -> np.ndarray:
-    """Sample indices of the cells the policy visits walking the split's grids from every start it acts on
+def visited(data: SplitData, policy, steps: int) -> np.ndarray:
+    """Sample indices of the cells `policy` visits walking the split's grids from every start it acts on
     (steps 0 .. steps - 1: where it decides), once per visit."""
     start = starts(data.grids, "interior")
     if not data.acting.all():
         start = start[data.grids.detected[start[:, 0], start[:, 1], start[:, 2]]]
-    walks = walk(data.grids, start, table_policy(data, moves, data.acting), steps)
+    walks = walk(data.grids, start, policy, steps)
     index = data.index[np.repeat(start[:, 0], steps), walks["gy"][:, :steps].ravel(), walks["gx"][:, :steps].ravel()]
     index = index[index >= 0]
     return index[data.acting[index]]
@@ -161,11 +160,11 @@ def settle_last_margin(net: TrialNet, inputs: Inputs, train: SplitData, bench: R
     replay becomes the net's with it (what trial.pt flies), the one without kept in the returned record. Nets it does
     not apply to: margin 0."""
     started = time.perf_counter()
-    tuned = tune_last_margin(net, train, settings.steps, outputs_on(net, inputs, train, settings.steps), held)
+    tuned = tune_last_margin(net, train, settings.steps, outputs_on(net, inputs, train, settings.steps), held, settings.avoid_lost)
     if tuned["margin"]:
         last = iterations[-1]
         tuned["without"] = {k: v for k, v in last.items() if isinstance(v, dict)}
-        replayed = bench.score(moves_on(net, inputs, bench.val, settings.steps, last_margin=tuned["margin"]))
+        replayed = bench.score(policy_on(net, inputs, bench.val, settings, tuned["margin"]))
         iterations[-1] = {**{k: v for k, v in last.items() if not isinstance(v, dict)}, **replayed}
         print(f"last move's stay margin {tuned['margin']:g} (train walks: {tuned['curve']}); " + bench.line(last["iteration"], replayed),
               flush=True)
@@ -202,17 +201,17 @@ def run_trial(settings: TrialSettings) -> dict:
         history += train_epochs(net, inputs, train, pool, base, epochs, settings, epoch, optimiser, f"iteration {iteration}")
         epoch += epochs
         trained = time.perf_counter() - started
-        replayed = bench.score(moves_on(net, inputs, val, settings.steps))
+        replayed = bench.score(policy_on(net, inputs, val, settings))
         iterations.append({"iteration": iteration, "samples": int(len(pool)), "train_seconds": round(trained, 1),
                            "seconds": round(time.perf_counter() - started, 1), **replayed})
         print(bench.line(iteration, replayed), flush=True)
         if iteration < settings.dagger:  # aggregate: at most as many visited states as the first pool held
-            visits = visited(train, moves_on(net, inputs, train, settings.steps), settings.steps)
+            visits = visited(train, policy_on(net, inputs, train, settings), settings.steps)
             drawn = np.random.default_rng([settings.seed, TRIAL_VISITS, iteration]).permutation(len(visits))[:base]
             pool = np.concatenate([pool, visits[drawn]])
     margin = settle_last_margin(net, inputs, train, bench, iterations, settings, held) if settings.last_margin else None
     save_trial(out / "trial.pt", net, inputs, version.info.version, str(version.path), history, settings.steps,
-               last_margin=margin["margin"] if margin else 0.0)
+               last_margin=margin["margin"] if margin else 0.0, avoid_lost=settings.avoid_lost)
     record = {"settings": settings.to_dict(), "dataset": version.info.version, "data": str(version.path),
               "prepare_seconds": prepared, "seconds": round(time.perf_counter() - clock, 1), "baselines": bench.baselines,
               "iterations": iterations, "history": history, **({"last_margin": margin} if margin else {})}

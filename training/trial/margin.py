@@ -2,7 +2,7 @@
 
     from training.trial.margin import tune_last_margin
     tuned = tune_last_margin(net, train, 10, outputs_on(net, inputs, train, 10))   # {"margin": 1.0, "curve": {"0": 0.9312, ...}, ...}
-    moves = moves_of(net, outputs, tuned["margin"])                               # training.trial.net
+    policy = net_policy(train, net, outputs, tuned["margin"])                   # training.trial.replay
 
 A last move cannot be undone: one onto a cell where the face is lost scores 0 however small the
 gain it was aiming for, so a net that is nearly as sure of staying as of moving should stay.
@@ -22,17 +22,18 @@ import dataclasses
 import numpy as np
 
 from training.offline.walks import starts, walk
-from training.trial.net import TrialNet, moves_of
-from training.trial.replay import table_policy
+from training.trial.net import TrialNet
+from training.trial.replay import net_policy
 
 MARGINS = (0.0, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0)  # in the net's output units: logits of `move`, values of `value`
 TUNE_BORDER = 3  # the starts the margin is tuned on: detected cells at least this far from every edge, as replay's
 
 
-def tune_last_margin(net: TrialNet, data, steps: int, outputs: np.ndarray, scenes: np.ndarray | None = None) -> dict:
+def tune_last_margin(net: TrialNet, data, steps: int, outputs: np.ndarray, scenes: np.ndarray | None = None,
+                     avoid_lost: bool = False) -> dict:
     """The margin of MARGINS with the best mean final score of the net's walks over `data`'s grids (the train split),
     smallest first on ties; `outputs`: the net's raw outputs on `data` (training.trial.fit.outputs_on); `scenes`: walk
-    from these grid rows only (the held-out scenes), else from every grid."""
+    from these grid rows only (the held-out scenes), else from every grid; `avoid_lost`: walks that remember lost faces."""
     if not net.args.takes_last_margin:
         return {"margin": 0.0, "curve": {}, "walks": 0}
     grids = dataclasses.replace(data.grids, border=TUNE_BORDER)
@@ -42,8 +43,8 @@ def tune_last_margin(net: TrialNet, data, steps: int, outputs: np.ndarray, scene
         start = start[np.isin(start[:, 0], scenes)]
     curve = {}
     for margin in MARGINS:
-        table = table_policy(data, moves_of(net, outputs, margin), data.acting)
-        curve[f"{margin:g}"] = round(float(walk(grids, start, table, steps)["score"][:, -1].mean()), 6)
+        policy = net_policy(data, net, outputs, margin, avoid_lost)
+        curve[f"{margin:g}"] = round(float(walk(grids, start, policy, steps)["score"][:, -1].mean()), 6)
     best = max(curve.values())
     margin = next(m for m in MARGINS if curve[f"{m:g}"] == best)
     return {"margin": float(margin), "curve": curve, "walks": int(len(start)),

@@ -12,7 +12,7 @@ that reads `left` (the moves left in the episode) gets it as left / LEFT_SCALE a
 and decides per move to go: its `move` target is the exact plan's first move with that many left.
 
 A checkpoint is plain data (torch.load weights_only): {"kind": "trial", "args", "model",
-"feature_mean", "feature_std", "dataset_version", "data", "history", "steps", "last_margin"}.
+"feature_mean", "feature_std", "dataset_version", "data", "history", "steps", "last_margin", "avoid_lost"}.
 """
 
 from __future__ import annotations
@@ -108,15 +108,16 @@ class TrialNet(nn.Module):
 
 
 def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, data: str, history: list, steps: int = 10,
-               last_margin: float = 0.0) -> Path:
+               last_margin: float = 0.0, avoid_lost: bool = False) -> Path:
     """`steps`: the moves per walk its targets planned for (a net that reads `left` never saw more); `last_margin`: added to
-    stay's output where one move is left (training.trial.margin)."""
+    stay's output where one move is left (training.trial.margin); `avoid_lost`: it flies with a memory of the cells where
+    it saw no face, taking its best move onto none of them (training.offline.walks.RememberingPolicy)."""
     from training.net.checkpoint import save_checkpoint
 
     return save_checkpoint(path, {"kind": KIND, "args": net.args.to_dict(), "model": net.state_dict(),
                                   "feature_mean": inputs.feature_mean.tolist(), "feature_std": inputs.feature_std.tolist(),
                                   "dataset_version": dataset_version, "data": data, "history": history, "steps": steps,
-                                  "last_margin": float(last_margin)})
+                                  "last_margin": float(last_margin), "avoid_lost": bool(avoid_lost)})
 
 
 def is_trial(path: str | Path) -> bool:
@@ -190,3 +191,19 @@ def moves_of(net: TrialNet, outputs: np.ndarray, last_margin: float = 0.0) -> np
         moves[left] = decide(net, with_stay_margin(row, last_margin) if left == 1 else row)
     return moves
 
+
+def ranked_moves(out: torch.Tensor) -> np.ndarray:
+    """(B, 9) indices into MOVES of a 9-output net's moves, best first (stay first among exact ties, as `decide`)."""
+    return torch.sort(out.float(), dim=1, descending=True, stable=True).indices.numpy().astype(np.int8)
+
+
+def ranks_of(net: TrialNet, outputs: np.ndarray, last_margin: float = 0.0) -> np.ndarray:
+    """`moves_of` as rankings: (L, N, 9) indices into MOVES, best first; L = 1 for a net that does not read `left`, else
+    steps + 1 (row k with k moves to go, row 0 stay only, row 1 with `last_margin`)."""
+    if not net.args.reads_left:
+        return ranked_moves(torch.from_numpy(outputs[0]))[None]
+    ranked = np.tile(np.arange(9, dtype=np.int8), (*outputs.shape[:2], 1))
+    for left in range(1, len(outputs)):
+        row = torch.from_numpy(outputs[left])
+        ranked[left] = ranked_moves(with_stay_margin(row, last_margin) if left == 1 else row)
+    return ranked

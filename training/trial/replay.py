@@ -1,7 +1,7 @@
 """A trial's replay bench: the val grids' baselines walked once, then each net's decisions scored against them.
 
     bench = ReplayBench(val, steps=10)       # val: training.trial.fit.SplitData
-    row = bench.score(moves)                 # moves: (N, 2) on every cached val sample
+    row = bench.score(net_policy(val, net, outputs))   # outputs: training.trial.fit.outputs_on(net, inputs, val, 10)
     bench.baselines                          # the same numbers for stay, parallax, the oracles, a perfect follower
 
 Walks as in training/replay.py (the same `walk`, starts and paired bootstrap over scenes): from
@@ -19,7 +19,8 @@ import numpy as np
 
 from labelers.plan import MOVES
 from training.offline.report import summarise
-from training.offline.walks import NO_DECISION, GridOptimal, GridOracle, StayReplay, TablePolicy, optimum, starts, walk
+from training.offline.walks import NO_DECISION, GridOptimal, GridOracle, RememberingPolicy, StayReplay, TablePolicy, optimum, starts, walk
+from training.trial.net import TrialNet, moves_of, ranks_of
 
 REPLAY_BORDER = 3  # interior starts as activeface-replay has them on a version with the thesis label columns (border 3)
 GROUPS = (("interior", "detected"), ("center", "detected"), ("interior", "all"))
@@ -46,6 +47,19 @@ def table_policy(data, moves: np.ndarray, where: np.ndarray) -> TablePolicy | Le
     dh[data.s[where], data.y[where], data.x[where]] = moves[where, 0]
     dv[data.s[where], data.y[where], data.x[where]] = moves[where, 1]
     return TablePolicy(dh, dv)
+
+
+def net_policy(data, net: TrialNet, outputs: np.ndarray, last_margin: float = 0.0, avoid_lost: bool = False):
+    """The replay policy of a net's raw outputs on a split's cached samples (training.trial.fit.outputs_on): its moves as
+    tables (training.trial.net.moves_of), or with `avoid_lost` its moves ranked, walked with a memory of the cells where
+    the face was lost (training.offline.walks.RememberingPolicy), as live episodes fly it."""
+    if not avoid_lost:
+        return table_policy(data, moves_of(net, outputs, last_margin), data.acting)
+    ranks = ranks_of(net, outputs, last_margin)
+    ranked = np.full((len(ranks), *data.grids.shape, 9), -1, np.int8)
+    where = data.acting
+    ranked[:, data.s[where], data.y[where], data.x[where]] = ranks[:, where]
+    return RememberingPolicy(ranked)
 
 
 class ReplayBench:
@@ -83,11 +97,10 @@ class ReplayBench:
             out[f"{which}_{group}"]["walks"] = int(next(iter(stats.values()))["walks"])
         return out
 
-    def score(self, moves: np.ndarray) -> dict:
-        """The model's replay numbers (and every baseline's, paired with it) from the net's moves on all cached samples
-        ((N, 2), or (steps + 1, N, 2) per number of moves to go)."""
-        table = table_policy(self.val, moves, self.val.acting)
-        model = {w: walk(self.val.grids, c, table, self.steps) for w, c in self.cells.items()}
+    def score(self, policy) -> dict:
+        """The model's replay numbers (and every baseline's, paired with it) for a replay policy over the val grids
+        (`net_policy` of the net's outputs on every cached val sample)."""
+        model = {w: walk(self.val.grids, c, policy, self.steps) for w, c in self.cells.items()}
         summary = self._summary(model)
         out = {group: stats["model"] | {"walks": stats["walks"]} for group, stats in summary.items() if group != "nearest"}
         if "nearest" in summary:

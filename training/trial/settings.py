@@ -84,6 +84,7 @@ class TrialSettings:
     threads: int = 2  # torch threads
     last_margin: bool = False  # tune the last move's stay margin on the train grids (training.trial.margin); opt-in
     margin_holdout: int = 0  # train scenes left out of the fit, the margin tuned on their grids only (0: on every train grid)
+    avoid_lost: bool = False  # walk and fly remembering where the face was lost, never moving back there (RememberingPolicy)
     progress: bool = True
 
     def __post_init__(self):
@@ -100,6 +101,9 @@ class TrialSettings:
         if self.margin_holdout and not self.args.takes_last_margin:
             raise TrialError("--margin-holdout would hold out train scenes for a margin this net does not take (it needs input "
                              "'left'): add it to --inputs or drop --margin-holdout")
+        if self.avoid_lost and self.args.target == "axes":
+            raise TrialError("--avoid-lost ranks the 9 moves, which the per-axis target 'axes' does not: use --target move, "
+                             "value or rank")
         if self.dagger and self.args.reads_left:
             raise TrialError("--dagger with input 'left' is not supported (a visited state would need its moves to go); "
                              "drop one of them")
@@ -142,6 +146,8 @@ class TrialCommand:
                                "training/trial/margin.py)")
     margin_holdout: int = option(default_of(TrialSettings, "margin_holdout"), "with --last-margin: leave this many train scenes "
                                  "(a seeded draw) out of the fit and tune the margin on their grids only; 0: on every train grid")
+    avoid_lost: bool = option(False, "remember the cells where the face was lost and never move back onto one: the best "
+                              "move that avoids them (replay, live and the env alike; training/offline/walks.py)")
     matrix: str = option(DEFAULT_MATRIX, "experiment matrix path without suffix; '' for none")
     no_progress: bool = option(False, "no progress bars")
 
@@ -157,7 +163,7 @@ class TrialCommand:
         return TrialSettings(data=self.data, out=self.out, args=args, epochs=self.epochs, batch_size=self.batch_size, lr=self.lr,
                              seed=self.seed, dagger=self.dagger, dagger_epochs=self.dagger_epochs, steps=self.steps,
                              workers=self.workers, threads=self.threads, last_margin=self.last_margin, margin_holdout=self.margin_holdout,
-                             progress=not self.no_progress)
+                             avoid_lost=self.avoid_lost, progress=not self.no_progress)
 
 
 def parse_size(text: str) -> tuple[int, int]:
