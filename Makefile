@@ -71,7 +71,7 @@ $(DEV_STAMP): $(SETUP_STAMP)
 	bash scripts/setup_system.sh $(BROWSER_PACKAGES)
 	$(PY) -m pip install --quiet --no-compile -e '.[dev,ray,rl]'
 	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
-	$(PY) -c "import pytest, ray, stable_baselines3, selenium; print('setup-dev ok: pytest', pytest.__version__, '| ray', ray.__version__)"
+	$(PY) -c "import pytest, xdist, ray, stable_baselines3, selenium; print('setup-dev ok: pytest', pytest.__version__, '| ray', ray.__version__)"
 	touch $@
 
 assets: setup $(ASSETS_STAMP)
@@ -127,8 +127,10 @@ replay: setup
 policy: setup assets
 	$(PY) -m training.recipe --out $(OUT) --runs $(RUNS) $(if $(RECIPE),--recipe $(RECIPE)) $(if $(EPOCHS_OVERRIDE),--epochs $(EPOCHS_OVERRIDE))
 
+# two test processes (pytest-xdist) on the 2 cores: the Ray tests share one (xdist_group "ray"); TEST_PROCS=0 runs in this one
+TEST_PROCS ?= 2
 test: setup-dev assets
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(if $(filter-out 0,$(TEST_PROCS)),-n $(TEST_PROCS) --dist loadgroup)
 
 test-fast: setup-dev
 	$(PY) -m pytest -q -m "not slow"

@@ -25,7 +25,7 @@ import pytest
 
 from tests.conftest import REPO, SMOKE
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray")]  # one Ray cluster at a time (make test runs 2 processes)
 RAY = str(Path(sys.executable).with_name("ray"))
 
 

@@ -106,6 +106,7 @@ def test_interrupted_sweep_is_refused_then_resumes_to_identical_files(smoke_run,
         assert sha256_file(resumed.path / entry.path) == entry.sha256, entry.path
 
 
+@pytest.mark.xdist_group("ray")  # a local Ray instance would join another test's cluster
 def test_ray_engine_writes_the_same_version(smoke_run, tmp_path):
     _, reference = smoke_run
     assert main(["--config", str(SMOKE), "--out", str(tmp_path), "--engine", "ray", "--workers", "2", "--no-progress"]) == 0

@@ -108,6 +108,7 @@ def test_media_change_no_episode_and_show_every_policy(checkpoint, indoor, tmp_p
     assert not (indoor / "media").exists()
 
 
+@pytest.mark.xdist_group("ray")  # a local Ray instance would join another test's cluster
 def test_ray_engine_gives_the_local_engine_s_episodes(checkpoint, indoor, tmp_path):
     assert evaluate.main(["--checkpoint", str(checkpoint), *ARGS, "--workers", "2", "--engine", "ray", "--out", str(tmp_path)]) == 0
     assert pq.read_table(tmp_path / "episodes.parquet").equals(pq.read_table(indoor / "episodes.parquet"))
