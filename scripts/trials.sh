@@ -7,7 +7,7 @@
 # STAGE=live flies the baselines once and LIVE_TRIALS (default: the winner's 3 seeds) on the same 300 episodes, then
 # pairs them (activeface-compare) into live-<start>/compare[-<SEEDS_NAME>] with agreement.md there (replay's difference
 # from parallax beside each live interval); LIVE_START=any flies from the centre as drawn (the lost-face model), LIVE_START=cell from the recorded centre
-# cells replay's centre walks start from.
+# cells replay's centre walks start from; LIVE_SEED=N flies 300 other episodes (activeface-eval --seed N) into live-<start>-seedN.
 # Finished trials (a trial.json in their folder) are skipped: rerun to resume. Outputs stay outside the repository.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -60,21 +60,22 @@ if [ "$STAGE" = lost ] || [ "$STAGE" = all ]; then
   trial rgbd-feat-left-move-lost-s0 --inputs rgb,depth,cell,left --target move --lost
 fi
 if [ "$STAGE" = live ]; then
-  START="${LIVE_START:-center}" EPISODES="${EPISODES:-300}"
+  START="${LIVE_START:-center}" EPISODES="${EPISODES:-300}" SEED="${LIVE_SEED:-0}"  # LIVE_SEED: other episodes, own folder
+  LIVE="$RUNS/live-$START$([ "$SEED" = 0 ] || echo "-seed$SEED")"
   LIVE_TRIALS="${LIVE_TRIALS:-rgbd-feat-left-move-s0 rgbd-feat-left-move-s1 rgbd-feat-left-move-s2}"
   first=$(echo $LIVE_TRIALS | cut -d' ' -f1)
-  base="$RUNS/live-$START/baselines"
-  [ -f "$base/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$first/trial.pt" --policies stay,oracle,parallax \
-      --episodes "$EPISODES" --steps 10 --start "$START" --workers 2 --out "$base" --no-progress
+  base="$LIVE/baselines"
+  [ -f "$base/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$first/trial.pt" --policies stay,oracle,parallax,parallax-memory \
+      --episodes "$EPISODES" --steps 10 --start "$START" --seed "$SEED" --workers 2 --out "$base" --no-progress
   sources=("$base")
   for name in $LIVE_TRIALS; do
-    [ -f "$RUNS/live-$START/$name/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$name/trial.pt" --policies model \
-        --episodes "$EPISODES" --steps 10 --start "$START" --workers 2 --out "$RUNS/live-$START/$name" --no-progress
-    sources+=("$name=$RUNS/live-$START/$name:model")
+    [ -f "$LIVE/$name/summary.json" ] || $PY -m training.evaluate --checkpoint "$RUNS/$name/trial.pt" --policies model \
+        --episodes "$EPISODES" --steps 10 --start "$START" --seed "$SEED" --workers 2 --out "$LIVE/$name" --no-progress
+    sources+=("$name=$LIVE/$name:model")
   done
   seeds=()
   [ "$(echo $LIVE_TRIALS | wc -w)" -ge 2 ] && seeds=(--seeds "${SEEDS_NAME:-model}=$(echo $LIVE_TRIALS | tr ' ' ',')")
-  compare="$RUNS/live-$START/compare${SEEDS_NAME:+-$SEEDS_NAME}"  # one per set of seeds flown
+  compare="$LIVE/compare${SEEDS_NAME:+-$SEEDS_NAME}"  # one per set of seeds flown
   $PY -m training.compare "${sources[@]}" "${seeds[@]}" --out "$compare"
   # does replay predict live? each policy's replay difference from parallax beside its live interval
   $PY -c 'import sys; from pathlib import Path; from training.trial.matrix import write_agreement

@@ -27,6 +27,7 @@ from schemas.samples import parse_key
 from schemas.tables import SCORES, cell_grids, label_vectors, read_table, scene_splits
 
 NO_DECISION = -128  # a cell where a table policy has nothing to say (int8)
+STAY = 0  # index of (0, 0) in MOVES (stay first)
 START_SETS = ("interior", "center")
 
 
@@ -169,7 +170,9 @@ class RememberingPolicy:
     """Moves ranked per cell, best first; each walk remembers the cells where it saw no face and takes its best move
     that does not go back onto one (the drone's own memory, by its odometry: no other cell's score is read). Without it
     a deterministic policy that moves onto a lost face, undoes the move and decides the same again circles for the rest
-    of the walk. As TablePolicy elsewhere: no decision on a detected cell: stay; face lost without one: undo.
+    of the walk. A move below the first explores, and only a later move can undo it: on the last move the walk takes
+    its first move or, where that one is remembered lost, stays. As TablePolicy elsewhere: no decision on a detected
+    cell: stay; face lost without one: undo.
 
     `ranked`: (L, S, rows, cols, 9) int8 indices into MOVES, -1 where there is no decision; table k serves the steps
     with k moves to go (a net that reads `left`), the last one every step with more (L = 1: one table for all)."""
@@ -189,6 +192,8 @@ class RememberingPolicy:
         ty = np.clip(y[:, None] + candidates[..., 1], 0, rows - 1)
         tx = np.clip(x[:, None] + candidates[..., 0], 0, cols - 1)
         free = ~self.lost[w[:, None], ty, tx]
+        if steps - step == 1:  # the last move: the first one, else stay (an exploring move could not be undone)
+            free &= (np.arange(9) == 0)[None] | (ranked == STAY)
         move = candidates[w, np.where(free.any(1), free.argmax(1), 0)]  # every move seen lost: the best one anyway
         undecided = ranked[:, 0] < 0
         move[undecided] = 0

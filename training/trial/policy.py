@@ -10,7 +10,8 @@ at the projected face box; otherwise it undoes the last move, as every crop poli
 reads `left` is told the episode's moves left (capped at the walk length it was trained for), and with one
 move left adds its checkpoint's stay margin to stay's output (training.trial.margin). A net trained with
 `--avoid-lost` takes its best move onto no cell where the episode has lost the face (`Context.avoid`; the
-env's `avoid` mask), as its replay walks do (training.offline.walks.RememberingPolicy).
+env's `avoid` mask), and on the last move its first move or stay, as its replay walks do
+(training.offline.walks.RememberingPolicy).
 """
 
 from __future__ import annotations
@@ -57,10 +58,13 @@ class TrialPolicy:
             raise InputError(f"this trial net reads {list(self.args.features)}, which this caller does not pass")
         rgb, depth_mm = fit_crops(rgb, depth_mm, self.args.size)
         row = np.zeros((1, len(FEATURES)), np.float32) if features is None else np.asarray(features, np.float32)[None]
+        clock = left
         left = None if left is None else np.array([min(int(left), self.planned)])
         out = self.outputs(rgb[None], depth_to_u8(depth_mm)[None], row, left)
         if self.avoid_lost and avoid:  # the best move onto no lost cell; every one lost: the best anyway
             ranked = [MOVES[i] for i in ranked_moves(out)[0]]
+            if clock == 1:  # the last move: the first one, else stay (as training.offline.walks.RememberingPolicy)
+                ranked = [m for m in ranked if m in (ranked[0], (0, 0))]
             return next((m for m in ranked if m not in avoid), ranked[0])
         dh, dv = decide(self.net, out)[0]
         return int(dh), int(dv)

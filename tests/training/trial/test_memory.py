@@ -42,6 +42,9 @@ def test_a_remembering_walk_never_moves_back_onto_a_lost_face():
     remembering = walk(grids, start, RememberingPolicy(ranked_everywhere(grids, RIGHT, DOWN_RIGHT)), steps=5)
     assert remembering["gx"][0].tolist() == [2, 3, 2, 3, 4, 4] and remembering["gy"][0].tolist() == [1, 1, 1, 2, 2, 2]
     assert remembering["detected"][0, 2:].all() and remembering["score"][0, -1] == pytest.approx(0.9)
+    # the same, with the fallback due on the last move: exploring then could not be undone, so it stays
+    short = walk(grids, start, RememberingPolicy(ranked_everywhere(grids, RIGHT, DOWN_RIGHT)), steps=3)
+    assert short["gx"][0].tolist() == [2, 3, 2, 2] and short["gy"][0].tolist() == [1] * 4
     # right is tried once; then stay, next in the ranking, is the best move that does not go back
     lonely = grids_of(np.array([[0.0, 0.0, 0.0], [0.0, 0.7, 0.0], [0.0, 0.0, 0.0]]))
     out = walk(lonely, np.array([[0, 1, 1]]), RememberingPolicy(ranked_everywhere(lonely, RIGHT)), steps=4)
@@ -101,6 +104,7 @@ def test_the_trial_policy_takes_its_best_move_that_avoids_lost_cells(tmp_path):
     mask = np.array(lost_moves(lost, 0, 0), np.int8)
     assert mask.tolist() == [0] * 8 + [1]
     assert remembering.action(obs | {"avoid": mask}) == 7  # the next best
+    assert remembering.action(obs | {"avoid": mask, "left": 1}) == 0  # on the last move: stay, not an exploring move
     assert forgetting.action(obs | {"avoid": mask}) == 8  # a net trained without --avoid-lost ignores the memory
     everything = np.ones(9, np.int8)
     assert remembering.action(obs | {"avoid": everything}) == 8  # nothing is free: the best anyway
