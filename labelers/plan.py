@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 MOVES = np.array([(dh, dv) for dv in (0, -1, 1) for dh in (0, -1, 1)])  # (dh, dv); stay first: ties keep the walker still
+STAY = 0  # index of (0, 0) in MOVES
 
 
 def shifted(grids: np.ndarray, dh: int, dv: int) -> np.ndarray:

@@ -111,7 +111,7 @@ class ActiveFaceEnv(gym.Env):
         attempt, _, self._staged, self._view = self.worker.first_view(int(self.np_random.integers(0, 2**63 - 1)))
         self._position, self._step, self._redraws = (0, 0), 0, attempt
         self._previous, self._last_move, self._lost = None, None, set()
-        row = self._view(0, 0)
+        row = self._see()
         return self._observation(row), self._info(row)
 
     def step(self, action):
@@ -129,7 +129,7 @@ class ActiveFaceEnv(gym.Env):
         self._position = (self._position[0] + dh, self._position[1] + dv)
         self._step += 1
         self._last_move = (dh, dv)
-        row = self._view(*self._position)
+        row = self._see()
         reward = row.true_score - before if self.reward_kind == "delta" else row.true_score
         return self._observation(row), float(reward), False, self._step >= self.steps, self._info(row)
 
@@ -156,6 +156,13 @@ class ActiveFaceEnv(gym.Env):
         a_h, a_v = (int(a) for a in np.asarray(action).ravel())
         return a_h - 1, a_v - 1
 
+    def _see(self) -> LiveView:
+        """The view at the current position, remembered as lost when it shows no face (the `avoid` observation)."""
+        row = self._view(*self._position)
+        if not row.detected:
+            self._lost.add(self._position)
+        return row
+
     def _observation(self, row: LiveView) -> dict:
         obs = self._view_observation(row)
         if self.views == 2:
@@ -164,9 +171,8 @@ class ActiveFaceEnv(gym.Env):
             if self._previous is None:
                 previous["detected"] = 0
             obs |= {f"previous_{k}": v for k, v in previous.items()} | {"last_move": np.array(move, np.int8)}
-        if not row.detected:
-            self._lost.add(self._position)
-        return obs | {"left": self.steps - self._step, "avoid": np.array(lost_moves(self._lost, *self._position), np.int8)}
+        avoid = lost_moves(self._lost, *self._position)
+        return obs | {"left": self.steps - self._step, "avoid": np.array([m in avoid for m in MOVES], np.int8)}
 
     def _view_observation(self, row: LiveView) -> dict:
         crops = row.crops or row.projected

@@ -140,9 +140,9 @@ def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) ->
     return attempt, scene_seed, staged, view
 
 
-def lost_moves(lost: set, ih: int, iv: int) -> tuple[bool, ...]:
-    """Per move of MOVES, whether it goes from cell (ih, iv) onto a cell of `lost` (where the face was not seen)."""
-    return tuple((ih + m[0], iv + m[1]) in lost for m in MOVES)
+def lost_moves(lost: set, ih: int, iv: int) -> frozenset:
+    """The moves of MOVES that go from cell (ih, iv) onto a cell of `lost` (where the face was not seen)."""
+    return frozenset(m for m in MOVES if (ih + m[0], iv + m[1]) in lost)
 
 
 class EpisodeWorker:
@@ -208,7 +208,7 @@ class EpisodeWorker:
                 ctx = Context(current.crops, last, policy_rng,
                               look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
                               previous=previous, features=current.features, left=setup.steps - step,
-                              avoid=frozenset(m for m, hit in zip(MOVES, lost_moves(lost, ih, iv)) if hit))
+                              avoid=lost_moves(lost, ih, iv))
                 previous = current.crops
                 last = policy.decide(ctx)
                 if media:

@@ -20,14 +20,13 @@ import numpy as np
 import pyarrow as pa
 
 from core.errors import UserError
-from labelers.plan import MOVES, optimal_moves, reachable
+from labelers.plan import MOVES, STAY, optimal_moves, reachable
 from labelers.store import read_labels
 from schemas.info import DatasetVersion
 from schemas.samples import parse_key
 from schemas.tables import SCORES, cell_grids, label_vectors, read_table, scene_splits
 
 NO_DECISION = -128  # a cell where a table policy has nothing to say (int8)
-STAY = 0  # index of (0, 0) in MOVES (stay first)
 START_SETS = ("interior", "center")
 
 
@@ -182,7 +181,7 @@ class RememberingPolicy:
         self.lost: np.ndarray | None = None  # (W, rows, cols): the cells each walk has seen without a face
 
     def moves_at(self, grids, s, y, x, last, rng, step, steps):
-        n, rows, cols = grids.shape
+        _, rows, cols = grids.shape
         if step == 0:
             self.lost = np.zeros((len(s), rows, cols), bool)
         w = np.arange(len(s))

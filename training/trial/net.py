@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from core.errors import UserError
+from labelers.plan import STAY
 from schemas.inputs import InputError
 from training.trial.cache import FEATURES
 from training.trial.settings import TrialArgs
@@ -168,7 +169,6 @@ def decide(net: TrialNet, out: torch.Tensor) -> np.ndarray:
     return MOVES[out.argmax(1).numpy()]
 
 
-STAY = 0  # index of (0, 0) among labelers.plan.MOVES (stay first)
 
 
 def with_stay_margin(out: torch.Tensor, margin: float) -> torch.Tensor:

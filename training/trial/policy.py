@@ -58,12 +58,11 @@ class TrialPolicy:
             raise InputError(f"this trial net reads {list(self.args.features)}, which this caller does not pass")
         rgb, depth_mm = fit_crops(rgb, depth_mm, self.args.size)
         row = np.zeros((1, len(FEATURES)), np.float32) if features is None else np.asarray(features, np.float32)[None]
-        clock = left
-        left = None if left is None else np.array([min(int(left), self.planned)])
-        out = self.outputs(rgb[None], depth_to_u8(depth_mm)[None], row, left)
+        shown = None if left is None else np.array([min(int(left), self.planned)])  # what the net is told
+        out = self.outputs(rgb[None], depth_to_u8(depth_mm)[None], row, shown)
         if self.avoid_lost and avoid:  # the best move onto no lost cell; every one lost: the best anyway
             ranked = [MOVES[i] for i in ranked_moves(out)[0]]
-            if clock == 1:  # the last move: the first one, else stay (as training.offline.walks.RememberingPolicy)
+            if left == 1:  # the last move: the first one, else stay (as training.offline.walks.RememberingPolicy)
                 ranked = [m for m in ranked if m in (ranked[0], (0, 0))]
             return next((m for m in ranked if m not in avoid), ranked[0])
         dh, dv = decide(self.net, out)[0]

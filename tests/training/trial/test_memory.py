@@ -101,7 +101,7 @@ def test_the_trial_policy_takes_its_best_move_that_avoids_lost_cells(tmp_path):
     best = remembering.action(obs | {"avoid": np.zeros(9, np.int8)})
     assert best == 8  # the largest output
     lost = {tuple(MOVES[8])}  # the best move's cell was seen without a face
-    mask = np.array(lost_moves(lost, 0, 0), np.int8)
+    mask = np.array([tuple(m) in lost_moves(lost, 0, 0) for m in MOVES], np.int8)
     assert mask.tolist() == [0] * 8 + [1]
     assert remembering.action(obs | {"avoid": mask}) == 7  # the next best
     assert remembering.action(obs | {"avoid": mask, "left": 1}) == 0  # on the last move: stay, not an exploring move
@@ -134,8 +134,7 @@ def test_the_env_s_avoid_mask_marks_moves_back_onto_lost_views(smoke_run):
         assert obs["avoid"].tolist() == [1] + [0] * 8  # standing on the lost view: staying is the move onto it
         obs, *_ = env.step(MOVES.tolist().index([-1, 0]))
         assert obs["avoid"].tolist() == [0, 0, 1, 0, 0, 0, 0, 0, 0]  # back at the start: right leads onto it
-        env.reset(seed=1)
-        obs = env._observation(env._view(0, 0))
+        obs, _ = env.reset(seed=1)
         assert not obs["avoid"].any()  # a new episode forgets
     finally:
         env.close()

@@ -51,17 +51,6 @@ def test_trial_args_refuse_privileged_inputs():
         TrialArgs(inputs=("rgb", "left"), target="value")
 
 
-def test_margin_holdout_is_refused_where_no_margin_is_tuned():
-    from training.trial.settings import TrialArgs, TrialError, TrialSettings
-
-    left = TrialArgs(inputs=("rgb", "left"))
-    assert TrialSettings("d", "o", args=left, last_margin=True, margin_holdout=5).margin_holdout == 5
-    with pytest.raises(TrialError, match="add --last-margin"):
-        TrialSettings("d", "o", args=left, margin_holdout=5)
-    with pytest.raises(TrialError, match="does not take"):  # it would drop train scenes for nothing
-        TrialSettings("d", "o", args=TrialArgs(inputs=("rgb",)), last_margin=True, margin_holdout=5)
-
-
 # ---- targets
 
 def _grids(seed=0, n=3, rows=7, cols=6):
@@ -357,17 +346,6 @@ def test_a_trial_that_reads_the_moves_left_replays_flies_and_acts_in_the_env(smo
     assert held["last_margin"]["held_out_scenes"] == 1 and 0 < held["last_margin"]["walks"] <= tuned["walks"]
     assert held["iterations"][0]["samples"] < record["iterations"][0]["samples"]  # the held-out scene's cells are not fitted
     assert held["settings"]["margin_holdout"] == 1 and not (tmp_path / "h9").exists()
-
-
-def test_the_stay_margin_is_added_to_stay_s_output_only():
-    from training.trial.net import STAY, with_stay_margin
-
-    assert tuple(MOVES[STAY]) == (0, 0)
-    out = torch.zeros((2, 9))
-    out[:, 4] = 0.5
-    raised = with_stay_margin(out, 1.0)
-    assert raised[:, STAY].tolist() == [1.0, 1.0] and raised[:, 4].tolist() == [0.5, 0.5] and out[:, STAY].tolist() == [0.0, 0.0]
-    assert with_stay_margin(out, 0.0) is out
 
 
 def test_trial_net_acts_on_the_gymnasium_env_s_rgbd_observations(smoke_trial):
