@@ -20,11 +20,15 @@ export PYTHONUNBUFFERED := 1
 GL_PACKAGES := libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6
 # headless Chromium and its driver: the viewer's browser test (tests/test_viewer_browser.py)
 BROWSER_PACKAGES := chromium chromium-driver
+# pip -qq: pip 26 shows its build backend's notices at -q (setuptools' "Editable installation." on every set-up) and
+# this machine's index config warnings; -qq shows errors only
+PIP_QUIET := -qq
 SETUP_STAMP := $(VENV)/.setup-done
 DEV_STAMP := $(VENV)/.setup-dev-done
 ASSETS_STAMP := $(CACHE)/objects/catalog.json
 
 SCENARIO ?=
+VERSION ?=
 ENGINE ?=
 CHECKPOINT ?= runs/ec-efficientnet_b0-depth/best.pt
 EPISODES ?=
@@ -57,8 +61,8 @@ setup: $(SETUP_STAMP)
 $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	bash scripts/setup_system.sh $(GL_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet --no-compile -e .
+	$(PY) -m pip install $(PIP_QUIET) --upgrade pip
+	$(PY) -m pip install $(PIP_QUIET) --no-compile -e .
 	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
 	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
 	$(PY) -m pipelines.humans_cli --warm
@@ -69,7 +73,7 @@ setup-dev: $(DEV_STAMP)
 
 $(DEV_STAMP): $(SETUP_STAMP)
 	bash scripts/setup_system.sh $(BROWSER_PACKAGES)
-	$(PY) -m pip install --quiet --no-compile -e '.[dev,ray,rl]'
+	$(PY) -m pip install $(PIP_QUIET) --no-compile -e '.[dev,ray,rl]'
 	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
 	$(PY) -c "import pytest, xdist, ray, stable_baselines3, selenium; print('setup-dev ok: pytest', pytest.__version__, '| ray', ray.__version__)"
 	touch $@
@@ -80,7 +84,7 @@ $(ASSETS_STAMP):
 	$(PY) -m pipelines.make_assets --out $(CACHE)/objects
 
 dataset: setup assets $(if $(filter ray,$(ENGINE)),setup-dev)
-	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO)) $(if $(ENGINE),--engine $(ENGINE))
+	$(PY) -m pipelines.cli --config $(CONFIG) --out $(OUT) $(if $(WORKERS),--workers $(WORKERS)) $(if $(SCENARIO),--set scene.scenario=$(SCENARIO)) $(if $(VERSION),--set 'dataset.version="$(VERSION)"') $(if $(ENGINE),--engine $(ENGINE))
 
 # labels, then the card (if the version has one): it shows label statistics
 labels: setup

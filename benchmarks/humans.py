@@ -27,7 +27,11 @@ from pipelines.config import load_config  # noqa: E402
 from pipelines.face.backends import backend_for  # noqa: E402
 from pipelines.face.gallery import VIEWS, gallery_views, render_gallery  # noqa: E402
 from pipelines.face.observe import Observer  # noqa: E402
-from pipelines.resolved import resolve_humans  # noqa: E402
+from pipelines.resolved import (
+    gallery_settings,
+    humans_dir,
+    resolve_humans,  # noqa: E402
+)
 from pipelines.sim.render import Renderer  # noqa: E402
 
 
@@ -83,7 +87,7 @@ def measure(config, label: str) -> dict:
     start = time.perf_counter()
     pack = resolve_humans(config)
     generated_s = time.perf_counter() - start
-    settings = config.gallery_settings()
+    settings = gallery_settings(config)
     start = time.perf_counter()
     gallery = render_gallery(pack, settings)
     gallery_s = time.perf_counter() - start
@@ -120,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     overrides += [("humans.count", args.count)] if args.count else []
     results = {"generated": measure(load_config(args.config, overrides), "anny")}
     pack_config = load_config(args.config, overrides + [("assets.humans", "pack")])
-    if not args.no_pack and pack_config.humans_dir().is_dir():
+    if not args.no_pack and humans_dir(pack_config).is_dir():
         results["thesis_pack"] = measure(pack_config, "thesis pack")
     write_result({"config": args.config, "cores": os.cpu_count(), **results}, args.out)
     return 0

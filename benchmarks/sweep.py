@@ -14,7 +14,9 @@ write every cell, so the two trees' detections, confidences, scores and occlusio
 cell by cell.
 
 GPU: with an NVIDIA GPU and its EGL driver, `MUJOCO_GL=egl python -m benchmarks.sweep` renders
-there (MuJoCo picks the first EGL device; `MUJOCO_EGL_DEVICE_ID=N` picks another).
+there (MuJoCo picks the first EGL device; `MUJOCO_EGL_DEVICE_ID=N` picks another), and
+`--set engine.device="cuda"` embeds there; benchmarks/gpu.sh runs both (machine.gl_driver says
+which driver drew).
 """
 
 from __future__ import annotations
@@ -87,6 +89,7 @@ def compare_cells(old: list[dict], new: list[dict]) -> dict:
     both = [k for k in common if a[k]["detected"] and b[k]["detected"]]
     conf = np.array([b[k]["det_confidence"] - a[k]["det_confidence"] for k in both])
     score = np.array([b[k]["score"] - a[k]["score"] for k in both])
+    occ = np.array([abs(b[k]["occlusion"] - a[k]["occlusion"]) for k in common])
     return {
         "cells": len(common),
         "detected_fraction": {"baseline": round(np.mean([a[k]["detected"] for k in common]), 4), "this": round(np.mean([b[k]["detected"] for k in common]), 4)},
@@ -97,7 +100,21 @@ def compare_cells(old: list[dict], new: list[dict]) -> dict:
         "score_change": {"mean": round(float(score.mean()), 5), "max_abs": round(float(np.abs(score).max()), 5)} if both else None,
         "correct_agrees": round(float(np.mean([a[k]["correct"] == b[k]["correct"] for k in both])), 4) if both else None,
         "occlusion_identical": all(a[k]["occlusion"] == b[k]["occlusion"] for k in common),
+        "occlusion_abs_difference": {"p99": round(float(np.percentile(occ, 99)), 5), "max": round(float(occ.max()), 5)} if common else None,
     }
+
+
+def gl_driver() -> str:
+    """The GL driver a MuJoCo context of this process loads: "nvidia" (the GPU's EGL), "mesa" (llvmpipe) or what it is."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from pipelines.sim.render import Renderer  # loads torch's triton before GL, as every renderer must
+
+    renderer = Renderer(64, 64)
+    try:
+        maps = Path("/proc/self/maps").read_text() if Path("/proc/self/maps").is_file() else ""
+    finally:
+        renderer.close()
+    return "nvidia" if "libnvidia-egl" in maps or "libEGL_nvidia" in maps else "mesa" if ("libEGL_mesa" in maps or "libOSMesa" in maps) else "unknown"
 
 
 def triangle_counts(args) -> dict:
@@ -155,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "benchmark": "sweep",
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine(), "python": platform.python_version(),
-                    "gl": os.environ.get("MUJOCO_GL", "egl")},
+                    "gl": os.environ.get("MUJOCO_GL", "egl"), "gl_driver": gl_driver()},
         "setup": {"scenes": args.scenes, "grid": args.grid, "rounds": args.rounds, "overrides": args.set, "overrides_this_tree": args.this_set,
                   "baseline": str(args.baseline) if args.baseline else None},
         "goals": {"worker_per_cell": "<= 0.012", "scaling_2_over_1": ">= 1.8", "worker_startup_seconds": "<= 3",

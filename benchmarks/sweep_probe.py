@@ -54,7 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     overrides = [f"splits.train_scenes={args.scenes}", "splits.val_scenes=0", f"grid.cols={args.grid}", f"grid.rows={args.grid}"] + args.set
     config = load_config(None, overrides)
     inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config.gallery_settings())
+    try:  # this tree resolves the gallery settings in pipelines.resolved; older trees ask the config
+        from pipelines.resolved import gallery_settings
+    except ImportError:
+        gallery_settings = type(config).gallery_settings
+    gallery = render_gallery(inputs.pack, gallery_settings(config))
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     plans = plan_scenes(config)
     context = WorkerContext(getattr(inputs, "resolved", config), gallery, pools)  # older trees hand the workers the config

@@ -40,10 +40,11 @@ def execute(args: argparse.Namespace | DatasetSettings) -> int:
             overrides.append((key, value))
     from pipelines.config import load_config
     from pipelines.dataset import build_dataset
+    from pipelines.resolved import output_root
     from schemas.info import check_output
 
     config = load_config(args.config, overrides)
-    check_output(config.output_root(), "--out (output.root)")
+    check_output(output_root(config), "--out (output.root)")
     try:
         path = build_dataset(config, progress=not args.no_progress)
     except OSError as exc:  # disk full, read-only or unwritable output

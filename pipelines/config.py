@@ -16,17 +16,12 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from core.engines import ENGINES
-from core.env import REPO_ROOT
 from core.errors import UserError
 from core.tomlfile import Override, build_dataclass, parse_override, read_toml
-from pipelines.assets.generated import GeneratedHumans
-from pipelines.assets.scenarios import ScenarioError, ScenarioPack, load_scenario
-from pipelines.face.backends import BACKENDS, RUNTIMES
-from pipelines.face.gallery import GallerySettings
+from pipelines.face.backends import BACKENDS, DEVICES, PYRAMIDS, RUNTIMES
 from pipelines.face.observe import FACE_BOX_SIZE
 from pipelines.sections import (
     AssetSection,
@@ -42,10 +37,11 @@ from pipelines.sections import (
     SplitSection,
     out_of_bounds,
 )
+from pipelines.sim.render import OCCLUSIONS
+from pipelines.versions import ADDED_LATER, with_version_defaults
 
 HUMANS_ENV = "ACTIVEFACE_HUMANS"
 GENERATED, PACK = "anny", "pack"  # assets.humans: generated identities, or the thesis pack at its usual places
-OPT_IN = (("face", "undetected_crops"), ("camera", "cull"), ("face", "fast_png"))  # (section, key) of options that are off by default and left out of the recipe
 CACHE_ENV = "ACTIVEFACE_CACHE"
 
 
@@ -80,8 +76,8 @@ class SweepConfig:
         recipe = self.to_dict()
         for section in ("assets", "output", "engine"):
             recipe.pop(section)
-        for section, key in OPT_IN:  # options added later count only when switched on: older ids stay valid
-            if recipe[section][key] is False:
+        for (section, key), left_out in ADDED_LATER.items():  # keys added later count only when they change the data
+            if recipe[section][key] == left_out:
                 recipe[section].pop(key)
         if self.generated_humans():  # pack duplicates do not apply to generated identities
             recipe["splits"].pop("known_duplicates")
@@ -90,48 +86,8 @@ class SweepConfig:
         recipe["scene"]["pack"] = scenario.to_dict()
         return recipe
 
-    def gallery_settings(self) -> GallerySettings:
-        splits = dataclasses.replace(self.splits, known_duplicates=()) if self.generated_humans() else self.splits
-        return GallerySettings(self.camera, self.face, self.gallery, splits, self.machine_cache_dir())
-
     def generated_humans(self) -> bool:
         return self.assets.humans == GENERATED
-
-    # resolved paths
-    def humans_dir(self) -> Path:
-        """The folder of a human pack (generated humans: their cache folder)."""
-        if self.generated_humans():
-            return GeneratedHumans(self.machine_cache_dir() / "humans", self.humans).root
-        if self.assets.humans not in ("", PACK):  # "": how versions made before generated humans say "pack"
-            return _resolve(self.assets.humans)
-        if os.environ.get(HUMANS_ENV):
-            return Path(os.environ[HUMANS_ENV]).expanduser()
-        return REPO_ROOT.parent / "shared" / "assets" / "humans"
-
-    def cache_dir(self) -> Path:
-        """assets.cache, else $ACTIVEFACE_CACHE, else <repo>/.cache: the occluder pool's folder (built by `make assets`)."""
-        if self.assets.cache:
-            return _resolve(self.assets.cache)
-        return Path(os.environ.get(CACHE_ENV) or REPO_ROOT / ".cache").expanduser()
-
-    def machine_cache_dir(self) -> Path:
-        """Where generated humans and gallery embeddings are kept: named by what they are made from, so every
-        checkout on a machine shares them ($XDG_CACHE_HOME/activeface, else ~/.cache/activeface), unless
-        assets.cache or $ACTIVEFACE_CACHE name one folder for everything."""
-        if self.assets.cache or os.environ.get(CACHE_ENV):
-            return self.cache_dir()
-        return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache").expanduser() / "activeface"
-
-    def objects_dir(self) -> Path:
-        return _resolve(self.assets.objects) if self.assets.objects else self.cache_dir() / "objects"
-
-    def output_root(self) -> Path:
-        return _resolve(self.output.root)
-
-
-def _resolve(value: str) -> Path:
-    path = Path(value).expanduser()
-    return path if path.is_absolute() else Path.cwd() / path
 
 
 # Measured by benchmarks/window.py on default scenes (results/window.json): the detector's box is at
@@ -159,7 +115,8 @@ ROI_SCALE_MIN = 1.42  # twice the detector box's reach, 0.708 face heights (benc
 
 
 def validate(config: SweepConfig) -> SweepConfig:
-    """Check value ranges and choices; raise ConfigError with the key and the fix."""
+    """Check value ranges and choices; raise ConfigError with the key and the fix. Reads no file: what the config
+    names (the scenario pack, the humans) is checked where it is read (pipelines.resolved)."""
     c = config
     bounds = [hit for f in dataclasses.fields(c) for hit in out_of_bounds(getattr(c, f.name), f.name)]
     if bounds:  # declared on the fields (pipelines/sections.py), checked before the relations below read them
@@ -172,6 +129,8 @@ def validate(config: SweepConfig) -> SweepConfig:
         ("scene.scale_jitter", lambda: 0 <= c.scene.scale_jitter < 1, "in [0, 1)"),
         ("face.backend", lambda: c.face.backend in BACKENDS, f"one of {list(BACKENDS)}"),
         ("face.runtime", lambda: c.face.runtime in RUNTIMES, f"one of {list(RUNTIMES)}"),
+        ("face.occlusion", lambda: c.face.occlusion in OCCLUSIONS, f"one of {list(OCCLUSIONS)}"),
+        ("face.pyramid", lambda: c.face.pyramid in PYRAMIDS, f"one of {list(PYRAMIDS)}"),
         ("camera.window_scale", lambda: c.camera.window_scale >= 2 * crop_reach(c.face),
          lambda: f">= {2 * crop_reach(c.face):.2f}, so that the window holds the {c.face.crop_height}x{c.face.crop_width} crop "
          f"with face.crop_margin {c.face.crop_margin} (or lower the margin)"),
@@ -182,6 +141,7 @@ def validate(config: SweepConfig) -> SweepConfig:
          f"between {ROI_SCALE_MIN} (the detector box reaches 0.71 face heights) and camera.window_scale {c.camera.window_scale}"),
         ("splits", lambda: c.splits.train_scenes + c.splits.val_scenes + c.splits.test_scenes > 0, "at least one scene in some split"),
         ("engine.kind", lambda: c.engine.kind in ENGINES, f"one of {list(ENGINES)}"),
+        ("engine.device", lambda: c.engine.device in DEVICES, f"one of {list(DEVICES)}"),
         ("dataset.name", lambda: c.dataset.name.replace("-", "").replace("_", "").isalnum(), "letters, digits, '-' and '_'"),
         ("dataset.version", lambda: _is_semver(c.dataset.version), "a semantic version like 1.0.0"),
     ]
@@ -189,18 +149,7 @@ def validate(config: SweepConfig) -> SweepConfig:
         if not ok():
             allowed = allowed() if callable(allowed) else allowed
             raise ConfigError(f"config key {key!r}: value {_lookup(c, key)!r} is invalid; must be {allowed}", key)
-    pack = resolve_scenario(c)
-    if pack.distance_range[1] >= c.grid.distance:
-        raise ConfigError(f"scenario {pack.name!r}: distance_range {list(pack.distance_range)} must stay below grid.distance {c.grid.distance}")
     return config
-
-
-def resolve_scenario(config: SweepConfig) -> ScenarioPack:
-    """The scenario pack `scene.scenario` names, read from its file; a bad name or file is a ConfigError on that key."""
-    try:
-        return load_scenario(config.scene.scenario)
-    except ScenarioError as exc:
-        raise ConfigError(f"config key 'scene.scenario': {exc}", "scene.scenario") from exc
 
 
 def _is_semver(text: str) -> bool:
@@ -216,7 +165,8 @@ def _lookup(config: SweepConfig, key: str) -> Any:
 
 
 def config_from_dict(data: dict[str, Any], overrides: list[Override] | None = None) -> SweepConfig:
-    """A config stored as a dict (e.g. info.json's `config`), with overrides, validated."""
+    """A config stored as a dict (e.g. info.json's `config`), with overrides, validated (no file is read). Keys it
+    leaves out take the values of its dataset.version (pipelines/versions.py)."""
     data = copy.deepcopy(data)
     for text in overrides or []:
         keys, value = parse_override(text, ConfigError)
@@ -226,18 +176,17 @@ def config_from_dict(data: dict[str, Any], overrides: list[Override] | None = No
             if not isinstance(node, dict):
                 raise ConfigError(f"override {text!r}: {part!r} is not a section")
         node[keys[-1]] = value
-    return validate(build_dataclass(SweepConfig, data, "", ConfigError))
+    return validate(build_dataclass(SweepConfig, with_version_defaults(data), "", ConfigError))
 
 
 def load_config(path: str | os.PathLike | None = None, overrides: list[Override] | None = None) -> SweepConfig:
-    """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate."""
-    data: dict[str, Any] = {}
-    if path is None:
-        return config_from_dict(data, overrides)
-    data = read_toml(path, ConfigError, "config file", "configs/default.toml")
+    """Parse a TOML file (or the defaults) plus `section.key=value` overrides, then validate. What the config names
+    (the scenario pack, the humans) is read by pipelines.resolved.resolve, at the top of every command."""
+    data = {} if path is None else read_toml(path, ConfigError, "config file", "configs/default.toml")
     try:
         return config_from_dict(data, overrides)
     except ConfigError as exc:  # name the file, unless the bad value came from an override
-        if exc.key is not None and exc.key in {".".join(parse_override(o, ConfigError)[0]).strip() for o in overrides or []}:
+        if path is None or exc.key is not None and exc.key in {".".join(parse_override(o, ConfigError)[0]).strip() for o in overrides or []}:
             raise
         raise ConfigError(f"{path}: {exc}", exc.key) from exc
+

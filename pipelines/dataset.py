@@ -40,7 +40,7 @@ from pipelines.engine import RunStats, WorkerContext, run_scenes
 from pipelines.face.backends import backend_for, model_hashes
 from pipelines.face.gallery import duplicate_check, render_gallery
 from pipelines.quality import format_report, realism_report
-from pipelines.resolved import ResolvedConfig, resolve
+from pipelines.resolved import ResolvedConfig, gallery_settings, objects_dir, output_root, resolve
 from pipelines.sim.grid import cell_offsets
 from pipelines.sweep import SceneWorker, plan_scenes
 from pipelines.writers import finalize_tables, finished_scenes
@@ -62,6 +62,7 @@ from schemas.info import (
     HumansInfo,
     ObjectsInfo,
     QualityInfo,
+    ScenarioInfo,
     SplitsInfo,
     open_version,
 )
@@ -94,13 +95,13 @@ def resolve_inputs(config: SweepConfig, progress: bool = False) -> Inputs:
         resolved = resolve(config, bar)
     pack = resolved.humans
     source = OBJECT_SOURCES[resolved.scenario.source]
-    objects_dir = config.objects_dir()
+    pool_dir = objects_dir(config)
     sources: dict = {}
     if source.catalogued:
-        load_pool(objects_dir)  # a clear error (run `make assets`) before anything else
-        catalog = json.loads((objects_dir / "catalog.json").read_text())
+        load_pool(pool_dir)  # a clear error (run `make assets`) before anything else
+        catalog = json.loads((pool_dir / "catalog.json").read_text())
         items = [{k: entry[k] for k in ("object_id", "kind", "source", "license", "size_m")} for entry in catalog["objects"]]
-        objects_hash, sources = pool_hash(objects_dir), catalog.get("sources", {})
+        objects_hash, sources = pool_hash(pool_dir), catalog.get("sources", {})
     else:  # generated from the recipe (urban) or drawn from the human pack (humans)
         items = [{"object_id": o.object_id, "kind": o.kind, "source": o.source, "license": o.license, "size_m": o.size_m}
                  for o in resolved.objects().values()]
@@ -108,14 +109,14 @@ def resolve_inputs(config: SweepConfig, progress: bool = False) -> Inputs:
     recipe = {"recipe": resolved.recipe(), "humans": pack.pack_hash, "objects": objects_hash,
               "face_models": model_hashes(), "codebase_version": CODEBASE_VERSION}
     digest = hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()
-    return Inputs(resolved, objects_dir, objects_hash, sorted(i["object_id"] for i in items), sources,
+    return Inputs(resolved, pool_dir, objects_hash, sorted(i["object_id"] for i in items), sources,
                   items, f"v{config.dataset.version}-{digest[:8]}")
 
 
 def local_worker(config: SweepConfig) -> SceneWorker:
     """A sweep's scene worker in this process, with the gallery and asset split the sweep of `config` uses (benchmarks)."""
     inputs = resolve_inputs(config)
-    gallery = render_gallery(inputs.pack, config.gallery_settings())
+    gallery = render_gallery(inputs.pack, gallery_settings(config))
     pools = split_assets(gallery.identity, inputs.object_ids, config.splits, config.dataset.seed)
     return SceneWorker(inputs.resolved, gallery, pools)
 
@@ -140,7 +141,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
     phases = Phases()
     inputs = resolve_inputs(config, progress)
     phases.done("inputs")
-    version_dir = config.output_root() / config.dataset.name / inputs.version_id
+    version_dir = output_root(config) / config.dataset.name / inputs.version_id
     if (version_dir / INFO_FILE).is_file() and not (version_dir / IN_PROGRESS_FILE).exists():
         open_version(version_dir)  # validates info.json
         log(f"dataset version already complete: {version_dir}")
@@ -150,7 +151,7 @@ def build_dataset(config: SweepConfig, progress: bool = True, log=print) -> Path
         start_workers("pipelines.engine")  # the workers' imports run beside the gallery
     backend = backend_for(config.face)  # also describes itself in info.json
     with tqdm(total=len(inputs.pack.ids), unit="human", desc="gallery", disable=not progress) as bar:
-        gallery = render_gallery(inputs.pack, config.gallery_settings(), bar, backend, _gallery_workers(config))
+        gallery = render_gallery(inputs.pack, gallery_settings(config), bar, backend, _gallery_workers(config))
     phases.done("gallery")
 
     # every input has been read (a bad human pack fails above), so the version folder starts here
@@ -233,6 +234,7 @@ def _sweep(config: SweepConfig, inputs: Inputs, version_dir: Path, gallery, back
         files=[_file_entry(version_dir, p) for p in files],
         created_at=_now(), code_version=code_version(),
         extra={"last_run": _run_summary(stats)},
+        scenario=ScenarioInfo(name=inputs.resolved.scenario.name, hash=inputs.resolved.scenario.hash, pack=inputs.resolved.scenario.to_dict()),
     )
     write_text_atomic(version_dir / INFO_FILE, info.to_json())
     hit("info_written")

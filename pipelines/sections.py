@@ -39,7 +39,7 @@ def out_of_bounds(section: Any, prefix: str) -> list[tuple[str, Any, str]]:
 @dataclass(frozen=True)
 class DatasetSection:
     name: str = "default"
-    version: str = "1.0.0"  # semantic version of the dataset recipe
+    version: str = "1.1.0"  # semantic version of the dataset recipe; it selects the defaults of pipelines/versions.py
     seed: int = bounded(0, 0, 4294967295, 'an integer in [0, 2**32)')
 
 
@@ -79,9 +79,9 @@ class CameraSection:
     # benchmarks/results/window.json); it also holds the detection window and the alignment chip.
     window_scale: float = 2.5
     # Leave out of the drawn meshes the human's triangles that no cell's window can see (pipelines/sim/culling.py):
-    # 37 % of them drawn, the render stage 25 % faster. Off by default: it changes rasteriser cracks in about
-    # 1 cell in 3,000 (one pixel each; the realism numbers unchanged to 3 decimals), so on, the version id is another.
-    cull: bool = False
+    # 37 % of them drawn, the render stage 25 % faster. It changes rasteriser cracks in about 1 cell in 3,000 (one
+    # pixel each; the realism numbers unchanged to 3 decimals). On from data version 1.1 (off in 1.0: pipelines/versions.py).
+    cull: bool = True
 
 
 @dataclass(frozen=True)
@@ -100,9 +100,9 @@ class FaceSection:
     # The detector box reaches at most 0.71 face heights; HOG cost grows with the area: 1.8 instead of
     # 2.5 detects 4.6 instead of 7.7 ms per cell and 65.7 % instead of 66.7 % of cells
     # (benchmarks.sweep, 3 scenes x 10x10, both paths). 1.5 (the smallest window holding every box
-    # measured, 0.708 face heights) takes ~0.6x the detector time but moves the default version's
-    # Spearman(score, occlusion) by 0.015 (issue 30, docs/benchmarks.md): not the default.
-    roi_scale: float = 1.8
+    # measured, 0.708 face heights) takes ~0.6x the detector time (issue 30, docs/benchmarks.md): the
+    # default from data version 1.1 (1.0: 1.8).
+    roi_scale: float = 1.5
     crop_height: int = bounded(160, 16, 1024, 'between 16 and 1024')
     crop_width: int = bounded(128, 16, 1024, 'between 16 and 1024')
     crop_margin: float = bounded(0.25, 0, 1, 'in [0, 1]')  # crop = box grown by this fraction on each side
@@ -110,9 +110,17 @@ class FaceSection:
     # Opt-in: also store the crops of cells without a detection, cut at the projected face box (their
     # score row gets a key, their sample json says detected: false). Left off, versions keep their ids.
     undetected_crops: bool = False
-    # Opt-in: write depth.png at zlib level 4 instead of 6 (schemas/samples.py): the same pixels in ~7 % more
-    # bytes, ~1.5 ms less per stored crop (benchmarks/results/depth_png.json). Left off, versions keep their ids.
-    fast_png: bool = False
+    # Write depth.png at zlib level 4 instead of 6 (schemas/samples.py): the same pixels in ~7 % more bytes,
+    # ~1.5 ms less per stored crop (benchmarks/results/depth_png.json). On from data version 1.1.
+    fast_png: bool = True
+    # Ground-truth occlusion: "depth" draws the face mask once and counts the mask pixels that the colour frame
+    # shows nearer than the mask by more than OCCLUSION_DEPTH_TOLERANCE (an occluder in front); "passes" draws
+    # the mask alone and with the occluders and compares the counts (data version 1.0). pipelines/sim/render.py.
+    occlusion: str = "depth"
+    # Detector pyramid: "geometry" scans only the levels whose box can hold a face of the projected size and finds
+    # the landmarks in the detection window's pixels (pipelines/face/backends.py: detect); "all" scans every level
+    # down to the 80 px window and reads the landmarks from the whole render (data version 1.0).
+    pyramid: str = "geometry"
 
 
 @dataclass(frozen=True)
@@ -151,3 +159,6 @@ class OutputSection:
 class EngineSection:
     kind: str = "local"  # "local" process pool or "ray" (a local instance, or the cluster at RAY_ADDRESS)
     workers: int = bounded(2, 1, 256, 'between 1 and 256')
+    # Where the sweep workers run the embedding network: "cpu", or "cuda" (an NVIDIA GPU, benchmarks/gpu.sh). Not part
+    # of the data recipe; a GPU's descriptors differ from the CPU's in their last bits, as two thread counts' do.
+    device: str = "cpu"

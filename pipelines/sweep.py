@@ -71,7 +71,7 @@ def camera_rig(resolved: ResolvedConfig, pools: AssetPools) -> tuple[SceneStager
     and the env each hold once per process."""
     config = resolved.config
     stager = SceneStager(resolved.stage_settings(), pools, resolved.objects(), Renderer(config.camera.width, config.camera.height))
-    return stager, Observer(stager.renderer, backend_for(config.face), config.camera, config.face)
+    return stager, Observer(stager.renderer, backend_for(config.face, config.engine.device), config.camera, config.face)
 
 
 class SceneWorker:

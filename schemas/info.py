@@ -159,6 +159,18 @@ class FaceBackendInfo(_Section):
 
 
 @dataclass(frozen=True)
+class ScenarioInfo(_Section):
+    """info.json's `scenario`: the scenario pack the version was swept with, its content and hash (ScenarioPack.to_dict()
+    and .hash), so that later stages read the version's own copy, not a file that may have moved (versions from 1.1)."""
+
+    KEY = "scenario"
+
+    name: str
+    hash: str
+    pack: dict[str, Any]
+
+
+@dataclass(frozen=True)
 class SplitQuality:
     """One row of info.json's `quality` (`overall` or a split): the realism report's numbers
     (pipelines/quality.py). None where a number is undefined (no detected cell, no variation)."""
@@ -281,6 +293,7 @@ class DatasetInfo:
     code_version: str
     labels: dict[str, LabelInfo] = field(default_factory=dict)  # label column -> how it was made
     extra: dict[str, Any] = field(default_factory=dict)
+    scenario: ScenarioInfo | None = None  # None: a version made before 1.1 recorded its pack (the file it names is read)
 
     def label_spec(self, column: str) -> dict[str, Any]:
         """The spec a label column was made with ({} for a column this version does not hold)."""
@@ -292,6 +305,8 @@ class DatasetInfo:
     def to_json(self) -> str:
         plain = {**dataclasses.asdict(self), "counts": self.counts.to_dict(), "quality": self.quality.to_dict(),
                  "files": [f.to_dict() for f in self.files]}
+        if self.scenario is None:  # older versions' info.json stays byte for byte what it was
+            plain.pop("scenario")
         return json_text(plain, sort_keys=True)  # allow_nan=False: a reader's strict_json accepts it
 
     @classmethod
@@ -320,7 +335,8 @@ class DatasetInfo:
                       "face_backend": FaceBackendInfo.from_dict(raw["face_backend"], source),
                       "quality": QualityInfo.from_dict(raw["quality"], source),
                       "files": [FileEntry.from_dict(entry, source) for entry in raw["files"]],
-                      "labels": {name: _typed(LabelInfo, entry, f"labels.{name}", source) for name, entry in raw.get("labels", {}).items()}})
+                      "labels": {name: _typed(LabelInfo, entry, f"labels.{name}", source) for name, entry in raw.get("labels", {}).items()},
+                      "scenario": ScenarioInfo.from_dict(raw["scenario"], source) if raw.get("scenario") is not None else None})
 
 
 def _count(value) -> bool:
@@ -331,7 +347,7 @@ def _info_problem(raw: dict) -> str | None:
     """The first value of info.json outside its contract, or None."""
     if not _count(raw["seed"]):
         return f"seed {raw['seed']!r} is not a non-negative integer"
-    for section in ("config", "assets", "face_backend", "grid", "splits", "counts", "quality", "labels", "extra"):
+    for section in ("config", "assets", "face_backend", "grid", "splits", "counts", "quality", "labels", "extra", "scenario"):
         if not isinstance(raw.get(section, {}), dict):
             return f"{section} is not an object"
     bad = [k for k, v in raw["counts"].items() if not _count(v)]

@@ -12,6 +12,7 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 
 from pipelines.config import load_config  # noqa: E402
+from pipelines.resolved import humans_dir
 
 REPO = Path(__file__).resolve().parent.parent
 SMOKE = REPO / "configs" / "smoke.toml"
@@ -20,7 +21,7 @@ THESIS_CHECKOUT_ENV = "ACTIVEFACE_THESIS_CHECKOUT"
 
 def thesis_pack_dir() -> Path:
     """Where the thesis-pack configs look for the pack ($ACTIVEFACE_HUMANS or ../shared/assets/humans)."""
-    return load_config(REPO / "configs" / "thesis.toml").humans_dir()
+    return humans_dir(load_config(REPO / "configs" / "thesis.toml"))
 
 
 # The only skips of the suite: material that is not in the repository and cannot be fetched from a registry.

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from pipelines.config import load_config
+from pipelines.resolved import objects_dir
 from tests.conftest import REPO
 
 
@@ -27,7 +28,7 @@ def lone_clone(tmp_path_factory):
     env.update(PYTHONPATH=str(root))
     if "ACTIVEFACE_CACHE" not in env:  # the occluder pool as built here; the humans come from the machine's cache
         (root / ".cache").mkdir()
-        (root / ".cache" / "objects").symlink_to(load_config(None).objects_dir())
+        (root / ".cache" / "objects").symlink_to(objects_dir(load_config(None)))
     return root, env
 
 

@@ -15,6 +15,7 @@ from labelers.rules import RULES, SOFT_RULES, smooth
 from labelers.spec import builtin_specs
 from pipelines.assets.scenarios import OBJECT_SOURCES, load_scenario, registered
 from pipelines.face.backends import BACKENDS, get_backend
+from pipelines.resolved import objects_dir
 from tests.conftest import SMOKE
 from training.live.policies import POLICIES, make_policy
 from training.net.backbones import BACKBONES
@@ -251,7 +252,7 @@ def test_every_object_source_is_one_a_scenario_pack_uses_and_gives_occluders_or_
     pack = next((p for p in packs if p.source == name), None)
     assert pack is not None, f"no registered scenario pack uses object source {name!r}"
     config = load_config("configs/smoke.toml")
-    objects = scenario_objects(pack, config.objects_dir(), config.dataset.seed)
+    objects = scenario_objects(pack, objects_dir(config), config.dataset.seed)
     source = OBJECT_SOURCES[name]
     assert bool(objects) != source.other_people  # objects to draw from, or other people of the split instead
     assert all(o.object_id == key for key, o in objects.items())

@@ -27,6 +27,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import zipfile
 from functools import cached_property
@@ -71,11 +72,39 @@ class AnnyMissing(UserError):
 
 def _anny():
     try:
+        _quiet_warp()
         import anny
     except ImportError as exc:
         raise AnnyMissing(f"generated humans need the anny package ({exc}); run `make setup` "
                           "(or pip install anny), or set assets.humans to a human pack folder") from exc
     return anny
+
+
+_WARP_DRIVER_WARNING = b"Warp CUDA warning: Could not find or load the NVIDIA CUDA driver"
+
+
+def _quiet_warp() -> None:
+    """NVIDIA Warp (anny's skinning) prints a greeting, its devices and every kernel load at INFO, and its native
+    library warns on stderr that a CPU machine has no CUDA driver: noise to a user of this project. Its log level
+    goes to WARNING, and that one native line is dropped while it initialises; anything else it writes still shows."""
+    try:
+        import warp
+    except ImportError:
+        return
+    warp.config.log_level = warp.LOG_WARNING
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            warp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            kept = [line for line in caught.read().splitlines(keepends=True) if not line.startswith(_WARP_DRIVER_WARNING)]
+            if kept:
+                os.write(2, b"".join(kept))
 
 
 def section_recipe(section: HumanSection) -> dict:

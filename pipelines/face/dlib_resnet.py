@@ -140,8 +140,8 @@ class DlibResNet(nn.Module):
     @torch.inference_mode()
     def embed(self, chips: np.ndarray) -> np.ndarray:
         """(N, 150, 150, 3) uint8 aligned face chips -> (N, 128) float32 descriptors."""
-        batch = torch.from_numpy(np.ascontiguousarray(chips)).permute(0, 3, 1, 2).float()
-        return self.forward(batch).numpy().astype(np.float32)
+        batch = torch.from_numpy(np.ascontiguousarray(chips)).to(self.mean.device).permute(0, 3, 1, 2).float()
+        return self.forward(batch).cpu().numpy().astype(np.float32)
 
     @classmethod
     def from_records(cls, records: list[Record], path: Path) -> "DlibResNet":

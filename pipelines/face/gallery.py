@@ -1,8 +1,8 @@
 """The gallery ("database"): 5 unoccluded views per human, embedded once and cached by hash.
 
     from pipelines.face.gallery import build_gallery
-    gallery = build_gallery(pack, observer, config.gallery_settings())   # renders only humans missing from the cache
-    gallery = render_gallery(pack, config.gallery_settings())          # the same with a GL context of its own
+    gallery = build_gallery(pack, observer, gallery_settings(config))   # renders only humans missing from the cache
+    gallery = render_gallery(pack, gallery_settings(config))          # the same with a GL context of its own
     gallery = render_gallery(pack, settings, workers=2)                # missing humans on 2 local processes
     match = gallery.match(vector, true_human=7)          # nearest id, distances, thesis score
 
@@ -44,7 +44,7 @@ class GalleryError(UserError, RuntimeError):
 
 @dataclass(frozen=True)
 class GallerySettings:
-    """What the gallery reads of a sweep's config (`SweepConfig.gallery_settings()` builds it)."""
+    """What the gallery reads of a sweep's config (`pipelines.resolved.gallery_settings(config)` builds it)."""
 
     camera: CameraSection
     face: FaceSection

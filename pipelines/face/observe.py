@@ -68,6 +68,11 @@ class Observer:
             return None
         return (x0, y0, x1, y1), (cx, cy)
 
+    def face_height(self, scene: Scene, human: Human) -> float | None:
+        """The face's projected height in pixels (chin to brow), or None when it is behind the camera."""
+        _, _, depth = project(scene, human.face_center, self.camera.fovy, self.camera.width, self.camera.height)
+        return human.face_height * focal_length(self.camera.fovy, self.camera.height) / depth if depth > 0 else None
+
     def roi(self, scene: Scene, human: Human) -> tuple[tuple[int, int, int, int], tuple[float, float]] | None:
         """Detection window (face.roi_scale) around the projected face centre, or None."""
         return self.box(scene, human, self.face.roi_scale)
@@ -96,10 +101,12 @@ class Observer:
         if window is not None:
             box, (cx, cy) = window
             ox, oy = frame.origin
-            local = self.backend.detect(frame.rgb, roi=frame.local(box), expected=(cx - ox, cy - oy))
+            local = self.backend.detect(frame.rgb, roi=frame.local(box), expected=(cx - ox, cy - oy),
+                                        face_height=self.face_height(scene, human))
             detection = None if local is None else local.shifted(ox, oy)
         timings["detect"] = time.perf_counter() - start
-        if depth and (detection is not None or depth_always):  # the crops need it; read before the occlusion passes
+        by_depth = occlusion and self.face.occlusion == "depth"
+        if (depth and (detection is not None or depth_always)) or by_depth:  # crops, depth occlusion; read before other passes
             start = time.perf_counter()
             frame = self.renderer.read_depth(frame)
             timings["render"] += time.perf_counter() - start
@@ -107,7 +114,7 @@ class Observer:
         if occlusion:
             start = time.perf_counter()
             mask = self.box(scene, human, MASK_SCALE) if self.camera.window == "face" else None
-            occ, pixels = self.renderer.face_occlusion(None if mask is None else mask[0])
+            occ, pixels = self.renderer.face_occlusion(None if mask is None else mask[0], frame if by_depth else None)
             timings["occlusion"] = time.perf_counter() - start
         vector = None
         if detection is not None and embed:

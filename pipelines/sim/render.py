@@ -6,7 +6,8 @@
     renderer.set_window((x0, y0, x1, y1))  # optional: draw only this box of the full frame
     frame = renderer.render()              # Frame(rgb uint8 hxwx3 of the window, origin (x0, y0))
     frame = renderer.read_depth(frame)     # metric depth of the same pixels, only when needed
-    occlusion, face_pixels = renderer.face_occlusion()
+    occlusion, face_pixels = renderer.face_occlusion()            # two passes: the face mask alone, then with the occluders
+    occlusion, face_pixels = renderer.face_occlusion(frame=frame) # one pass, against the colour frame's depth
 
 A window is drawn with an off-centre frustum: the same camera and angular resolution as
 the full frame, so its pixels equal the full frame's pixels in that box (to rasteriser
@@ -27,6 +28,11 @@ import numpy as np
 from pipelines.sim.scene import GROUP_BACKDROP, GROUP_FACE_MASK, GROUP_HUMAN, GROUP_OCCLUDER, Scene, focal_length
 
 MAX_GEOMS = 4000
+OCCLUSIONS = ("depth", "passes")  # face.occlusion: how face_occlusion measures (data version 1.1 / 1.0)
+# face.occlusion = "depth": a face-mask pixel is hidden where the colour frame is nearer than the mask by more than this
+# (m). Occluders stand 0.4-1.3 m in front of the face (configs/scenarios); the human's own surface is the mask's surface
+# where the mask is visible, so only an occluder, or a part of the human standing this far in front of its face, hides it.
+OCCLUSION_DEPTH_TOLERANCE = 0.05
 _BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], np.float64)  # a box's 8 corners
 
 
@@ -151,29 +157,34 @@ class Renderer:
             raise RuntimeError("read_depth() needs the colour render's depth buffer: call it before face_occlusion()")
         _, raw = self._buffers()
         mujoco.mjr_readPixels(None, raw, self.viewport, self.context)
+        return replace(frame, depth=self._metres(raw))
+
+    def _metres(self, raw: np.ndarray) -> np.ndarray:
+        """GL depth-buffer values (bottom row first) as metres along the view axis, top row first."""
         model = self.scene.model
         near = model.vis.map.znear * model.stat.extent
         far = model.vis.map.zfar * model.stat.extent
-        depth = near / (1.0 - raw * (1.0 - near / far))
-        return replace(frame, depth=np.flipud(depth).astype(np.float32))
+        return np.flipud(near / (1.0 - raw * (1.0 - near / far))).astype(np.float32)
 
-    def face_mask(self, option: str = "face") -> np.ndarray | None:
+    def face_mask(self, option: str = "face", depth: bool = False) -> np.ndarray | None | tuple[np.ndarray | None, np.ndarray]:
         """(h, w) bool, top row first: the window's pixels that show the face mask when the geom groups of
-        `options[option]` are drawn; None when the scene has no face mask in view."""
+        `options[option]` are drawn; None when the scene has no face mask in view. With `depth`: (mask, the
+        metric depth of the same pass), read together."""
         self._draw(self.options[option], segment=True)
-        rgb, _ = self._buffers()
-        mujoco.mjr_readPixels(rgb, None, self.viewport, self.context)
+        rgb, raw = self._buffers()
+        mujoco.mjr_readPixels(rgb, raw if depth else None, self.viewport, self.context)
         face_segid = self._face_segid()
-        if face_segid < 0:
-            return None
-        ids = rgb[..., 0].astype(np.int32) | (rgb[..., 1].astype(np.int32) << 8) | (rgb[..., 2].astype(np.int32) << 16)
-        return np.flipud(ids == face_segid + 1)
+        mask = None
+        if face_segid >= 0:
+            ids = rgb[..., 0].astype(np.int32) | (rgb[..., 1].astype(np.int32) << 8) | (rgb[..., 2].astype(np.int32) << 16)
+            mask = np.flipud(ids == face_segid + 1)
+        return (mask, self._metres(raw)) if depth else mask
 
-    def _mask_pixels(self, option: str) -> tuple[int, bool, tuple[int, int, int, int]]:
-        """(face mask pixels when `option`'s groups are drawn, whether any lies on the border of a window
-        that is not the frame's edge: then the mask may reach beyond the window, and the mask's pixel box
-        (x0, y0, x1, y1) in this window, exclusive ends)."""
-        face = self.face_mask(option)
+    def _mask_pixels(self, option: str, face: np.ndarray | None = None) -> tuple[int, bool, tuple[int, int, int, int]]:
+        """(face mask pixels when `option`'s groups are drawn (or in `face`, a mask already read), whether any lies
+        on the border of a window that is not the frame's edge: then the mask may reach beyond the window, and
+        the mask's pixel box (x0, y0, x1, y1) in this window, exclusive ends)."""
+        face = self.face_mask(option) if face is None else face
         if face is None or not face.any():
             return 0, False, (0, 0, 0, 0)
         rows, cols = np.flatnonzero(face.any(axis=1)), np.flatnonzero(face.any(axis=0))
@@ -229,14 +240,41 @@ class Renderer:
         apart = (px.max(1) < x0 - 1) | (px.min(1) > x1 + 1) | (py.max(1) < y0 - 1) | (py.min(1) > y1 + 1)
         return not bool(apart.all())
 
-    def face_occlusion(self, box: tuple[int, int, int, int] | None = None) -> tuple[float, int]:
+    def _depth_occlusion(self, frame: Frame) -> tuple[float, int] | None:
+        """face_occlusion() in the current window from one pass of the face mask alone, read with its depth: a mask
+        pixel is hidden where `frame` (the last colour render, with depth) is nearer by more than
+        OCCLUSION_DEPTH_TOLERANCE. None when the mask reaches the window's border or the window leaves `frame`."""
+        x0, y0, x1, y1 = self.window or (0, 0, self.width, self.height)
+        ox, oy = frame.origin
+        h, w = frame.depth.shape
+        if x0 < ox or y0 < oy or x1 > ox + w or y1 > oy + h:
+            return None
+        face, mask_depth = self.face_mask("face", depth=True)
+        total, cut, _ = self._mask_pixels("face", face)
+        if cut:
+            return None
+        if total == 0:
+            return 0.0, 0
+        colour = frame.depth[y0 - oy:y1 - oy, x0 - ox:x1 - ox]
+        hidden = np.count_nonzero(face & (colour < mask_depth - OCCLUSION_DEPTH_TOLERANCE))
+        return float(hidden / total), total
+
+    def face_occlusion(self, box: tuple[int, int, int, int] | None = None, frame: Frame | None = None) -> tuple[float, int]:
         """(fraction of face pixels hidden by occluders, face pixels in view without occluders).
 
-        Drawn in `box` (a full-frame window around the face mask) or else the current window; if the
-        face mask touches that window's border, both passes are redone on the full frame, so the
-        numbers never depend on the window. The current window is kept for later renders."""
+        Drawn in `box` (a full-frame window around the face mask) or else the current window. Given `frame`, the
+        colour render just made (with its depth, before any other pass), one pass of the face mask is compared
+        with its depth (face.occlusion = "depth"); else, or where that cannot be measured in `box`, two passes
+        count the mask's pixels alone and with the occluders. If the face mask touches the window's border,
+        the passes are redone on the full frame, so the numbers never depend on the window. The current
+        window is kept for later renders."""
         saved = self.window
         try:
+            if frame is not None and frame.depth is not None:
+                self.set_window(box or saved)
+                measured = self._depth_occlusion(frame)
+                if measured is not None:
+                    return measured
             for window in (box or saved, None):
                 self.set_window(window)
                 measured = self._occlusion()

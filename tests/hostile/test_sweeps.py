@@ -7,6 +7,7 @@ import shutil
 
 import pytest
 
+from pipelines.resolved import humans_dir, output_root
 from tests.conftest import SMOKE
 from tests.hostile.common import (
     assert_refused,
@@ -55,7 +56,7 @@ def test_paths_with_quotes_are_values_not_toml(tmp_path):
 
     for name in ('x"y', "it's", 'a\\"b', "new\nline"):
         config = load_config(SMOKE, [("output.root", str(tmp_path / name)), ("assets.humans", str(tmp_path / name))])
-        assert config.output_root() == tmp_path / name and config.humans_dir() == tmp_path / name
+        assert output_root(config) == tmp_path / name and humans_dir(config) == tmp_path / name
 
 
 def test_a_spec_with_infinity_cannot_make_a_version_unreadable(smoke_labelled, tmp_path, capsys):

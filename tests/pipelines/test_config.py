@@ -1,7 +1,7 @@
 import pytest
 
 from pipelines.config import ConfigError, SweepConfig, load_config
-from pipelines.resolved import resolve_scenario
+from pipelines.resolved import gallery_settings, humans_dir, machine_cache_dir, objects_dir, resolve_scenario
 from tests.conftest import REPO
 
 
@@ -36,7 +36,6 @@ def test_overrides_win_over_file_values():
         ("grid.colls=4", "valid keys here"),
         ("splits.holdout_scenes=3", "'splits.holdout_scenes'"),
         ("grid.cols=\"six\"", "not a valid int"),
-        ("scene.scenario=\"moon\"", "unknown scenario 'moon'"),
         ("engine.kind=\"slurm\"", "['local', 'ray']"),
     ],
 )
@@ -44,6 +43,22 @@ def test_bad_values_name_the_key(override, needle):
     with pytest.raises(ConfigError) as info:
         load_config(None, [override])
     assert needle in str(info.value)
+
+
+def test_a_bad_scenario_is_named_where_the_config_is_resolved_and_a_stored_config_reads_no_file(tmp_path):
+    from pipelines.config import config_from_dict
+
+    config = load_config(None, ['scene.scenario="moon"'])  # reading the config reads nothing it names
+    with pytest.raises(ConfigError, match="config key 'scene.scenario': unknown scenario 'moon'"):
+        resolve_scenario(config)
+    gone = str(tmp_path / "gone.toml")
+    assert config_from_dict(load_config(None, [f'scene.scenario="{gone}"']).to_dict()).scene.scenario == gone
+    with pytest.raises(ConfigError, match="not found"):
+        resolve_scenario(load_config(None, [f'scene.scenario="{gone}"']))
+    near = tmp_path / "near.toml"
+    near.write_text('name = "near"\nsource = "pool"\nstyle = "tumble"\ndistance_range = [0.4, 2.5]\n')
+    with pytest.raises(ConfigError, match=r"distance_range \[0.4, 2.5\] must stay below grid.distance 2.0"):
+        resolve_scenario(load_config(None, [f'scene.scenario="{near}"']))
 
 
 def test_missing_and_malformed_files(tmp_path):
@@ -71,11 +86,11 @@ def test_humans_and_galleries_are_kept_per_machine_and_the_pool_per_checkout(tmp
     monkeypatch.delenv(CACHE_ENV, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     config = load_config(None)
-    assert config.machine_cache_dir() == tmp_path / "xdg" / "activeface"
-    assert config.gallery_settings().cache_dir == tmp_path / "xdg" / "activeface"
-    assert config.humans_dir().parent == tmp_path / "xdg" / "activeface" / "humans"
-    assert config.objects_dir() == REPO / ".cache" / "objects"
+    assert machine_cache_dir(config) == tmp_path / "xdg" / "activeface"
+    assert gallery_settings(config).cache_dir == tmp_path / "xdg" / "activeface"
+    assert humans_dir(config).parent == tmp_path / "xdg" / "activeface" / "humans"
+    assert objects_dir(config) == REPO / ".cache" / "objects"
     monkeypatch.setenv(CACHE_ENV, str(tmp_path / "one"))
-    assert load_config(None).machine_cache_dir() == load_config(None).objects_dir().parent == tmp_path / "one"
+    assert machine_cache_dir(load_config(None)) == objects_dir(load_config(None)).parent == tmp_path / "one"
     monkeypatch.delenv(CACHE_ENV)
-    assert load_config(None, [f'assets.cache="{tmp_path / "mine"}"']).machine_cache_dir() == tmp_path / "mine"
+    assert machine_cache_dir(load_config(None, [f'assets.cache="{tmp_path / "mine"}"'])) == tmp_path / "mine"

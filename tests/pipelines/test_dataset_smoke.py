@@ -57,7 +57,7 @@ def test_shard_members_decode_and_match_the_score_rows(smoke_run):
 def test_info_json_records_provenance_quality_and_files(smoke_run):
     _, path = smoke_run
     info = open_version(path).info
-    assert info.version.startswith("v1.0.0-") and path.name == info.version
+    assert info.version.startswith("v1.1.0-") and path.name == info.version
     assert info.splits.disjoint == {"humans_disjoint": True, "identities_disjoint": True, "objects_disjoint": True}
     assert info.counts.scenes == 3 and info.counts.cells == 3 * 64
     assert set(info.face_backend.models) == {"landmarks", "embedding"}

@@ -19,7 +19,8 @@ OPT_IN = "face.undetected_crops=true"
 
 
 def test_the_option_is_a_new_version_and_leaving_it_off_keeps_the_old_ids():
-    plain, opted = resolve_inputs(load_config(SMOKE)), resolve_inputs(load_config(SMOKE, [OPT_IN]))
+    v1_0 = 'dataset.version="1.0.0"'
+    plain, opted = resolve_inputs(load_config(SMOKE, [v1_0])), resolve_inputs(load_config(SMOKE, [v1_0, OPT_IN]))
     assert plain.version_id == "v1.0.0-4f7b5ef9" and opted.version_id != plain.version_id
     from pipelines.resolved import resolve_scenario
 

@@ -15,7 +15,7 @@ import pytest
 from PIL import Image
 
 from pipelines.config import ConfigError, load_config
-from pipelines.resolved import resolve, resolve_humans
+from pipelines.resolved import gallery_settings, objects_dir, resolve, resolve_humans
 from tests.conftest import REPO, SMOKE
 
 DEFAULT = REPO / "configs" / "default.toml"
@@ -35,7 +35,7 @@ def sweep_both(path, scenes: int) -> dict[str, list]:
 
     base = load_config(path)
     inputs = resolve_inputs(base)
-    gallery = render_gallery(inputs.pack, base.gallery_settings())
+    gallery = render_gallery(inputs.pack, gallery_settings(base))
     # Asset split of seed 0, on which the equivalence numbers were measured. With the smoke config's own
     # split (seed 7) one of 117 detected cells gets another detector box in the window (104 vs 86 px), so
     # its crop differs by 15 grey levels: the crop bar does not hold for every cell (docs/guide.md, "The face window").
@@ -185,7 +185,7 @@ def test_occlusion_in_a_tight_box_equals_the_full_frame(smoke_config):
 
     pack = resolve_humans(smoke_config)
     human = pack.load(pack.ids[0])
-    occluder = load_pool(smoke_config.objects_dir())[0]
+    occluder = load_pool(objects_dir(smoke_config))[0]
     rng = np.random.default_rng(3)
     position = human.face_center + np.array([0.6, 0.03, 0.02])  # in front of the face, slightly off
     scene = build_scene(human, [Placement(occluder, position, random_quaternion(rng), 0.6)], smoke_config.camera)

@@ -29,7 +29,7 @@ from pipelines.assets.splits import AssetPools, split_assets
 from pipelines.config import SweepConfig, config_from_dict
 from pipelines.face.cells import observe_cell
 from pipelines.face.gallery import Gallery, render_gallery
-from pipelines.resolved import ResolvedConfig, resolve
+from pipelines.resolved import ResolvedConfig, gallery_settings, resolve, version_scenario
 from pipelines.sim.grid import camera_pose, cell_offsets
 from pipelines.sweep import camera_rig
 from training.live.policies import make_policy
@@ -92,10 +92,14 @@ class EpisodePlan:
 def val_world(info, scenario: str | None = None) -> tuple[ResolvedConfig, Gallery, AssetPools]:
     """(resolved config, gallery, pools) that episodes of a dataset version fly in: its config (with `scenario`, a
     pack name or file, instead of its own) read once, its gallery, and its held-out humans and objects."""
-    world = resolve(config_from_dict(info.config, [("scene.scenario", scenario)] if scenario else None))  # a value, never TOML text
-    gallery = render_gallery(world.humans, world.config.gallery_settings())
+    own = version_scenario(info)  # the version's copy of its pack (None before 1.1: its scene.scenario file is read)
+    if scenario is None:
+        world = resolve(config_from_dict(info.config), scenario=own)
+    else:
+        world = resolve(config_from_dict(info.config, [("scene.scenario", scenario)]))  # a value, never TOML text
+    gallery = render_gallery(world.humans, gallery_settings(world.config))
     humans = info.splits.humans
-    if scenario is None or world.scenario.name == load_scenario(info.config["scene"]["scenario"]).name:
+    if scenario is None or world.scenario.name == (own or load_scenario(info.config["scene"]["scenario"])).name:
         objects = info.splits.objects
     else:  # another scenario: its own objects, split as a sweep would, keeping the held-out half
         config = world.config

@@ -13,6 +13,7 @@ from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 from core.files import check_name, json_text, write_text_atomic
+from pipelines.resolved import output_root
 from schemas.info import INFO_FILE
 from training.recipes.book import RECIPES, Recipe, RecipeError, TrialRecipe
 
@@ -76,7 +77,7 @@ def run_policy(args) -> int:
     from pipelines.config import load_config
 
     config = load_config(args.config, [("output.root", args.out)])
-    version_dir = config.output_root() / config.dataset.name / "latest"
+    version_dir = output_root(config) / config.dataset.name / "latest"
     run_dir = Path(args.runs) / args.name  # the train stage makes it
     cost: dict[str, float] = {}
     if not trial:

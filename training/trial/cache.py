@@ -85,7 +85,9 @@ def cache_folder(version: DatasetVersion, split: str, size: tuple[int, int]) -> 
 
 
 def _folder(config, version: DatasetVersion, split: str, size: tuple[int, int]) -> Path:
-    return config.machine_cache_dir() / "crops" / version.info.version / f"{split}-{size[0]}x{size[1]}"
+    from pipelines.resolved import machine_cache_dir
+
+    return machine_cache_dir(config) / "crops" / version.info.version / f"{split}-{size[0]}x{size[1]}"
 
 
 def _stamp(version: DatasetVersion, split: str) -> list:

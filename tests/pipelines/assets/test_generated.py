@@ -9,7 +9,7 @@ import pytest
 
 from pipelines.assets.generated import FACE_CHANGE_PREFIXES, PHENOTYPE_RANGES, GeneratedHumans, identity_parameters
 from pipelines.config import load_config
-from pipelines.resolved import resolve, resolve_scenario
+from pipelines.resolved import gallery_settings, resolve, resolve_scenario
 from pipelines.sections import HumanSection
 
 # sha256 of the recipes of configs/policy.toml and configs/thesis.toml before generated humans existed:
@@ -90,9 +90,9 @@ def test_generated_humans_are_the_default_and_enter_the_recipe():
     assert config.generated_humans() and config.assets.humans == "anny"
     recipe = resolve(config).recipe()
     assert recipe["humans"] == dataclasses.asdict(config.humans) and "known_duplicates" not in recipe["splits"]
-    assert config.gallery_settings().splits.known_duplicates == ()  # the pack's duplicates do not apply
+    assert gallery_settings(config).splits.known_duplicates == ()  # the pack's duplicates do not apply
     for path, digest in OLD_RECIPES.items():
-        thesis = load_config(path)
+        thesis = load_config(path, ['dataset.version="1.0.0"'])  # the configs sweep 1.1 now; their 1.0 recipes are unchanged
         assert not thesis.generated_humans()
         assert hashlib.sha256(json.dumps(thesis.recipe(resolve_scenario(thesis)), sort_keys=True).encode()).hexdigest() == digest
     assert load_config("configs/policy.toml").face.undetected_crops

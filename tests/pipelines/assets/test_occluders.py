@@ -24,10 +24,11 @@ from pipelines.assets.pool import load_pool, pool_hash, write_pool
 from pipelines.assets.procedural_objects import build_procedural
 from pipelines.config import SweepConfig
 from pipelines.occluder_pool import build_pool
+from pipelines.resolved import objects_dir
 from pipelines.sim.scene import compile_occluder
 
 SOURCES = {"pybullet": {"version": "3.2.7", "license": "zlib", "wheel_sha256": "0" * 64}}
-REAL_POOL = SweepConfig().objects_dir()  # where `make assets` builds it
+REAL_POOL = objects_dir(SweepConfig())  # where `make assets` builds it
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,7 @@ from pipelines.assets.humans import HumanPack
 from pipelines.config import load_config
 from pipelines.face import gallery as gallery_module
 from pipelines.face.gallery import Gallery, build_gallery, identity_groups
+from pipelines.resolved import gallery_settings, humans_dir
 
 
 def toy_gallery():
@@ -57,7 +58,7 @@ class FakeObserver:
 
 def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch, converted_pack):
     config = load_config(None, [f'assets.cache="{tmp_path}"', ("assets.humans", str(converted_pack))])
-    pack = HumanPack(config.humans_dir())
+    pack = HumanPack(humans_dir(config))
     observer = FakeObserver()
     calls = []
 
@@ -66,13 +67,13 @@ def test_gallery_cache_is_used_and_keyed_by_content(tmp_path, monkeypatch, conve
         return np.full((5, 4), human_id, np.float32)
 
     monkeypatch.setattr(gallery_module, "render_views", fake_render)
-    first = build_gallery(pack, observer, config.gallery_settings())
+    first = build_gallery(pack, observer, gallery_settings(config))
     assert sorted(calls) == pack.ids and first.embeddings.shape == (5 * len(pack.ids), 4)
     calls.clear()
-    second = build_gallery(pack, observer, config.gallery_settings())
+    second = build_gallery(pack, observer, gallery_settings(config))
     assert calls == [] and np.array_equal(first.embeddings, second.embeddings)
     other = load_config(None, [f'assets.cache="{tmp_path}"', "gallery.elevation=10"])
-    build_gallery(pack, observer, other.gallery_settings())
+    build_gallery(pack, observer, gallery_settings(other))
     assert sorted(calls) == pack.ids  # a different rig is a different cache entry
 
 
@@ -85,7 +86,7 @@ def test_gallery_embeds_on_the_same_threads_whatever_the_process_has(tmp_path, m
     from pipelines.face.backends import GALLERY_THREADS
 
     config = load_config(None, [f'assets.cache="{tmp_path}"', ("assets.humans", str(converted_pack))])
-    pack = HumanPack(config.humans_dir())
+    pack = HumanPack(humans_dir(config))
     seen = []
 
     def fake_render(pack, human_id, observer, config):
@@ -96,7 +97,7 @@ def test_gallery_embeds_on_the_same_threads_whatever_the_process_has(tmp_path, m
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(1 if GALLERY_THREADS != 1 else 3)
-        build_gallery(pack, FakeObserver(), config.gallery_settings())
+        build_gallery(pack, FakeObserver(), gallery_settings(config))
         assert torch.get_num_threads() == (1 if GALLERY_THREADS != 1 else 3)
     finally:
         torch.set_num_threads(before)
@@ -106,8 +107,8 @@ def test_gallery_embeds_on_the_same_threads_whatever_the_process_has(tmp_path, m
 def test_the_gallery_cache_does_not_depend_on_culling(converted_pack):
     from pipelines.face.gallery import cache_key
 
-    pack = HumanPack(load_config(None, [("assets.humans", str(converted_pack))]).humans_dir())
-    keys = {cache_key(pack, pack.ids[0], load_config(None, o).gallery_settings(), {"name": "fake"}) for o in ([], ["camera.cull=true"])}
+    pack = HumanPack(humans_dir(load_config(None, [("assets.humans", str(converted_pack))])))
+    keys = {cache_key(pack, pack.ids[0], gallery_settings(load_config(None, o)), {"name": "fake"}) for o in (["camera.cull=false"], ["camera.cull=true"])}
     assert len(keys) == 1  # the gallery never culls: switching culling on reuses the gallery
 
 
@@ -117,9 +118,9 @@ def test_a_gallery_rendered_on_two_worker_processes_is_the_one_rendered_here_bit
     galleries = {}
     for workers in (1, 2):
         config = load_config(None, [f'assets.cache="{tmp_path / str(workers)}"', ("assets.humans", str(converted_pack))])
-        settings = config.gallery_settings()
-        galleries[workers] = render_gallery(HumanPack(config.humans_dir()), settings, workers=workers)
-        assert len(list((settings.cache_dir / "gallery").glob("*.npy"))) == len(HumanPack(config.humans_dir()).ids)
+        settings = gallery_settings(config)
+        galleries[workers] = render_gallery(HumanPack(humans_dir(config)), settings, workers=workers)
+        assert len(list((settings.cache_dir / "gallery").glob("*.npy"))) == len(HumanPack(humans_dir(config)).ids)
     one, two = galleries[1], galleries[2]
     assert np.array_equal(one.human_ids, two.human_ids) and one.embeddings.tobytes() == two.embeddings.tobytes()
     assert one.identity == two.identity and one.skipped == two.skipped

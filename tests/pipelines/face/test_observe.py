@@ -106,7 +106,7 @@ def test_fast_png_writes_the_same_depth_pixels_and_face_bytes_at_its_own_zlib_le
     v = view((60, 60, 150, 150))
     yy, xx = np.mgrid[0:240, 0:240]
     v.frame.depth[:] = (1.5 + 0.002 * xx + 0.001 * yy + 0.4 * (xx > 120)).astype(np.float32)  # smooth, with an occluder edge
-    plain, fast = encode_crops(v, FaceSection()), encode_crops(v, FaceSection(fast_png=True))
+    plain, fast = encode_crops(v, FaceSection(fast_png=False)), encode_crops(v, FaceSection(fast_png=True))
     depth = crop_arrays(v, FaceSection())[1]
     assert fast[0] == plain[0] and fast[1] != plain[1]
     assert plain[1] == encode_depth(depth, PNG_COMPRESSION) and fast[1] == encode_depth(depth, FAST_PNG_COMPRESSION)

@@ -94,12 +94,13 @@ def test_culled_scene_renders_the_same_window_pixels_with_fewer_triangles(stager
         assert np.count_nonzero(depth_a != depth_b) <= 2
 
 
-def test_culling_is_opt_in_and_switching_it_on_makes_another_version():
+def test_culling_is_on_from_1_1_off_in_1_0_and_switching_it_makes_another_version():
     from pipelines.dataset import resolve_inputs
 
-    plain, culled = (resolve_inputs(load_config(SMOKE, o)).version_id for o in ([], ["camera.cull=true"]))
-    assert load_config(SMOKE).camera.cull is False
-    assert plain != culled
+    v1_0 = 'dataset.version="1.0.0"'
+    plain, culled = (resolve_inputs(load_config(SMOKE, o)).version_id for o in ([v1_0], [v1_0, "camera.cull=true"]))
+    assert load_config(SMOKE, [v1_0]).camera.cull is False and load_config(SMOKE).camera.cull is True
+    assert plain != culled and resolve_inputs(load_config(SMOKE, ["camera.cull=false"])).version_id != resolve_inputs(load_config(SMOKE)).version_id
 
 
 def test_the_skipped_occlusion_pass_gives_what_the_pass_gives(stager, monkeypatch):
