@@ -148,6 +148,7 @@ bench: setup-dev assets
 	$(PY) -m benchmarks.stages
 	$(PY) -m benchmarks.depth_png
 	$(PY) -m benchmarks.sweep $(if $(BASELINE),--baseline $(BASELINE))
+	$(PY) -m benchmarks.sweep_changes
 	$(PY) -m benchmarks.memory
 	$(PY) -m benchmarks.cli
 	$(PY) -m benchmarks.analytics --data $(DATA)

@@ -28,8 +28,21 @@ def render_path(config: dict) -> str:
     camera, face = config["camera"], config["face"]
     if camera.get("window", "full") == "full":
         return f"full frame; detection in a window {face['roi_scale']} face heights wide"
-    return (f"face window: {camera['window_scale']} projected face heights wide, off-centre frustum of the same camera; "
+    path = (f"face window: {camera['window_scale']} projected face heights wide, off-centre frustum of the same camera; "
             f"detection in {face['roi_scale']} face heights")
+    extras = [text for on, text in ((camera.get("cull"), "culled human"),
+                                    (face.get("pyramid") == "geometry", "the detector's pyramid levels that can hold the face"),
+                                    (face.get("occlusion") == "depth", "occlusion from one pass against the colour depth")) if on]
+    return path + (f"; {', '.join(extras)}" if extras else "")
+
+
+def scenario_row(info: DatasetInfo) -> str:
+    """The scenario pack: its name and the hash of the copy the version holds (versions from 1.1), else what the config names."""
+    named = info.config["scene"]["scenario"]
+    if info.scenario is None:
+        return named
+    record = info.scenario
+    return record.name + (f" (from `{named}`)" if named != record.name else "") + f", pack `{record.hash}` recorded in info.json"
 
 
 def made_table(info: DatasetInfo) -> str:
@@ -38,7 +51,8 @@ def made_table(info: DatasetInfo) -> str:
         ("version", f"`{info.version}` (codebase {info.codebase_version})"),
         ("created", info.created_at),
         ("code version", f"`{info.code_version}`"),
-        ("scenario", info.config["scene"]["scenario"]),
+        ("scenario", scenario_row(info)),
+        ("data version", f"{info.config['dataset']['version']} (pipelines/versions.py)"),
         ("grid", f"{info.grid.cols}x{info.grid.rows}, {info.grid.spacing} m spacing, {info.grid.distance} m, aim {info.grid.aim}"),
         ("camera", f"{info.config['camera']['width']}x{info.config['camera']['height']}, vertical FOV {info.config['camera']['fovy']}°, near {info.config['camera']['near']} m"),
         ("render path", render_path(info.config)),

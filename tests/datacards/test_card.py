@@ -45,6 +45,8 @@ def test_card_front_matter_and_sections(carded):
     limits = body.split("## Limitations and biases")[1].split("## How to load it")[0]
     assert "12 generated anny identities" in limits and "Research-only" not in limits and "33 MakeHuman" not in limits
     assert "| render path | face window: 2.5 projected face heights wide" in body  # provenance of the render path
+    assert "culled human" in body and "one pass against the colour depth" in body  # data version 1.1's settings
+    assert "| scenario | indoor, pack `" in body and "| data version | 1.1.0" in body
     assert "figures/samples.png" in body and (carded / "figures" / "samples.png").is_file()
     assert check_card(open_version(carded)) == []
 

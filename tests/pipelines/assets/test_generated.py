@@ -97,3 +97,18 @@ def test_generated_humans_are_the_default_and_enter_the_recipe():
         assert hashlib.sha256(json.dumps(thesis.recipe(resolve_scenario(thesis)), sort_keys=True).encode()).hexdigest() == digest
     assert load_config("configs/policy.toml").face.undetected_crops
     assert load_config("configs/policy.toml").splits.val_humans == 100
+
+
+def test_making_identities_prints_none_of_warp_s_lines(tmp_path):
+    """Warp (anny's skinning) greets, lists devices, times each kernel load and warns of a missing CUDA driver: none of it reaches a user."""
+    import subprocess
+    import sys
+
+    code = ("from pipelines.assets.generated import GeneratedHumans\nfrom pipelines.sections import HumanSection\n"
+            f"GeneratedHumans({str(tmp_path)!r}, HumanSection(count=2, seed=5)).ensure()\nprint('made')")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                          env={**__import__("os").environ, "WARP_CACHE_PATH": str(tmp_path / "warp")})  # a cold kernel cache: its load is timed
+    assert done.returncode == 0, done.stderr
+    output = done.stdout + done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "made"
+    assert "Warp" not in output and "CUDA" not in output and "Module" not in output, output
