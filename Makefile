@@ -63,9 +63,11 @@ $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install $(PIP_QUIET) --upgrade pip
 	$(PY) -m pip install $(PIP_QUIET) --no-compile -e .
-	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true
 	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
-	$(PY) -m pipelines.humans_cli --warm
+	# anny's first model build (~100 s, mostly one core) runs beside the byte-compilation (~30 s on both cores)
+	$(PY) -m pipelines.humans_cli --warm & warm=$$!; \
+	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true; \
+	wait $$warm
 	touch $@
 
 # and what the tests and the extras need: pytest, Ray, stable-baselines3, headless Chromium (make test, bench, ENGINE=ray)
