@@ -57,14 +57,14 @@ setup: $(SETUP_STAMP)
 
 # what every job needs: the GL packages and the pinned dependencies (make dataset sets up no more). pip byte-compiles
 # its ~17,000 files on one core; compileall does it on every core (bytecode matters: with PYTHONDONTWRITEBYTECODE set,
-# an uncompiled venv recompiles torch in every process, +7 s each; a few files written for newer Pythons fail, as in pip)
+# an uncompiled venv recompiles torch in every process, +7 s each; a few files written for newer Pythons fail, as in pip).
+# anny's first model build (~100 s, mostly one core) runs beside the byte-compilation (~30 s on both cores).
 $(SETUP_STAMP): pyproject.toml scripts/setup_system.sh
 	bash scripts/setup_system.sh $(GL_PACKAGES)
 	test -x $(PY) || python3.11 -m venv $(VENV) || python3 -m venv $(VENV)
 	$(PY) -m pip install $(PIP_QUIET) --upgrade pip
 	$(PY) -m pip install $(PIP_QUIET) --no-compile -e .
 	$(PY) -c "import mujoco, dlib, webdataset, pyarrow, torch, torchvision, datasets, anny; print('setup ok: mujoco', mujoco.__version__, '| torch', torch.__version__, '| anny', anny.__version__)"
-	# anny's first model build (~100 s, mostly one core) runs beside the byte-compilation (~30 s on both cores)
 	$(PY) -m pipelines.humans_cli --warm & warm=$$!; \
 	$(PY) -m compileall -q -j 0 $(VENV)/lib > /dev/null || true; \
 	wait $$warm

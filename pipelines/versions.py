@@ -7,7 +7,8 @@
 A config names its data version (`[dataset] version`); every key below that it does not set takes
 that version's value, so a 1.0 config (or a version's stored config, which sets every key it had)
 sweeps the 1.0 data, byte for byte, and its version id is unchanged. Version 1.1 (issue 42) is
-the same method at about half the worker cost per cell, measured against 1.0 in docs/benchmarks.md:
+the same method at less worker cost per cell (1.26x on 2 CPU cores, measured against 1.0 in
+docs/benchmarks.md, "Data version 1.1"):
 
 - camera.cull: only the human's triangles a grid window can see are drawn (pipelines/sim/culling.py);
 - face.roi_scale 1.5: the detector's window is the smallest that holds every detector box measured;

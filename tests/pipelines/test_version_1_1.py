@@ -124,3 +124,28 @@ def test_geometry_detection_keeps_the_faces_and_their_landmarks(rig):
             both += 1
             same += a.box == b.box and np.abs(a.landmarks - b.landmarks).max() <= 1
     assert both >= 20 and same >= 0.95 * both
+
+
+def test_a_near_face_is_found_through_the_levels_taken_down_by_dlib_s_own_pyramid(rig):
+    import cv2
+
+    from pipelines.face.backends import get_backend, pyramid_levels
+
+    config, stager, observer = rig
+    every, cut = get_backend("dlib", pyramid="all"), get_backend("dlib", pyramid="geometry")
+    checked = 0
+    for scene, human in views(config, stager, seeds=(3, 11)):
+        roi, _ = observer.aim(scene, human)
+        frame = stager.renderer.render(depth=False)
+        x0, y0, x1, y1 = frame.local(roi)
+        near = np.ascontiguousarray(cv2.resize(frame.rgb[y0:y1, x0:x1], None, fx=2.0, fy=2.0))  # the face at half the distance
+        height = 2 * observer.face_height(scene, human)
+        a, b = every.detect(near, face_height=height), cut.detect(near, face_height=height)
+        if a is None:
+            continue
+        assert pyramid_levels(height)[0] > 0 and b is not None  # the fine levels are skipped, the face still found
+        assert b.confidence == pytest.approx(a.confidence, abs=1e-9)  # the same window of the same level fired
+        width = a.box[2] - a.box[0]
+        assert np.abs(np.subtract(a.box, b.box)).max() <= 2 and np.abs(a.landmarks - b.landmarks).max() <= 0.02 * width
+        checked += 1
+    assert checked >= 5
