@@ -189,4 +189,3 @@ def load_config(path: str | os.PathLike | None = None, overrides: list[Override]
         if path is None or exc.key is not None and exc.key in {".".join(parse_override(o, ConfigError)[0]).strip() for o in overrides or []}:
             raise
         raise ConfigError(f"{path}: {exc}", exc.key) from exc
-

@@ -26,6 +26,7 @@ from pipelines.assets.scenarios import ScenarioError, ScenarioPack, load_scenari
 from pipelines.config import CACHE_ENV, HUMANS_ENV, PACK, ConfigError, SweepConfig
 from pipelines.face.gallery import GallerySettings
 from pipelines.sim.staging import StageSettings
+from schemas.info import DatasetError
 
 _OBJECTS: dict[tuple, dict[str, Occluder]] = {}  # (scenario, objects dir, seed) -> occluders, per process
 
@@ -97,8 +98,6 @@ def resolve_scenario(config: SweepConfig, pack: ScenarioPack | None = None) -> S
 def version_scenario(info) -> ScenarioPack | None:
     """The scenario pack a version recorded in its info.json (schemas.info.ScenarioInfo), checked against its hash;
     None for a version made before packs were recorded (its config's scene.scenario file is read instead)."""
-    from schemas.info import DatasetError
-
     if info.scenario is None:
         return None
     record = info.scenario

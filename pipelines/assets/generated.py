@@ -30,7 +30,7 @@ import shutil
 import sys
 import tempfile
 import zipfile
-from functools import cached_property
+from functools import cache, cached_property
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +83,7 @@ def _anny():
 _WARP_DRIVER_WARNING = b"Warp CUDA warning: Could not find or load the NVIDIA CUDA driver"
 
 
+@cache
 def _quiet_warp() -> None:
     """NVIDIA Warp (anny's skinning) prints a greeting, its devices and every kernel load at INFO, and its native
     library warns on stderr that a CPU machine has no CUDA driver: noise to a user of this project. Its log level

@@ -29,6 +29,7 @@ from core.files import sha256_file
 from core.registry import Registry
 
 RUNTIMES = ("torch", "dlib")  # what runs the embedding network: its weights in PyTorch, or dlib itself
+DEVICES = ("cpu", "cuda")  # engine.device: where the sweep workers run the embedding network
 PYRAMIDS = ("geometry", "all")  # face.pyramid: the detector levels that can hold the projected face, or every level
 # A descriptor's last bits depend on the torch thread count (1 vs 2 threads: 1e-7). Sweep workers embed on one
 # thread; the gallery, embedded in the parent process, on this many on every machine (it took the core count
@@ -216,9 +217,6 @@ def get_backend(name: str, **kwargs) -> FaceBackend:
 def backend_for(face, device: str = "cpu") -> FaceBackend:
     """The backend a config's [face] section asks for, its embedding network on `device` (engine.device)."""
     return get_backend(face.backend, upsample=face.upsample, runtime=face.runtime, pyramid=face.pyramid, device=device)
-
-
-DEVICES = ("cpu", "cuda")  # engine.device: where the sweep workers run the embedding network
 
 
 def _on_device(network, device: str):

@@ -166,10 +166,13 @@ class Renderer:
         far = model.vis.map.zfar * model.stat.extent
         return np.flipud(near / (1.0 - raw * (1.0 - near / far))).astype(np.float32)
 
-    def face_mask(self, option: str = "face", depth: bool = False) -> np.ndarray | None | tuple[np.ndarray | None, np.ndarray]:
+    def face_mask(self, option: str = "face") -> np.ndarray | None:
         """(h, w) bool, top row first: the window's pixels that show the face mask when the geom groups of
-        `options[option]` are drawn; None when the scene has no face mask in view. With `depth`: (mask, the
-        metric depth of the same pass), read together."""
+        `options[option]` are drawn; None when the scene has no face mask in view."""
+        return self._segment(option, depth=False)[0]
+
+    def _segment(self, option: str, depth: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(face_mask(option), with `depth` the metric depth of the same pass, read together; else None)."""
         self._draw(self.options[option], segment=True)
         rgb, raw = self._buffers()
         mujoco.mjr_readPixels(rgb, raw if depth else None, self.viewport, self.context)
@@ -178,7 +181,7 @@ class Renderer:
         if face_segid >= 0:
             ids = rgb[..., 0].astype(np.int32) | (rgb[..., 1].astype(np.int32) << 8) | (rgb[..., 2].astype(np.int32) << 16)
             mask = np.flipud(ids == face_segid + 1)
-        return (mask, self._metres(raw)) if depth else mask
+        return mask, self._metres(raw) if depth else None
 
     def _mask_pixels(self, option: str, face: np.ndarray | None = None) -> tuple[int, bool, tuple[int, int, int, int]]:
         """(face mask pixels when `option`'s groups are drawn (or in `face`, a mask already read), whether any lies
@@ -249,7 +252,7 @@ class Renderer:
         h, w = frame.depth.shape
         if x0 < ox or y0 < oy or x1 > ox + w or y1 > oy + h:
             return None
-        face, mask_depth = self.face_mask("face", depth=True)
+        face, mask_depth = self._segment("face", depth=True)
         total, cut, _ = self._mask_pixels("face", face)
         if cut:
             return None
