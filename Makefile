@@ -48,10 +48,10 @@ REPLAY_CHECKPOINT ?=
 PUSH ?=
 RESEARCH_ONLY ?=
 
-.PHONY: setup setup-dev assets dataset labels labels-check card verify versions diff publish train experiments trials eval replay policy test test-fast bench clean help
+.PHONY: setup setup-dev assets dataset labels labels-check card verify versions diff publish train experiments trials eval replay policy rl test test-fast bench clean help
 
 help:
-	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | trials [DATA= RUNS= STAGE=] | policy [OUT= RUNS= RECIPE=cpu|thesis|trial] | test | test-fast | bench | clean"
+	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | trials [DATA= RUNS= STAGE=] | policy [OUT= RUNS= RECIPE=cpu|thesis|trial] | rl [RL=memory|finetune|ppo DATA= RL_CHECKPOINT=] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -133,6 +133,11 @@ replay: setup
 policy: setup assets
 	$(PY) -m training.recipe --out $(OUT) --runs $(RUNS) $(if $(RECIPE),--recipe $(RECIPE)) $(if $(EPOCHS_OVERRIDE),--epochs $(EPOCHS_OVERRIDE))
 
+# RL on the recorded grids (training/rl): RL=memory|finetune|ppo on DATA, starting from the policy's trial.pt (not ppo)
+RL ?= memory
+rl: setup
+	$(PY) -m training.rl.cli $(RL) --data $(DATA) $(if $(filter-out ppo,$(RL)),--checkpoint $(or $(RL_CHECKPOINT),$(RUNS)/policy/trial.pt)) --out $(RUNS)/rl-$(RL)
+
 # two test processes (pytest-xdist) on the 2 cores: the Ray tests share one (xdist_group "ray"); TEST_PROCS=0 runs in this one
 TEST_PROCS ?= 2
 test: setup-dev assets
@@ -146,6 +151,7 @@ bench: setup-dev assets
 	$(PY) -m benchmarks.train --data $(DATA)
 	$(PY) -m benchmarks.views --data $(DATA)
 	$(PY) -m benchmarks.replay $(if $(wildcard $(DATA)/labels.parquet),--data $(DATA))
+	$(PY) -m benchmarks.grid_env --data $(DATA)
 	$(PY) -m benchmarks.window
 	$(PY) -m benchmarks.stages
 	$(PY) -m benchmarks.depth_png

@@ -84,9 +84,11 @@ def read_text(path: str | os.PathLike, error: type[Exception], what: str) -> str
 
 
 def check_name(name: str | None, flag: str) -> None:
-    """A run or folder name is one path component: it cannot lead outside the folder it names a child of."""
-    if name is not None and (not name or name in (".", "..") or any(c in name for c in "/\\\0")):
-        raise ArgumentError(f"{flag} {name!r} must be a single folder name (no '/', not '.' or '..')")
+    """A run or folder name is one path component: it cannot lead outside the folder it names a child of, and holds no
+    control character (a newline in a folder name breaks every listing and log that shows it)."""
+    if name is not None and (not name or name in (".", "..") or any(c in name for c in "/\\\0")
+                             or any(ord(c) < 32 or ord(c) == 127 for c in name)):
+        raise ArgumentError(f"{flag} {name!r} must be a single folder name (no '/', no control character, not '.' or '..')")
 
 
 def check_writable(folder: str | os.PathLike, flag: str) -> None:

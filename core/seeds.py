@@ -28,3 +28,5 @@ PREVIOUS_VIEW_PLAIN = 8  # the same without augmentation, from the training seed
 TRIAL_ORDER = 11  # a trial's sample order per epoch (training/trial/fit.py)
 TRIAL_VISITS = 12  # the on-policy states a trial iteration adds
 TRIAL_HOLDOUT = 13  # the train scenes a trial holds out to tune the last move's stay margin on (--margin-holdout)
+RL_HOLDOUT = 14  # the train scenes an RL run holds out to select on (training/rl)
+RL_ORDER = 15  # the train scenes each RL update draws

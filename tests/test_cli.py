@@ -34,8 +34,27 @@ TYPED = {"activeface-dataset": ({}, []), "activeface-labels": ({}, []), "activef
 
 
 def test_every_command_takes_typed_settings():
-    """Every entry point but the card's (typed per subcommand below) makes its flags from one settings class."""
-    assert set(TYPED) == set(SCRIPTS) - {"activeface-card"}
+    """Every entry point but the card's and activeface-rl's (typed per subcommand below) makes its flags from one settings class."""
+    assert set(TYPED) == set(SCRIPTS) - {"activeface-card", "activeface-rl"}
+
+
+def test_each_rl_subcommand_makes_its_flags_from_its_settings():
+    import dataclasses
+
+    from core.settings import flag_of, from_namespace, options_of
+    from training.rl.cli import COMMANDS, get_args_parser
+
+    parser = get_args_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(sub.choices) == set(COMMANDS) == {"memory", "finetune", "ppo"}
+    for name, (cls, _, _) in COMMANDS.items():
+        required = {f.name: "x" for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING}
+        argv = [name] + [a for k in required for a in (flag_of(next(f for f in dataclasses.fields(cls) if f.name == k)), "x")]
+        parsed = vars(parser.parse_args(argv))
+        parsed.pop("command")
+        assert from_namespace(cls, argparse.Namespace(**parsed)) == cls(**required)
+        flags = {s for a in sub.choices[name]._actions for s in a.option_strings} - {"-h", "--help"}
+        assert flags == {flag_of(f) for f in options_of(cls)} and options_of(cls) == list(dataclasses.fields(cls))
 
 
 @pytest.mark.parametrize("script", sorted(TYPED))
@@ -105,6 +124,7 @@ FAST_ERRORS = [
     ("activeface-labels", ["--data", "{tmp}/none"], "make dataset"),  # schemas: no version
     ("activeface-labels", ["--data", "{tmp}/none", "--method", "xx"], "make dataset"),
     ("activeface-card", ["card", "--data", "{tmp}/none"], "make dataset"),  # schemas
+    ("activeface-rl", ["memory", "--data", "{tmp}/none", "--checkpoint", "{tmp}/c.pt", "--out", "{tmp}/o"], "make dataset"),
     ("activeface-card", ["diff", "{tmp}/a", "{tmp}/b"], "make dataset"),
     ("activeface-train", ["--labels", "ec", "--lr", "0", "--data", "{tmp}"], "--lr"),  # core: argument range
     ("activeface-train", ["--labels", "ec", "--data", "{tmp}/none"], "make dataset"),  # schemas

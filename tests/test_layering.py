@@ -18,7 +18,7 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 # training's rooms, lowest first, then its commands at the top (docs/design.md)
 TRAINING_ROOMS = ("training.net", "training.crops", "training.policies", "training.offline", "training.media", "training.trial",
-                  "training.fit", "training.live")
+                  "training.fit", "training.rl", "training.live")
 LAYERS = ("core", "schemas", "pipelines.sections", "pipelines.assets", "pipelines.sim", "pipelines.face", "pipelines", "labelers", "datacards",
           *TRAINING_ROOMS, "training")
 PACKAGES = ("core", "schemas", "pipelines", "labelers", "datacards", "training")

@@ -194,3 +194,5 @@ def _is_int(value) -> bool:
 
 
 gym.register(id=ENV_ID, entry_point="training.env:ActiveFaceEnv")
+gym.register(id="ActiveFaceGrid-v0", entry_point="training.rl.grid_env:ActiveFaceGridEnv",
+             vector_entry_point="training.rl.grid_env:GridVectorEnv")  # the recorded grids: training/rl/grid_env.py

@@ -194,6 +194,8 @@ class EpisodeWorker:
         for index, name in enumerate(setup.policies):
             policy = self.policies[name]
             policy_rng = np.random.default_rng([plan.seed, POLICY, index])
+            if hasattr(policy, "begin"):  # a policy with memory starts each flight empty (training.rl.actor.MemoryPolicy)
+                policy.begin()
             ih = iv = 0
             last = (0, 0)
             previous = None  # the last view's crops, for two-view policies

@@ -47,10 +47,11 @@ class Oracle:
 def _model(**kwargs):
     from training.trial.net import is_trial
 
-    if kwargs.get("checkpoint") and is_trial(kwargs["checkpoint"]):  # a trial net (python -m training.trial)
+    if kwargs.get("checkpoint") and is_trial(kwargs["checkpoint"]):  # a trial net (python -m training.trial), or a memory actor
+        from training.rl.actor import MemoryPolicy, is_memory
         from training.trial.policy import TrialPolicy
 
-        return TrialPolicy(**kwargs)
+        return MemoryPolicy(**kwargs) if is_memory(kwargs["checkpoint"]) else TrialPolicy(**kwargs)
     from training.policies.crop import ModelPolicy
 
     return ModelPolicy(**kwargs)

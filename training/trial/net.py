@@ -31,6 +31,8 @@ from training.trial.cache import FEATURES
 from training.trial.settings import TrialArgs
 
 KIND = "trial"
+MEMORY_KIND = "rl-memory"  # a memory actor's checkpoint (training/rl/actor.py): a trial checkpoint with a recurrent part
+KINDS = (KIND, MEMORY_KIND)
 LEFT_SCALE = 10.0  # `left` is read as left / 10: about [0, 1] for the 10-move walks of replay and live
 
 
@@ -121,13 +123,23 @@ def save_trial(path: Path, net: TrialNet, inputs: Inputs, dataset_version: str, 
                                   "last_margin": float(last_margin), "avoid_lost": bool(avoid_lost)})
 
 
+def checkpoint_state(path: str | Path):
+    """The plain-data state in a torch zip archive at `path`, or None for anything else (a legacy pickle is not
+    opened: torch would warn about it before any error line)."""
+    import zipfile
+
+    try:
+        if not zipfile.is_zipfile(path):
+            return None
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # not a torch file, damaged, or unsafe
+        return None
+
+
 def is_trial(path: str | Path) -> bool:
     """Whether `path` is a trial checkpoint (a file anything else is: False; load_checkpoint says what it is)."""
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception:  # not a torch file, damaged, or unsafe: not a trial checkpoint
-        return False
-    return isinstance(state, dict) and state.get("kind") == KIND
+    state = checkpoint_state(path)
+    return isinstance(state, dict) and state.get("kind") in KINDS
 
 
 def load_trial(path: str | Path) -> tuple[TrialNet, Inputs, dict]:
@@ -135,11 +147,16 @@ def load_trial(path: str | Path) -> tuple[TrialNet, Inputs, dict]:
     path = Path(path)
     if not path.is_file():
         raise TrialCheckpointError(f"{path}: no trial checkpoint there; train one with `python -m training.trial`")
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        raise TrialCheckpointError(f"{path}: not a trial checkpoint (not a torch zip archive); pass a trial.pt that "
+                                   "`python -m training.trial` wrote")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
         raise TrialCheckpointError(f"{path}: unreadable checkpoint ({type(exc).__name__}); delete it or train again") from exc
-    if not isinstance(state, dict) or state.get("kind") != KIND or not {"args", "model", "feature_mean", "feature_std"} <= set(state):
+    if not isinstance(state, dict) or state.get("kind") not in KINDS or not {"args", "model", "feature_mean", "feature_std"} <= set(state):
         raise TrialCheckpointError(f"{path}: not a checkpoint of `python -m training.trial`")
     try:
         args = TrialArgs(**state["args"])
@@ -155,7 +172,7 @@ def trial_state(path: str | Path) -> dict:
     """What the live evaluator reads of a checkpoint, for a trial net: its data, version, a label column name
     (`trial:<target>`) and the spec fields that say how it acts (label_undetected: it decides on lost faces)."""
     net, _, state = load_trial(path)
-    return {"config": {"data": state["data"]}, "dataset_version": state["dataset_version"], "label_column": f"trial:{net.args.target}",
+    return {"config": {"data": state["data"]}, "dataset_version": state["dataset_version"], "label_column": "rl:memory" if state["kind"] == MEMORY_KIND else f"trial:{net.args.target}",
             "spec": {"label_undetected": net.args.acts_when_lost, "rule": "trial"}}
 
 

@@ -24,7 +24,7 @@ from schemas.samples import decode_depth, decode_face
 from training.crops.reader import fit_crops
 from training.policies.moves import MOVES, Context
 from training.trial.cache import FEATURES, depth_to_u8
-from training.trial.net import decide, load_trial, ranked_moves, with_stay_margin
+from training.trial.net import TrialCheckpointError, decide, load_trial, ranked_moves, with_stay_margin
 
 
 class TrialPolicy:
@@ -32,6 +32,9 @@ class TrialPolicy:
 
     def __init__(self, checkpoint: str, acts_when_lost: bool | None = None, **_ignored):
         self.net, self.inputs, state = load_trial(checkpoint)
+        if "memory" in state:
+            raise TrialCheckpointError(f"{checkpoint}: a memory actor's checkpoint; fly it with training.rl.actor.MemoryPolicy "
+                                       "(activeface-eval picks it)")
         self.args = self.net.args
         self.planned = int(state.get("steps", 10))  # moves per walk it was trained for: more left reads as that many
         self.last_margin = float(state.get("last_margin", 0.0))  # added to stay's output with one move left
