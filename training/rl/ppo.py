@@ -10,11 +10,13 @@ detected flag. Rewards are the change of true-identity score with gamma 1, so a 
 less its start's. Train walks start at the detected interior cells of the train scenes less `holdout` held-out ones;
 every `eval_every` rollouts the deterministic agent walks the held-out scenes' detected interior starts (a seeded draw
 of SELECTION_WALKS of them) and the
-best is kept (<out>/agent.zip). Then it is replayed on the val grids (training.trial.replay.ReplayBench).
+best is kept (<out>/agent.zip). Interrupted, it resumes from the last selection (ppo-state.json, ppo-state.zip: weights and
+optimiser read back without unpickling). Then it is replayed on the val grids (training.trial.replay.ReplayBench).
 """
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -27,6 +29,7 @@ from training.rl.finetune import write_curve
 from training.rl.settings import PPOGridSettings, RLError
 
 SELECTION_WALKS = 2048  # held-out starts each selection walks
+STATE_FILE, STATE_AGENT = "ppo-state.json", "ppo-state.zip"  # what an interrupted run resumes from
 
 
 def sb3():
@@ -127,11 +130,11 @@ def extractor_class():
     return CropExtractor
 
 
-def held_out_split(data: str, holdout: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def held_out_split(data: str, holdout: int, seed: int, border: int) -> tuple[np.ndarray, np.ndarray]:
     """(fit grid rows, held-out grid rows) of the train split: the same seeded draw as the other RL trainers."""
-    from training.rl.grid_env import DEFAULT_BORDER, DEFAULT_SIZE, grid_world
+    from training.rl.grid_env import DEFAULT_SIZE, grid_world
 
-    scenes = len(grid_world(str(data), "train", DEFAULT_SIZE, DEFAULT_BORDER).grids.scene_ids)
+    scenes = len(grid_world(str(data), "train", DEFAULT_SIZE, border).grids.scene_ids)
     if holdout >= scenes:
         raise RLError(f"--holdout {holdout} leaves nothing to train on: the train split has {scenes} scenes")
     order = np.random.default_rng([seed, RL_HOLDOUT]).permutation(scenes)
@@ -160,30 +163,41 @@ def run_ppo(settings: PPOGridSettings) -> dict:
     torch.set_num_threads(settings.threads)
     clock = time.perf_counter()
     version = open_version(settings.data)
-    fit, held = held_out_split(settings.data, settings.holdout, settings.seed)
+    fit, held = held_out_split(settings.data, settings.holdout, settings.seed, settings.border)
     out = Path(settings.out)
     out.mkdir(parents=True, exist_ok=True)
-    train = GridVectorEnv(settings.data, settings.envs, split="train", steps=settings.steps, start="interior", scenes=fit)
+    train = GridVectorEnv(settings.data, settings.envs, split="train", steps=settings.steps, start="interior", scenes=fit,
+                          border=settings.border)
     starts = train.walks.world.starts["interior"]
     held_starts = starts[np.isin(starts[:, 0], held)]
     if len(held_starts) > SELECTION_WALKS:  # a seeded draw of them: selection every few rollouts stays cheap
         held_starts = held_starts[np.sort(np.random.default_rng([settings.seed, RL_HOLDOUT]).permutation(len(held_starts))[:SELECTION_WALKS])]
-    evaluation = GridVectorEnv(settings.data, len(held_starts), split="train", steps=settings.steps, start="interior", scenes=held)
+    evaluation = GridVectorEnv(settings.data, len(held_starts), split="train", steps=settings.steps, start="interior", scenes=held,
+                               border=settings.border)
     start_score = float(train.walks.world.grids.score[tuple(held_starts.T)].mean())
     vec = SB3GridVecEnv(train)
     vec.seed(settings.seed)
     agent = PPO("MultiInputPolicy", vec, n_steps=settings.steps, batch_size=settings.batch_size, n_epochs=settings.epochs,
                 learning_rate=settings.lr, gamma=1.0, gae_lambda=0.95, ent_coef=settings.entropy, seed=settings.seed, device="cpu",
                 policy_kwargs={"features_extractor_class": extractor_class(), "normalize_images": False}, verbose=0)
-    curve = [{"update": 0, "env_steps": 0, "held_out_gain": float(fly(evaluation, agent_actor(agent), held_starts).mean() - start_score)}]
-    best = {"update": 0, "gain": curve[0]["held_out_gain"]}
-    agent.save(out / "agent.zip")
+    state = out / STATE_FILE
+    if state.is_file():  # resume: the weights and optimiser of the last selection, its curve and counters
+        saved = json.loads(state.read_text())
+        if saved.get("settings") != asdict(settings):
+            raise RLError(f"{state} was written by a run with other settings; delete it to start over, or rerun with the same flags")
+        agent.set_parameters(str(out / STATE_AGENT), exact_match=True, device="cpu")  # weights only, as GridAgent reads them
+        agent.num_timesteps, curve, best, done = saved["env_steps"], saved["curve"], saved["best"], saved["rollouts"]
+        print(f"resumed at rollout {done} ({agent.num_timesteps} env steps) from {state}", flush=True)
+    else:
+        curve = [{"update": 0, "env_steps": 0, "held_out_gain": float(fly(evaluation, agent_actor(agent), held_starts).mean() - start_score)}]
+        best, done = {"update": 0, "gain": curve[0]["held_out_gain"]}, 0
+        agent.save(out / "agent.zip")
     prepared = round(time.perf_counter() - clock, 1)
 
     class Selection(BaseCallback):
         def __init__(self):
             super().__init__()
-            self.rollouts = 0
+            self.rollouts = done
 
         def _on_step(self) -> bool:
             return True
@@ -197,16 +211,21 @@ def run_ppo(settings: PPOGridSettings) -> dict:
             if gain > best["gain"]:
                 best.update(update=self.rollouts, gain=gain)
                 agent.save(out / "agent.zip")
+            agent.save(out / STATE_AGENT)
+            write_text_atomic(state, json_text({"settings": asdict(settings), "env_steps": int(self.num_timesteps), "curve": curve,
+                                                "best": best, "rollouts": self.rollouts}))
             print(f"rollout {self.rollouts} ({self.num_timesteps} env steps): held-out train gain {100 * gain:+.2f} "
                   f"(best {100 * best['gain']:+.2f} at {best['update']})", flush=True)
 
     started = time.perf_counter()
-    agent.learn(total_timesteps=settings.timesteps, callback=Selection(), progress_bar=not settings.no_progress)
+    left = settings.timesteps - agent.num_timesteps
+    if left > 0:
+        agent.learn(total_timesteps=left, callback=Selection(), progress_bar=not settings.no_progress, reset_num_timesteps=False)
     trained = round(time.perf_counter() - started, 1)
-    agent = PPO.load(out / "agent.zip", device="cpu")
+    chosen = GridAgent(str(out / "agent.zip"), settings.steps)
     val = SplitData(version, "val", TrialArgs(), settings.steps, 2, not settings.no_progress, REPLAY_BORDER)
     bench = ReplayBench(val, settings.steps)
-    replayed = bench.score(ActorReplay(settings.data, "val", agent_actor(agent)))
+    replayed = bench.score(ActorReplay(settings.data, "val", chosen))
     print(bench.line(best["update"], replayed), flush=True)
     record = {"method": "ppo", "settings": asdict(settings), "dataset": version.info.version, "data": str(version.path),
               "prepare_seconds": prepared, "train_seconds": trained, "seconds": round(time.perf_counter() - clock, 1),
@@ -214,4 +233,82 @@ def run_ppo(settings: PPOGridSettings) -> dict:
               "baselines": bench.baselines, "replay": replayed}
     write_text_atomic(out / "ppo.json", json_text(record))
     write_curve(out, curve, "PPO from scratch on the train grids")
+    state.unlink(missing_ok=True)
+    (out / STATE_AGENT).unlink(missing_ok=True)
     return record
+
+
+AGENT_ENV = "ACTIVEFACE_GRID_AGENT"
+
+
+class GridAgent:
+    """A saved `activeface-rl ppo` agent, its policy weights only (the archive's pickled `data` is never read, so a
+    shared agent.zip cannot run code): deterministic actions on batched grid-env observations."""
+
+    def __init__(self, path: str, steps: int = 10, size: tuple[int, int] | None = None):
+        sb3()
+        from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        from training.rl.grid_env import DEFAULT_SIZE, observation_space
+
+        if not Path(path).is_file():
+            raise RLError(f"{path}: no agent there; train one with `activeface-rl ppo`")
+        try:
+            _, params, _ = load_from_zip_file(path, load_data=False, device="cpu")  # torch.load(weights_only=True) per .pth
+        except Exception as exc:  # not a zip, a damaged entry, or objects the weights-only loader refuses
+            raise RLError(f"{path}: not a loadable agent of `activeface-rl ppo` ({type(exc).__name__}); train one") from exc
+        from gymnasium import spaces
+
+        self.size = tuple(size or DEFAULT_SIZE)
+        single = observation_space(self.size, steps)
+        single = spaces.Dict({**single.spaces, "face": spaces.Box(0, 255, (3, *self.size), np.uint8)})  # SB3 trains channels first
+        self.policy = MultiInputActorCriticPolicy(single, spaces.Discrete(9), lambda _: 0.0, features_extractor_class=extractor_class(),
+                                                  normalize_images=False)
+        try:
+            self.policy.load_state_dict(params["policy"])
+        except (KeyError, RuntimeError, TypeError, AttributeError) as exc:
+            raise RLError(f"{path}: its weights do not fit an `activeface-rl ppo` agent at {self.size}; train one") from exc
+        self.policy.set_training_mode(False)
+
+    def __call__(self, obs, info=None, envs=None) -> np.ndarray:
+        batch = {k: np.asarray(v) for k, v in obs.items()}
+        batch["face"] = batch["face"].transpose(0, 3, 1, 2)
+        action, _ = self.policy.predict(batch, deterministic=True)
+        return np.asarray(action).reshape(-1)
+
+
+class GridAgentPolicy:
+    """The agent flown live (`activeface-eval --policies training.rl.ppo:GridAgentPolicy`, agent path in
+    $ACTIVEFACE_GRID_AGENT): the live crops made into the grid env's observation (resized as the crop cache does, depth
+    in its 16 mm steps), the features, the moves left and the `avoid` mask. A lost face without a projected crop: zeros."""
+
+    name = "ppo-grid"
+
+    def __init__(self, path: str | None = None):
+        import os
+
+        path = path or os.environ.get(AGENT_ENV)
+        if not path:
+            raise RLError(f"GridAgentPolicy needs an agent: set {AGENT_ENV}=<agent.zip> (train one with `activeface-rl ppo`)")
+        self.agent = GridAgent(path)
+
+    def decide(self, ctx) -> tuple[int, int]:
+        from labelers.plan import MOVES
+        from schemas.samples import decode_depth, decode_face
+        from training.crops.reader import DEPTH_MAX_MM, fit_crops
+        from training.trial.cache import FEATURES, depth_to_u8
+
+        crops = ctx.crops or ctx.projected
+        height, width = self.agent.size
+        if crops is None:
+            face, depth = np.zeros((height, width, 3), np.uint8), np.zeros((height, width), np.uint16)
+        else:
+            face, depth = fit_crops(decode_face(crops[0]), decode_depth(crops[1]), self.agent.size)
+            depth = np.rint(depth_to_u8(depth) * (DEPTH_MAX_MM / 255.0)).astype(np.uint16)
+        features = np.zeros(len(FEATURES), np.float32) if ctx.features is None else np.asarray(ctx.features, np.float32)
+        avoid = np.array([tuple(m) in ctx.avoid for m in MOVES.tolist()], np.int8)
+        obs = {"face": face[None], "depth": depth[None], "detected": np.array([int(ctx.crops is not None)]), "features": features[None],
+               "left": np.array([min(int(ctx.left or 10), 10)]), "avoid": avoid[None]}
+        dh, dv = MOVES[int(self.agent(obs)[0])]
+        return int(dh), int(dv)

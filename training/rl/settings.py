@@ -101,6 +101,7 @@ class PPOGridSettings:
     holdout: int = option(60, 'train scenes held out (a seeded draw) to select on')
     eval_every: int = option(20, 'rollouts between selections on the held-out scenes')
     steps: int = option(10, 'moves per walk')
+    border: int = option(3, 'walks start on detected cells at least this far from every edge (replay: 3)')
     seed: int = option(0, 'seed of the held-out draw, the walks and the weights')
     threads: int = option(2, 'torch threads')
     no_progress: bool = option(False, "no progress bars")
@@ -109,7 +110,7 @@ class PPOGridSettings:
         check_integers((("--timesteps", self.timesteps, 1, 10**10), ("--envs", self.envs, 1, 1 << 16),
                                        ("--batch-size", self.batch_size, 8, 1 << 16), ("--epochs", self.epochs, 1, 100),
                                        ("--holdout", self.holdout, 1, 10**5), ("--eval-every", self.eval_every, 1, 10**6),
-                                       ("--steps", self.steps, 1, 50), ("--seed", self.seed, 0, 2**32 - 1),
+                                       ("--steps", self.steps, 1, 50), ("--border", self.border, 0, 100), ("--seed", self.seed, 0, 2**32 - 1),
                                        ("--threads", self.threads, 1, 256)))
         if self.timesteps < self.envs * self.steps:
             raise RLError(f"--timesteps {self.timesteps}: PPO needs at least one rollout of --envs x --steps = {self.envs * self.steps} moves")

@@ -111,7 +111,7 @@ def test_every_baseline_and_a_trial_net_get_the_same_final_score_in_the_grid_env
         assert np.array_equal(walk(val.grids, start, ActorReplay(str(version), "val", grid_policy(name), border=1), 10)["score"][:, -1], want)
 
 
-def test_the_sb3_adapter_trains_ppo_on_the_grid_walks(rl_cache):
+def test_the_sb3_adapter_trains_ppo_on_the_grid_walks(rl_cache, tmp_path):
     from stable_baselines3 import PPO
 
     from training.rl.grid_env import GridVectorEnv
@@ -133,3 +133,26 @@ def test_the_sb3_adapter_trains_ppo_on_the_grid_walks(rl_cache):
     agent.learn(total_timesteps=48)
     action, _ = agent.predict(obs, deterministic=True)
     assert action.shape == (8,) and ((0 <= action) & (action < 9)).all()
+    # saved, it is read back from its weights alone (the pickled part of the zip is never opened) and acts the same
+    from training.rl.ppo import GridAgent
+
+    agent.save(tmp_path / "agent.zip")
+    with pytest.raises(Exception, match="do not fit"):
+        GridAgent(str(tmp_path / "agent.zip"), steps=3)  # built at width 32: the saved agent's width 4 does not fit
+    import training.rl.ppo as ppo
+
+    original = ppo.extractor_class
+    try:
+        ppo.extractor_class = lambda: _width(original(), 4)
+        reread = GridAgent(str(tmp_path / "agent.zip"), steps=3)
+    finally:
+        ppo.extractor_class = original
+    assert np.array_equal(reread(obs), action)
+
+
+def _width(cls, width):
+    class Narrow(cls):
+        def __init__(self, observation_space, width=width):
+            super().__init__(observation_space, width)
+
+    return Narrow

@@ -133,3 +133,30 @@ def test_bad_rl_requests_are_one_error_line_and_write_nothing(rl_cache, tmp_path
     code = main(argv[:1] + _common(version, checkpoint, out) + argv[1:])
     assert_refused(code, capsys.readouterr().err, needle)
     assert not out.exists()
+
+
+def test_ppo_from_scratch_trains_selects_replays_and_resumes(rl_cache, tmp_path, monkeypatch):
+    from training.rl.cli import main
+    from training.rl.ppo import STATE_AGENT, STATE_FILE, GridAgent
+
+    version = str(rl_cache[0])
+    argv = ["ppo", "--data", version, "--out", str(tmp_path / "ppo"), "--envs", "8", "--timesteps", "320", "--eval-every", "2",
+            "--batch-size", "16", "--epochs", "1", "--holdout", "1", "--border", "1", "--threads", "1", "--no-progress"]
+    import training.rl.ppo as ppo
+
+    real = ppo.write_curve
+
+    def interrupted(*args, **kwargs):  # the run is killed after its last selection, before it finishes
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ppo, "write_curve", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ppo.run_ppo(ppo.PPOGridSettings(data=version, out=str(tmp_path / "ppo"), envs=8, timesteps=320, eval_every=2,
+                                        batch_size=16, epochs=1, holdout=1, border=1, threads=1, no_progress=True))
+    assert (tmp_path / "ppo" / STATE_FILE).is_file() and (tmp_path / "ppo" / STATE_AGENT).is_file()
+    monkeypatch.setattr(ppo, "write_curve", real)
+    assert main(argv) == 0  # resumed: every step was done, so it only replays and writes
+    record = json.loads((tmp_path / "ppo" / "ppo.json").read_text())
+    assert [r["update"] for r in record["curve"]] == [0, 2, 4] and "gain_over_stay" in record["replay"]["interior_detected"]
+    assert not (tmp_path / "ppo" / STATE_FILE).exists() and (tmp_path / "ppo" / "curve.png").is_file()
+    assert GridAgent(str(tmp_path / "ppo" / "agent.zip")).size == (48, 40)
