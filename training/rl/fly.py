@@ -15,14 +15,14 @@ import numpy as np
 
 from core.errors import ArgumentError
 from labelers.plan import MOVES
-from training.rl.grid_env import _move_index
+from training.rl.grid_env import move_index
 
 GRID_POLICIES = ("stay", "parallax", "grid-oracle")  # and trial:<checkpoint>
 
 
 def undo(info: dict) -> np.ndarray:
     moved = np.asarray(info["moved"])
-    return _move_index(-moved[:, 0], -moved[:, 1])
+    return move_index(-moved[:, 0], -moved[:, 1])
 
 
 def stay(obs, info, envs) -> np.ndarray:
@@ -59,7 +59,7 @@ class TrialActor:
 
         left = np.minimum(np.asarray(obs["left"]), self.policy.planned) if self.policy.net.args.reads_left else None
         moves = self.policy.moves(np.asarray(obs["face"]), depth_to_u8(np.asarray(obs["depth"])), np.asarray(obs["features"]), left)
-        acted = _move_index(moves[:, 0], moves[:, 1])
+        acted = move_index(moves[:, 0], moves[:, 1])
         if self.policy.acts_when_lost:
             return acted
         return np.where(np.asarray(obs["detected"]) == 1, acted, undo(info))

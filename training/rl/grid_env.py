@@ -79,7 +79,7 @@ class GridWorld:
         self.parallax_index = np.zeros(self.grids.shape, np.int64)  # the depth rule's move per cell, index into MOVES
         stored = self.index >= 0
         moves = self.cache.parallax[self.index[stored]].astype(np.int64)
-        self.parallax_index[stored] = _move_index(moves[:, 0], moves[:, 1])
+        self.parallax_index[stored] = move_index(moves[:, 0], moves[:, 1])
         self.starts = {}
         for which in GRID_STARTS:
             cells = starts(self.grids, which)
@@ -99,7 +99,7 @@ class GridWorld:
         return {"face": face, "depth": depth, "detected": self.grids.detected[s, y, x].astype(np.int64), "features": features}
 
 
-def _move_index(dh: np.ndarray, dv: np.ndarray) -> np.ndarray:
+def move_index(dh: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """Index into MOVES of moves (dh, dv): MOVES runs dv over (0, -1, 1), and within each dh over (0, -1, 1)."""
     position = np.array([0, 2, 1])  # of d % 3: 0 -> 0, 1 (d = 1) -> 2, 2 (d = -1) -> 1
     return position[np.asarray(dv) % 3] * 3 + position[np.asarray(dh) % 3]
@@ -217,7 +217,7 @@ def _action_indices(actions, kind: str, n: int, space) -> np.ndarray:
     array = array.reshape(n, 2)
     if ((array < 0) | (array > 2)).any():
         raise ArgumentError(f"actions {array.tolist()[:8]} are not in {space}")
-    return _move_index(array[:, 0] - 1, array[:, 1] - 1)
+    return move_index(array[:, 0] - 1, array[:, 1] - 1)
 
 
 class ActiveFaceGridEnv(gym.Env):

@@ -56,9 +56,9 @@ class Memory(nn.Module):
 
 
 def undo_index(moved: torch.Tensor) -> torch.Tensor:
-    from training.rl.grid_env import _move_index
+    from training.rl.grid_env import move_index
 
-    return torch.as_tensor(_move_index(-moved[:, 0].numpy(), -moved[:, 1].numpy()))
+    return torch.as_tensor(move_index(-moved[:, 0].numpy(), -moved[:, 1].numpy()))
 
 
 class Walker:
@@ -74,7 +74,7 @@ class Walker:
     def decide(self, s, y, x, moved: torch.Tensor, left: int, rng: torch.Generator | None):
         """(action indices (W,), their log-probabilities (0 where the face is lost and the move is undone), the KL sum
         from the imitation policy over the deciding walks, how many decided); updates the walks' memory."""
-        from training.rl.grid_env import _move_index
+        from training.rl.grid_env import move_index
 
         if len(self.hidden) != len(s) or left == self.steps:
             self.hidden = torch.zeros(len(s), HIDDEN)
@@ -82,7 +82,7 @@ class Walker:
         row = self.index[s, y, x].clamp(min=0)
         seen = self.batch.seen[row] * detected[:, None]
         features = self.batch.features[row] * detected[:, None]
-        last = torch.as_tensor(_move_index(moved[:, 0].numpy(), moved[:, 1].numpy()))
+        last = torch.as_tensor(move_index(moved[:, 0].numpy(), moved[:, 1].numpy()))
         self.hidden, correction = self.memory.step(self.hidden, seen, features, detected.float(), last, left)
         logits = self.head.at(seen, features, left, self.margin) + correction
         log_probs = torch.log_softmax(logits, -1)
