@@ -51,6 +51,7 @@ class TrialRecipe:
     dagger: int = 0
     dagger_epochs: int = 2
     lost: bool = False
+    rl: str = ""  # "memory": then the memory actor trained on the grids from the trial net (activeface-rl memory), flown live
     episodes: int = 300
     steps: int = 10
     eval_workers: int = 2
@@ -67,6 +68,8 @@ class TrialRecipe:
 RECIPES = {
     # training/trial: measured against the cpu recipe and its variants in docs/results.md ("Depth in, move values out")
     "trial": TrialRecipe(),
+    # the trial net, then a GRU memory trained on top of it by policy gradient on the train grids (issue 43, docs/results.md)
+    "memory": TrialRecipe(rl="memory"),
     # 2 CPU cores: chosen on measured train speed and 1-epoch replay gain (docs/results.md, "A policy on 2 CPU cores");
     # plan labels, one view: measured side by side against ec and two views (docs/results.md, "Past the oracle")
     "cpu": Recipe(backbone="mobilenet_v3_small", depth=False, input_size=(80, 64), batch_size=64, lr=1e-3,

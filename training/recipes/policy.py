@@ -99,7 +99,7 @@ def run_policy(args) -> int:
 
 
 def run_trial_recipe(recipe: TrialRecipe, args, version_dir: Path, run_dir: Path, cost: dict) -> None:
-    """train + replay (one trial; done when its trial.pt is there) -> live."""
+    """train + replay (one trial; done when its trial.pt is there) -> (recipe "memory": the memory actor on the grids) -> live."""
     from training.trial.fit import run_trial
 
     settings = recipe.trial_settings(str(version_dir), str(run_dir), args.seed or 0, progress=False)
@@ -107,8 +107,20 @@ def run_trial_recipe(recipe: TrialRecipe, args, version_dir: Path, run_dir: Path
         run_stage("train", cost, lambda: run_trial(settings) and 0)
     else:
         print(f"== train: {run_dir / 'trial.pt'} is there (delete it to train again)", flush=True)
+    flown = run_dir / "trial.pt"
+    if recipe.rl == "memory":
+        from training.rl.memory import run_memory
+        from training.rl.settings import MemorySettings
+
+        flown = run_dir / "rl" / "memory.pt"
+        if not flown.is_file():  # resumable: an interrupted run continues from rl/memory-state.pt
+            memory = MemorySettings(data=str(version_dir), checkpoint=str(run_dir / "trial.pt"), out=str(run_dir / "rl"),
+                                    seed=args.seed or 0, no_progress=True)
+            run_stage("rl", cost, lambda: run_memory(memory) and 0)
+        else:
+            print(f"== rl: {flown} is there (delete it to train again)", flush=True)
     if not args.no_live:
-        fly(recipe, run_dir / "trial.pt", run_dir, cost, start="any" if recipe.lost else "center")
+        fly(recipe, flown, run_dir, cost, start="any" if recipe.lost else "center")
 
 
 def run_label_recipe(recipe: Recipe, args, version_dir: Path, run_dir: Path, cost: dict) -> None:

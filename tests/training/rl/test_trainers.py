@@ -160,3 +160,48 @@ def test_ppo_from_scratch_trains_selects_replays_and_resumes(rl_cache, tmp_path,
     assert [r["update"] for r in record["curve"]] == [0, 2, 4] and "gain_over_stay" in record["replay"]["interior_detected"]
     assert not (tmp_path / "ppo" / STATE_FILE).exists() and (tmp_path / "ppo" / "curve.png").is_file()
     assert GridAgent(str(tmp_path / "ppo" / "agent.zip")).size == (48, 40)
+
+
+def test_the_live_memory_policy_decides_as_its_replay_walker_on_the_same_views(rl_cache, tmp_path):
+    """The live policy (one view at a time, crops decoded from the shards) and the replay walker (cached crops, batched)
+    make the same moves along the same walk: what replay measures is what flies."""
+    from schemas.info import open_version
+    from training.crops.reader import shard_index
+    from training.offline.walks import walk
+    from training.policies.moves import Context
+    from training.rl.actor import MemoryPolicy, load_memory
+    from training.rl.cli import main
+    from training.rl.memory import MemoryReplay
+    from training.trial.fit import SplitData
+
+    version, checkpoint, _ = rl_cache
+    out = tmp_path / "mem"
+    assert main(["memory", *_common(version, checkpoint, out), "--updates", "6", "--eval-every", "2", "--starts", "8", "--group", "2",
+                 "--lr", "0.05"]) == 0
+    net, inputs, memory, state = load_memory(out / "memory.pt")
+    assert float(memory.out.weight.abs().sum()) > 0  # trained: the memory's correction is not the zero it starts at
+    data = open_version(version)
+    val = SplitData(data, "val", net.args, 10, 0, False, border=1)
+    start = np.argwhere(val.grids.detected)
+    walks = walk(val.grids, start, MemoryReplay(net, inputs, memory, val, 10, 0.0), 10)
+    shards = shard_index([str(p) for p in data.shard_files("val")])
+    features = {k: f for k, f in zip(val.cache.keys.tolist(), val.cache.features)}
+    policy = MemoryPolicy(str(out / "memory.pt"))
+    checked = 0
+    for w in range(len(start)):
+        xs, ys = walks["gx"][w].astype(int), walks["gy"][w].astype(int)
+        moved = np.stack([np.diff(xs), np.diff(ys)], 1)
+        policy.begin()
+        last = (0, 0)
+        for step in range(10):
+            key = val.grids.keys[start[w, 0], ys[step], xs[step]]
+            crops = shards.read(key) if key else None
+            ctx = Context(crops, last, np.random.default_rng(0), look=lambda dh, dv: 0.0, features=features.get(key), left=10 - step)
+            decided = policy.decide(ctx)
+            if tuple(moved[step]) != decided:  # blocked at the grid's edge: the walk made a shorter move than decided
+                assert any(not 0 <= c + d < n for c, d, n in ((xs[step], decided[0], val.grids.shape[2]),
+                                                              (ys[step], decided[1], val.grids.shape[1])))
+                break
+            last = decided
+            checked += 1
+    assert checked >= 2 * len(start)  # steps compared before a walk first meets an edge
