@@ -170,23 +170,28 @@ def test_the_live_memory_policy_decides_as_its_replay_walker_on_the_same_views(r
     from training.offline.walks import walk
     from training.policies.moves import Context
     from training.rl.actor import MemoryPolicy, load_memory
-    from training.rl.cli import main
-    from training.rl.memory import MemoryReplay
+    from training.rl.finetune import GridBatch
+    from training.rl.memory import Memory, MemoryReplay, save_memory
     from training.trial.fit import SplitData
+    from training.trial.net import load_trial
 
     version, checkpoint, _ = rl_cache
-    out = tmp_path / "mem"
-    assert main(["memory", *_common(version, checkpoint, out), "--updates", "6", "--eval-every", "2", "--starts", "8", "--group", "2",
-                 "--lr", "0.05"]) == 0
-    net, inputs, memory, state = load_memory(out / "memory.pt")
-    assert float(memory.out.weight.abs().sum()) > 0  # trained: the memory's correction is not the zero it starts at
+    net, inputs, state = load_trial(checkpoint)
     data = open_version(version)
+    seen = GridBatch(net, inputs, SplitData(data, "val", net.args, 10, 0, False, border=1), progress=False).seen.shape[1]
+    memory = Memory(seen, len(net.args.features))
+    torch.manual_seed(0)
+    torch.nn.init.normal_(memory.out.weight, std=2.0)  # a memory whose correction matters (a trained one may still be ~0)
+    save_memory(tmp_path / "memory.pt", net, inputs, memory, state, data, 10, 0.0)
+    net, inputs, memory, state = load_memory(tmp_path / "memory.pt")
     val = SplitData(data, "val", net.args, 10, 0, False, border=1)
     start = np.argwhere(val.grids.detected)
     walks = walk(val.grids, start, MemoryReplay(net, inputs, memory, val, 10, 0.0), 10)
     shards = shard_index([str(p) for p in data.shard_files("val")])
     features = {k: f for k, f in zip(val.cache.keys.tolist(), val.cache.features)}
-    policy = MemoryPolicy(str(out / "memory.pt"))
+    policy = MemoryPolicy(str(tmp_path / "memory.pt"))
+    imitation = walk(val.grids, start, MemoryReplay(net, inputs, Memory(seen, len(net.args.features)), val, 10, 0.0), 10)
+    assert not np.array_equal(imitation["gx"], walks["gx"]) or not np.array_equal(imitation["gy"], walks["gy"])  # memory moves it
     checked = 0
     for w in range(len(start)):
         xs, ys = walks["gx"][w].astype(int), walks["gy"][w].astype(int)
