@@ -64,7 +64,7 @@ class MemoryPolicy:
     def decide(self, ctx) -> tuple[int, int]:
         from schemas.samples import decode_depth, decode_face
         from training.crops.reader import fit_crops
-        from training.rl.grid_env import _move_index
+        from training.rl.grid_env import move_index
         from training.trial.cache import FEATURES, depth_to_u8
 
         if self.hidden is None:
@@ -79,7 +79,7 @@ class MemoryPolicy:
             raw = np.zeros((1, len(FEATURES)), np.float32) if ctx.features is None else np.asarray(ctx.features, np.float32)[None]
             images, feats = self.inputs.tensors(rgb[None], depth_to_u8(depth)[None], raw, np.array([left]) if self.args.reads_left else None)
             seen, features = self.net.look(images), feats[:, :feats.shape[1] - self.args.reads_left]
-        last = torch.as_tensor(_move_index(np.array([ctx.last_move[0]]), np.array([ctx.last_move[1]])))
+        last = torch.as_tensor(move_index(np.array([ctx.last_move[0]]), np.array([ctx.last_move[1]])))
         self.hidden, correction = self.memory.step(self.hidden, seen, features, torch.tensor([float(detected)]), last, left)
         if not detected:
             return -ctx.last_move[0], -ctx.last_move[1]
