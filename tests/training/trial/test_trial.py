@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -148,8 +149,12 @@ def test_trial_net_shapes_and_checkpoint_round_trip(tmp_path):
     torch.testing.assert_close(timed_net.decide_on(timed_net.look(images), Inputs(timed).with_left(chosen, 7)), timed_net(images, seven))
     (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
     assert not is_trial(tmp_path / "junk.pt")
-    with pytest.raises(TrialCheckpointError, match="unreadable"):
+    with pytest.raises(TrialCheckpointError, match="not a torch zip archive"):  # refused before torch reads it
         load_trial(tmp_path / "junk.pt")
+    with zipfile.ZipFile(tmp_path / "broken.pt", "w") as archive:  # a zip whose pickle is damaged
+        archive.writestr("archive/data.pkl", b"\x80\x04not a pickle")
+    with pytest.raises(TrialCheckpointError, match="unreadable"):
+        load_trial(tmp_path / "broken.pt")
     with pytest.raises(TrialCheckpointError, match="no trial checkpoint"):
         load_trial(tmp_path / "missing.pt")
 
