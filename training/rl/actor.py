@@ -15,8 +15,8 @@ import numpy as np
 import torch
 
 from labelers.plan import MOVES
-from training.rl.finetune import Head
 from training.rl.memory import HIDDEN, Memory
+from training.rl.shared import Head
 from training.trial.net import MEMORY_KIND, checkpoint_state
 
 
@@ -71,9 +71,7 @@ class MemoryPolicy:
             self.begin()
         left = min(int(ctx.left if ctx.left is not None else self.planned), self.planned)
         detected = ctx.crops is not None
-        width = self.memory.squeeze.in_features
-        seen, features = torch.zeros(1, width), torch.zeros(1, self.memory.cell.input_size - self.memory.squeeze.out_features
-                                                                 - 2 - len(MOVES))
+        seen, features = torch.zeros(1, self.memory.seen_width), torch.zeros(1, self.memory.feature_width)
         if detected:
             rgb, depth = fit_crops(decode_face(ctx.crops[0]), decode_depth(ctx.crops[1]), self.args.size)
             raw = np.zeros((1, len(FEATURES)), np.float32) if ctx.features is None else np.asarray(ctx.features, np.float32)[None]

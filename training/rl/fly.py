@@ -15,14 +15,13 @@ import numpy as np
 
 from core.errors import ArgumentError
 from labelers.plan import MOVES
-from training.rl.grid_env import move_index
+from training.rl.grid_env import move_index, undo_moves
 
 GRID_POLICIES = ("stay", "parallax", "grid-oracle")  # and trial:<checkpoint>
 
 
 def undo(info: dict) -> np.ndarray:
-    moved = np.asarray(info["moved"])
-    return move_index(-moved[:, 0], -moved[:, 1])
+    return undo_moves(np.asarray(info["moved"]))
 
 
 def stay(obs, info, envs) -> np.ndarray:
@@ -34,13 +33,12 @@ def parallax(obs, info, envs) -> np.ndarray:
 
 
 def grid_oracle(obs, info, envs) -> np.ndarray:
-    """Privileged: the move onto the best recorded neighbour (or stay), first maximum, as GridOracle."""
+    """Privileged: replay's GridOracle (the move onto the best recorded neighbour, or stay) at each walk's cell."""
+    from training.offline.walks import GridOracle
+
     walks = envs.walks
-    grids = walks.world.grids
-    _, rows, cols = grids.shape
-    ny = np.clip(walks.y[:, None] + MOVES[None, :, 1], 0, rows - 1)
-    nx = np.clip(walks.x[:, None] + MOVES[None, :, 0], 0, cols - 1)
-    return np.argmax(grids.score[walks.s[:, None], ny, nx], axis=1)
+    move = GridOracle().moves_for(walks.world.grids, walks.s, walks.y, walks.x, None, None)
+    return move_index(move[:, 0], move[:, 1])
 
 
 class TrialActor:

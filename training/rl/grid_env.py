@@ -65,7 +65,6 @@ class GridWorld:
 
     def __init__(self, data: str, split: str, size: tuple[int, int], border: int, workers: int = 2, progress: bool = True):
         from schemas.info import open_version
-        from training.crops.reader import DEPTH_MAX_MM
         from training.trial.cache import crop_cache
 
         self.version = open_version(data)
@@ -75,7 +74,6 @@ class GridWorld:
         cells = self.cache.cells
         self.index = np.full(self.grids.shape, -1, np.int64)  # (S, rows, cols) -> cache row, -1 without a stored crop
         self.index[[row[int(c)] for c in cells[:, 0]], cells[:, 1], cells[:, 2]] = np.arange(len(cells))
-        self.depth_mm = np.rint(np.arange(256) * (DEPTH_MAX_MM / 255.0)).astype(np.uint16)  # cache depth steps -> mm
         self.parallax_index = np.zeros(self.grids.shape, np.int64)  # the depth rule's move per cell, index into MOVES
         stored = self.index >= 0
         moves = self.cache.parallax[self.index[stored]].astype(np.int64)
@@ -92,7 +90,7 @@ class GridWorld:
         has = row >= 0
         taken = np.where(has, row, 0)
         face = np.asarray(self.cache.rgb[taken])
-        depth = self.depth_mm[np.asarray(self.cache.depth[taken])]
+        depth = cache_depth_mm(np.asarray(self.cache.depth[taken]))
         features = self.cache.features[taken]
         if not has.all():
             face[~has], depth[~has], features[~has] = 0, 0, 0
@@ -103,6 +101,23 @@ def move_index(dh: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """Index into MOVES of moves (dh, dv): MOVES runs dv over (0, -1, 1), and within each dh over (0, -1, 1)."""
     position = np.array([0, 2, 1])  # of d % 3: 0 -> 0, 1 (d = 1) -> 2, 2 (d = -1) -> 1
     return position[np.asarray(dv) % 3] * 3 + position[np.asarray(dh) % 3]
+
+
+@functools.cache
+def _depth_steps_mm() -> np.ndarray:
+    from training.crops.reader import DEPTH_MAX_MM
+
+    return np.rint(np.arange(256) * (DEPTH_MAX_MM / 255.0)).astype(np.uint16)
+
+
+def cache_depth_mm(depth_u8: np.ndarray) -> np.ndarray:
+    """uint16 mm of depth in the crop cache's uint8 steps (training.trial.cache.depth_to_u8 reads them back exactly)."""
+    return _depth_steps_mm()[depth_u8]
+
+
+def undo_moves(moved: np.ndarray) -> np.ndarray:
+    """Indices into MOVES of the moves that undo `moved` (N, 2): where a walk goes back when its face is lost."""
+    return move_index(-moved[:, 0], -moved[:, 1])
 
 
 @functools.cache

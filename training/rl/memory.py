@@ -25,11 +25,21 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from core.seeds import RL_HOLDOUT, RL_ORDER
+from core.seeds import RL_ORDER
 from labelers.plan import MOVES
-from training.rl.finetune import GridBatch, Head, _frozen_copy, check_actor, start_mask, write_curve
-from training.rl.settings import MemorySettings, RLError
-from training.trial.net import MEMORY_KIND
+from training.rl.settings import MemorySettings
+from training.rl.shared import (
+    GridBatch,
+    Head,
+    check_actor,
+    frozen_copy,
+    held_out_rows,
+    replay_record,
+    resumed_state,
+    start_mask,
+    state_copy,
+)
+from training.trial.net import LEFT_SCALE, MEMORY_KIND
 
 STATE_FILE = "memory-state.pt"
 SQUEEZE = 32  # the conv features squeezed to this many numbers for the GRU
@@ -41,6 +51,7 @@ class Memory(nn.Module):
 
     def __init__(self, seen: int, features: int):
         super().__init__()
+        self.seen_width, self.feature_width = seen, features  # what it reads: the conv features' and the pipeline outputs' sizes
         self.squeeze = nn.Linear(seen, SQUEEZE)
         self.cell = nn.GRUCell(SQUEEZE + features + 1 + len(MOVES) + 1, HIDDEN)
         self.out = nn.Linear(HIDDEN, len(MOVES))
@@ -50,15 +61,16 @@ class Memory(nn.Module):
     def step(self, hidden, seen, features, detected, last_move, left: float):
         """(new hidden, (B, 9) logit correction); last_move: (B,) indices into MOVES of the move that led here."""
         x = torch.cat([torch.relu(self.squeeze(seen)) * detected[:, None], features, detected[:, None],
-                       F.one_hot(last_move, len(MOVES)).float(), torch.full_like(detected[:, None], left / 10.0)], 1)
+                       F.one_hot(last_move, len(MOVES)).float(), torch.full_like(detected[:, None], left / LEFT_SCALE)], 1)
         hidden = self.cell(x, hidden)
         return hidden, self.out(hidden)
 
 
 def undo_index(moved: torch.Tensor) -> torch.Tensor:
-    from training.rl.grid_env import move_index
+    """(W,) indices into MOVES of the moves that undo `moved` (W, 2)."""
+    from training.rl.grid_env import undo_moves
 
-    return torch.as_tensor(move_index(-moved[:, 0].numpy(), -moved[:, 1].numpy()))
+    return torch.as_tensor(undo_moves(moved.numpy()))
 
 
 class Walker:
@@ -121,7 +133,7 @@ def save_memory(path, net, inputs, memory: Memory, state: dict, version, steps: 
                                   "feature_mean": inputs.feature_mean.tolist(), "feature_std": inputs.feature_std.tolist(),
                                   "dataset_version": version.info.version, "data": str(version.path), "history": history,
                                   "steps": steps, "last_margin": float(margin), "avoid_lost": False,
-                                  "memory": memory.state_dict(), "memory_inputs": [memory.squeeze.in_features, memory.cell.input_size - SQUEEZE - 1 - len(MOVES) - 1]})
+                                  "memory": memory.state_dict(), "memory_inputs": [memory.seen_width, memory.feature_width]})
 
 
 class MemoryReplay:
@@ -141,12 +153,10 @@ def run_memory(settings: MemorySettings) -> dict:
     """Train, select on held-out train scenes, replay on the val grids; writes <out>/memory.pt and memory.json."""
     from tqdm import tqdm
 
-    from core.files import json_text, write_text_atomic
     from schemas.info import open_version
     from training.net.checkpoint import save_checkpoint
     from training.trial.fit import SplitData
     from training.trial.net import load_trial
-    from training.trial.replay import REPLAY_BORDER, ReplayBench
 
     torch.set_num_threads(settings.threads)
     torch.manual_seed(settings.seed)
@@ -157,10 +167,7 @@ def run_memory(settings: MemorySettings) -> dict:
     train = SplitData(version, "train", net.args, settings.steps, settings.workers, not settings.no_progress)
     batch = GridBatch(net, inputs, train, progress=not settings.no_progress)
     scenes = len(train.grids.scene_ids)
-    if settings.holdout >= scenes:
-        raise RLError(f"--holdout {settings.holdout} leaves nothing to train on: the train split has {scenes} scenes")
-    order = np.random.default_rng([settings.seed, RL_HOLDOUT]).permutation(scenes)
-    held, fit = np.sort(order[:settings.holdout]), np.sort(order[settings.holdout:])
+    fit, held = held_out_rows(scenes, settings.holdout, settings.seed)
     out = Path(settings.out)
     out.mkdir(parents=True, exist_ok=True)
     pool = start_mask(train.grids, np.arange(scenes), settings.border)
@@ -168,7 +175,7 @@ def run_memory(settings: MemorySettings) -> dict:
     held_starts = np.argwhere(pool & np.isin(np.arange(scenes), held)[:, None, None])
     margin = float(state.get("last_margin", 0.0))
     memory = Memory(batch.seen.shape[1], batch.features.shape[1])
-    walker = Walker(batch, Head(net), memory, margin, settings.steps, Head(_frozen_copy(net)))
+    walker = Walker(batch, Head(net), memory, margin, settings.steps, Head(frozen_copy(net)))
     params = list(net.head.parameters()) + list(memory.parameters())
     optimiser = torch.optim.Adam(params, lr=settings.lr)
     prepared = round(time.perf_counter() - clock, 1)
@@ -179,10 +186,8 @@ def run_memory(settings: MemorySettings) -> dict:
         return float(final.mean() - walker.score[tuple(torch.as_tensor(held_starts).T)].mean())
 
     saved = out / STATE_FILE
-    if saved.is_file():
-        resumed = torch.load(saved, map_location="cpu", weights_only=True)
-        if resumed.get("settings") != asdict(settings):
-            raise RLError(f"{saved} was written by a run with other settings; delete it to start over, or rerun with the same flags")
+    resumed = resumed_state(saved, settings)
+    if resumed:
         net.head.load_state_dict(resumed["head"])
         memory.load_state_dict(resumed["memory"])
         optimiser.load_state_dict(resumed["optimiser"])
@@ -222,20 +227,12 @@ def run_memory(settings: MemorySettings) -> dict:
     net.head.load_state_dict(best["state"]["head"])
     memory.load_state_dict(best["state"]["memory"])
     save_memory(out / "memory.pt", net, inputs, memory, state, version, settings.steps, margin)
-    val = SplitData(version, "val", net.args, settings.steps, settings.workers, not settings.no_progress, REPLAY_BORDER)
-    bench = ReplayBench(val, settings.steps)
-    replayed = bench.score(MemoryReplay(net, inputs, memory, val, settings.steps, margin))
-    print(bench.line(best["update"], replayed), flush=True)
-    record = {"method": "memory", "settings": asdict(settings), "dataset": version.info.version, "data": str(version.path),
-              "prepare_seconds": prepared, "train_seconds": trained, "seconds": round(time.perf_counter() - clock, 1),
-              "env_steps_per_update": per_update, "selected": {k: v for k, v in best.items() if k != "state"},
-              "curve": curve, "baselines": bench.baselines, "replay": replayed}
-    write_text_atomic(out / "memory.json", json_text(record))
-    write_curve(out, curve, "memory actor, policy gradient on the train grids")
+    record = replay_record("memory", settings, version, net.args, lambda val: MemoryReplay(net, inputs, memory, val, settings.steps, margin),
+                           best, curve, clock, "memory actor, policy gradient on the train grids", settings.workers,
+                           prepare_seconds=prepared, train_seconds=trained, env_steps_per_update=per_update)
     saved.unlink(missing_ok=True)
     return record
 
 
 def _snapshot(net, memory) -> dict:
-    return {"head": {k: v.detach().clone() for k, v in net.head.state_dict().items()},
-            "memory": {k: v.detach().clone() for k, v in memory.state_dict().items()}}
+    return {"head": state_copy(net.head), "memory": state_copy(memory)}

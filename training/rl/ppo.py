@@ -25,8 +25,8 @@ import numpy as np
 
 from core.errors import UserError
 from core.seeds import RL_HOLDOUT
-from training.rl.finetune import write_curve
 from training.rl.settings import PPOGridSettings, RLError
+from training.rl.shared import check_resumed, held_out_rows, replay_record
 
 SELECTION_WALKS = 2048  # held-out starts each selection walks
 STATE_FILE, STATE_AGENT = "ppo-state.json", "ppo-state.zip"  # what an interrupted run resumes from
@@ -134,11 +134,7 @@ def held_out_split(data: str, holdout: int, seed: int, border: int) -> tuple[np.
     """(fit grid rows, held-out grid rows) of the train split: the same seeded draw as the other RL trainers."""
     from training.rl.grid_env import DEFAULT_SIZE, grid_world
 
-    scenes = len(grid_world(str(data), "train", DEFAULT_SIZE, border).grids.scene_ids)
-    if holdout >= scenes:
-        raise RLError(f"--holdout {holdout} leaves nothing to train on: the train split has {scenes} scenes")
-    order = np.random.default_rng([seed, RL_HOLDOUT]).permutation(scenes)
-    return np.sort(order[holdout:]), np.sort(order[:holdout])
+    return held_out_rows(len(grid_world(str(data), "train", DEFAULT_SIZE, border).grids.scene_ids), holdout, seed)
 
 
 def agent_actor(agent):
@@ -156,8 +152,6 @@ def run_ppo(settings: PPOGridSettings) -> dict:
     from schemas.info import open_version
     from training.rl.fly import ActorReplay, fly
     from training.rl.grid_env import GridVectorEnv
-    from training.trial.fit import SplitData
-    from training.trial.replay import REPLAY_BORDER, ReplayBench
     from training.trial.settings import TrialArgs
 
     torch.set_num_threads(settings.threads)
@@ -183,8 +177,7 @@ def run_ppo(settings: PPOGridSettings) -> dict:
     state = out / STATE_FILE
     if state.is_file():  # resume: the weights and optimiser of the last selection, its curve and counters
         saved = json.loads(state.read_text())
-        if saved.get("settings") != asdict(settings):
-            raise RLError(f"{state} was written by a run with other settings; delete it to start over, or rerun with the same flags")
+        check_resumed(saved.get("settings"), settings, state)
         agent.set_parameters(str(out / STATE_AGENT), exact_match=True, device="cpu")  # weights only, as GridAgent reads them
         agent.num_timesteps, curve, best, done = saved["env_steps"], saved["curve"], saved["best"], saved["rollouts"]
         print(f"resumed at rollout {done} ({agent.num_timesteps} env steps) from {state}", flush=True)
@@ -223,16 +216,9 @@ def run_ppo(settings: PPOGridSettings) -> dict:
         agent.learn(total_timesteps=left, callback=Selection(), progress_bar=not settings.no_progress, reset_num_timesteps=False)
     trained = round(time.perf_counter() - started, 1)
     chosen = GridAgent(str(out / "agent.zip"), settings.steps)
-    val = SplitData(version, "val", TrialArgs(), settings.steps, 2, not settings.no_progress, REPLAY_BORDER)
-    bench = ReplayBench(val, settings.steps)
-    replayed = bench.score(ActorReplay(settings.data, "val", chosen))
-    print(bench.line(best["update"], replayed), flush=True)
-    record = {"method": "ppo", "settings": asdict(settings), "dataset": version.info.version, "data": str(version.path),
-              "prepare_seconds": prepared, "train_seconds": trained, "seconds": round(time.perf_counter() - clock, 1),
-              "env_steps_per_second": round(settings.timesteps / max(trained, 1e-9), 1), "selected": best, "curve": curve,
-              "baselines": bench.baselines, "replay": replayed}
-    write_text_atomic(out / "ppo.json", json_text(record))
-    write_curve(out, curve, "PPO from scratch on the train grids")
+    record = replay_record("ppo", settings, version, TrialArgs(), lambda val: ActorReplay(settings.data, "val", chosen), best, curve,
+                           clock, "PPO from scratch on the train grids", prepare_seconds=prepared, train_seconds=trained,
+                           env_steps_per_second=round(settings.timesteps / max(trained, 1e-9), 1))
     state.unlink(missing_ok=True)
     (out / STATE_AGENT).unlink(missing_ok=True)
     return record
@@ -296,7 +282,8 @@ class GridAgentPolicy:
     def decide(self, ctx) -> tuple[int, int]:
         from labelers.plan import MOVES
         from schemas.samples import decode_depth, decode_face
-        from training.crops.reader import DEPTH_MAX_MM, fit_crops
+        from training.crops.reader import fit_crops
+        from training.rl.grid_env import cache_depth_mm
         from training.trial.cache import FEATURES, depth_to_u8
 
         crops = ctx.crops or ctx.projected
@@ -305,7 +292,7 @@ class GridAgentPolicy:
             face, depth = np.zeros((height, width, 3), np.uint8), np.zeros((height, width), np.uint16)
         else:
             face, depth = fit_crops(decode_face(crops[0]), decode_depth(crops[1]), self.agent.size)
-            depth = np.rint(depth_to_u8(depth) * (DEPTH_MAX_MM / 255.0)).astype(np.uint16)
+            depth = cache_depth_mm(depth_to_u8(depth))
         features = np.zeros(len(FEATURES), np.float32) if ctx.features is None else np.asarray(ctx.features, np.float32)
         avoid = np.array([tuple(m) in ctx.avoid for m in MOVES.tolist()], np.int8)
         obs = {"face": face[None], "depth": depth[None], "detected": np.array([int(ctx.crops is not None)]), "features": features[None],

@@ -33,14 +33,12 @@ def check_rates(checks) -> None:
 
 
 @dataclass(frozen=True, kw_only=True)
-class FinetuneSettings:
+class FromImitation:
+    """The settings of a trainer that starts from the imitation net (finetune, memory): its own follow these."""
+
     data: str = option(help='dataset version folder (its train grids are trained on, its val grids replayed)')
     checkpoint: str = option(help='the imitation net to start from: a trial.pt of `make policy` or `activeface-trial --target move`')
     out: str = option(help='output folder')
-    updates: int = option(600, 'gradient updates')
-    scenes: int = option(32, 'train scenes per update')
-    lr: float = option(2e-3, 'Adam learning rate')
-    kl: float = option(0.005, 'weight of the KL divergence from the imitation policy')
     holdout: int = option(60, 'train scenes held out (a seeded draw) to select on')
     eval_every: int = option(50, 'updates between selections on the held-out scenes')
     steps: int = option(10, 'moves per walk')
@@ -50,42 +48,39 @@ class FinetuneSettings:
     workers: int = option(2, 'processes building the crop cache, if it is missing')
     no_progress: bool = option(False, "no progress bars")
 
+    def check(self, integers, rates) -> None:
+        """The shared fields' ranges, then the trainer's own (flag, value, low, high) and (flag, value) rows."""
+        check_integers(tuple(integers) + (("--holdout", self.holdout, 1, 10**5), ("--eval-every", self.eval_every, 1, 10**6),
+                                          ("--steps", self.steps, 1, 50), ("--border", self.border, 0, 100),
+                                          ("--seed", self.seed, 0, 2**63 - 1), ("--threads", self.threads, 1, 256),
+                                          ("--workers", self.workers, 0, 64)))
+        check_rates(rates)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FinetuneSettings(FromImitation):
+    updates: int = option(600, 'gradient updates')
+    scenes: int = option(32, 'train scenes per update')
+    lr: float = option(2e-3, 'Adam learning rate')
+    kl: float = option(0.005, 'weight of the KL divergence from the imitation policy')
+
     def __post_init__(self):
-        check_integers((("--updates", self.updates, 1, 10**6), ("--scenes", self.scenes, 1, 10**5),
-                                       ("--holdout", self.holdout, 1, 10**5), ("--eval-every", self.eval_every, 1, 10**6),
-                                       ("--steps", self.steps, 1, 50), ("--border", self.border, 0, 100), ("--seed", self.seed, 0, 2**63 - 1),
-                                       ("--threads", self.threads, 1, 256), ("--workers", self.workers, 0, 64)))
-        check_rates((("--lr", self.lr), ("--kl", self.kl)))
+        self.check((("--updates", self.updates, 1, 10**6), ("--scenes", self.scenes, 1, 10**5)), (("--lr", self.lr), ("--kl", self.kl)))
         if not 0 < self.lr <= 1:
             raise RLError(f"--lr {self.lr!r} must be in (0, 1]")
 
 
 @dataclass(frozen=True, kw_only=True)
-class MemorySettings:
-    data: str = option(help='dataset version folder (its train grids are trained on, its val grids replayed)')
-    checkpoint: str = option(help='the imitation net to start from: a trial.pt of `make policy` or `activeface-trial --target move`')
-    out: str = option(help='output folder')
+class MemorySettings(FromImitation):
     updates: int = option(1500, 'policy-gradient updates')
     starts: int = option(512, 'walk starts per update')
     group: int = option(4, 'walks per start (the leave-one-out baseline)')
     lr: float = option(1e-3, 'Adam learning rate')
     kl: float = option(0.01, 'weight of the KL divergence from the imitation policy')
-    holdout: int = option(60, 'train scenes held out (a seeded draw) to select on')
-    eval_every: int = option(50, 'updates between selections on the held-out scenes')
-    steps: int = option(10, 'moves per walk')
-    border: int = option(3, 'walks start on detected cells at least this far from every edge (replay: 3)')
-    seed: int = option(0, 'seed of the held-out draw, the walks and the weights')
-    threads: int = option(2, 'torch threads')
-    workers: int = option(2, 'processes building the crop cache, if it is missing')
-    no_progress: bool = option(False, "no progress bars")
 
     def __post_init__(self):
-        check_integers((("--updates", self.updates, 1, 10**6), ("--starts", self.starts, 1, 10**6),
-                                       ("--group", self.group, 2, 64), ("--holdout", self.holdout, 1, 10**5),
-                                       ("--eval-every", self.eval_every, 1, 10**6), ("--steps", self.steps, 1, 50), ("--border", self.border, 0, 100),
-                                       ("--seed", self.seed, 0, 2**63 - 1), ("--threads", self.threads, 1, 256),
-                                       ("--workers", self.workers, 0, 64)))
-        check_rates((("--lr", self.lr), ("--kl", self.kl)))
+        self.check((("--updates", self.updates, 1, 10**6), ("--starts", self.starts, 1, 10**6), ("--group", self.group, 2, 64)),
+                   (("--lr", self.lr), ("--kl", self.kl)))
 
 
 @dataclass(frozen=True, kw_only=True)

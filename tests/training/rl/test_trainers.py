@@ -84,7 +84,7 @@ def test_the_memory_actor_starts_as_the_imitation_net_and_flies_live(rl_cache, t
     version, checkpoint, _ = rl_cache
     net, inputs, state = load_trial(checkpoint)
     val = SplitData(open_version(version), "val", net.args, 10, 0, False, border=1)
-    from training.rl.finetune import GridBatch
+    from training.rl.shared import GridBatch
 
     memory = Memory(GridBatch(net, inputs, val, progress=False).seen.shape[1], len(net.args.features))
     start = np.argwhere(val.grids.detected)
@@ -143,18 +143,19 @@ def test_ppo_from_scratch_trains_selects_replays_and_resumes(rl_cache, tmp_path,
     argv = ["ppo", "--data", version, "--out", str(tmp_path / "ppo"), "--envs", "8", "--timesteps", "320", "--eval-every", "2",
             "--batch-size", "16", "--epochs", "1", "--holdout", "1", "--border", "1", "--threads", "1", "--no-progress"]
     import training.rl.ppo as ppo
+    import training.rl.shared as shared
 
-    real = ppo.write_curve
+    real = shared.write_curve
 
     def interrupted(*args, **kwargs):  # the run is killed after its last selection, before it finishes
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ppo, "write_curve", interrupted)
+    monkeypatch.setattr(shared, "write_curve", interrupted)
     with pytest.raises(KeyboardInterrupt):
         ppo.run_ppo(ppo.PPOGridSettings(data=version, out=str(tmp_path / "ppo"), envs=8, timesteps=320, eval_every=2,
                                         batch_size=16, epochs=1, holdout=1, border=1, threads=1, no_progress=True))
     assert (tmp_path / "ppo" / STATE_FILE).is_file() and (tmp_path / "ppo" / STATE_AGENT).is_file()
-    monkeypatch.setattr(ppo, "write_curve", real)
+    monkeypatch.setattr(shared, "write_curve", real)
     assert main(argv) == 0  # resumed: every step was done, so it only replays and writes
     record = json.loads((tmp_path / "ppo" / "ppo.json").read_text())
     assert [r["update"] for r in record["curve"]] == [0, 2, 4] and "gain_over_stay" in record["replay"]["interior_detected"]
@@ -170,8 +171,8 @@ def test_the_live_memory_policy_decides_as_its_replay_walker_on_the_same_views(r
     from training.offline.walks import walk
     from training.policies.moves import Context
     from training.rl.actor import MemoryPolicy, load_memory
-    from training.rl.finetune import GridBatch
     from training.rl.memory import Memory, MemoryReplay, save_memory
+    from training.rl.shared import GridBatch
     from training.trial.fit import SplitData
     from training.trial.net import load_trial
 
