@@ -2,7 +2,8 @@
 
     python -m benchmarks.rl --data /data/policy/latest --imitation s0=runs/policy/trial.pt ... --memory s0=runs/rl-s0/memory.pt ...
 
-Every policy walks every detected interior start (and every detected centre start) of the val grids; seeds of one
+Every policy walks every detected interior start, every detected centre start and every interior start, face or not
+(replay's `--start any`), of the val grids; seeds of one
 method are pooled per walk (the mean of their final scores), and paired differences are bootstrapped over scenes,
 as replay's are. Writes benchmarks/results/rl.json.
 """
@@ -38,7 +39,7 @@ def main(argv=None) -> int:
     from training.rl.ppo import GridAgent
     from training.trial.fit import SplitData, policy_on
     from training.trial.net import load_trial
-    from training.trial.replay import REPLAY_BORDER, ReplayBench
+    from training.trial.replay import GROUPS, REPLAY_BORDER, ReplayBench
     from training.trial.settings import TrialSettings
 
     args = get_args_parser().parse_args(argv)
@@ -62,8 +63,8 @@ def main(argv=None) -> int:
             policies.setdefault(method, {})[seed] = policy
     bench = ReplayBench(val, 10)
     result = {"data": str(args.data), "dataset": version.info.version, "groups": {}}
-    for which in ("interior", "center"):
-        cells = bench.cells[which][bench.detected[which]]
+    for which, group in GROUPS:  # replay's: detected interior and centre starts, and every interior start (`--start any`)
+        cells = bench.cells[which] if group == "all" else bench.cells[which][bench.detected[which]]
         scenes = val.grids.scene_ids[cells[:, 0]]
         start = val.grids.score[tuple(cells.T)]
         finals = {name: walk(val.grids, cells, p, 10)["score"][:, -1] for name, p in bench.policies.items()}
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
                 if ref in finals and ref != name and name not in ("stay",):
                     d = paired_difference(finals[name], finals[ref], scenes)
                     paired.setdefault(name, {})[ref] = {k: round(100 * d[k], 2) for k in ("mean", "low", "high")}
-        result["groups"][f"{which}_detected"] = {"walks": int(len(cells)), "gain_over_stay": gains, "seeds": seeds, "paired": paired}
+        result["groups"][f"{which}_{group}"] = {"walks": int(len(cells)), "gain_over_stay": gains, "seeds": seeds, "paired": paired}
     write_result(result, args.out)
     return 0
 

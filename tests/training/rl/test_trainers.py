@@ -211,3 +211,22 @@ def test_the_live_memory_policy_decides_as_its_replay_walker_on_the_same_views(r
             last = decided
             checked += 1
     assert checked >= 2 * len(start)  # steps compared before a walk first meets an edge
+
+
+def test_the_replay_table_pairs_the_rl_actors_with_the_imitation_on_every_start_group(rl_cache, tmp_path):
+    from benchmarks.rl import main as table
+    from training.rl.cli import main
+
+    version, checkpoint, _ = rl_cache
+    mem = tmp_path / "mem"
+    assert main(["memory", *_common(version, checkpoint, mem), "--updates", "2", "--eval-every", "2", "--starts", "4", "--group", "2"]) == 0
+    out = tmp_path / "rl.json"
+    assert table(["--data", str(version), "--imitation", f"s0={checkpoint}", "--memory", f"s0={mem / 'memory.pt'}", "--out", str(out)]) == 0
+    groups = json.loads(out.read_text())["groups"]
+    assert set(groups) == {"interior_detected", "center_detected", "interior_all"}  # `--start any` is replay's interior_all
+    assert groups["interior_all"]["walks"] >= groups["interior_detected"]["walks"] > 0
+    for group in groups.values():
+        gains = group["gain_over_stay"]
+        assert gains["stay"] == 0 and gains["grid-optimal"] == max(gains.values())  # nothing walks above the exact optimum
+        assert set(group["paired"]["memory"]) == {"imitation", "parallax", "grid-oracle", "follower"}
+        assert list(group["seeds"]["memory"]) == ["s0"]
