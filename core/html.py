@@ -54,11 +54,12 @@ class Markup(str):
     """Text that is already HTML (a link, a figure) and goes into a page unescaped."""
 
 
-def page(title: str, body: str, up: str | None = None) -> str:
+def page(title: str, body: str, up: str | None = None, head: str = "") -> str:
+    """`head`: more <head> lines (core.explorer.head() for pages with interactive tables or a scrubber)."""
     nav = f"<nav>{link(up, '↑ index')}</nav>" if up else ""
     return (f'<!doctype html>\n<html lang="en"><head><meta charset="utf-8"><title>{esc(title)}</title>'
-            f"<style>{STYLE}</style></head>\n<body>{nav}<h1>{esc(title)}</h1>\n{body}\n</body></html>\n")
+            f"<style>{STYLE}</style>{head}</head>\n<body>{nav}<h1>{esc(title)}</h1>\n{body}\n</body></html>\n")
 
 
-def write_page(path: str | os.PathLike, title: str, body: str, up: str | None = None) -> Path:
-    return write_text_atomic(path, page(title, body, up))
+def write_page(path: str | os.PathLike, title: str, body: str, up: str | None = None, head: str = "") -> Path:
+    return write_text_atomic(path, page(title, body, up, head))

@@ -25,6 +25,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from core.explorer import ASSET_FILES, ASSETS_DIR
 from core.files import json_text, sha256_file, write_text_atomic
 from schemas.info import (
     CARD_FILE,
@@ -131,7 +132,8 @@ def _check_files(version: DatasetVersion, entries: dict, report: VerifyReport) -
     for path in sorted(p for p in version.path.rglob("*") if p.is_file() or p.is_symlink()):
         rel = str(path.relative_to(version.path))
         if rel in entries or rel in owned or (rel.startswith(f"{FIGURES_DIR}/") and path.suffix == ".png") \
-                or (rel.startswith(f"{VIEWER_DIR}/") and path.suffix in (".html", ".png", ".jpg")):
+                or (rel.startswith(f"{VIEWER_DIR}/") and path.suffix in (".html", ".png", ".jpg")) \
+                or rel in {f"{VIEWER_DIR}/{ASSETS_DIR}/{name}" for name in ASSET_FILES}:
             continue
         report.problems.append(f"{rel}: not listed in {INFO_FILE} files (added or left over after the sweep)")
 

@@ -4,7 +4,7 @@
         report = browser.check(Path("viewer/index.html"), screenshot=Path("/tmp/shot.png"))
         assert report.problems == []
 
-A page passes when every <img> loaded (natural size > 0), every <video> knows its duration (> 0, so
+A page passes when every <img> shown loaded (natural size > 0), every <video> knows its duration (> 0, so
 it decoded), the console logged no error (a missing file is one) and its screenshot is not blank.
 """
 
@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
-READY = """return Array.from(document.images).every(i => i.complete) &&
+SHOWN = "Array.from(document.images).filter(i => i.getClientRects().length > 0)"  # a hidden <img> (a scrubber's lost face) is not checked
+READY = """return """ + SHOWN + """.every(i => i.complete) &&
   Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1 || v.error);"""
-MEDIA = """return {images: Array.from(document.images).map(i => [i.getAttribute('src'), i.naturalWidth, i.naturalHeight]),
+MEDIA = """return {images: """ + SHOWN + """.map(i => [i.getAttribute('src'), i.naturalWidth, i.naturalHeight]),
   videos: Array.from(document.querySelectorAll('video')).map(v => [v.getAttribute('src'), v.duration, v.videoWidth,
                                                               v.error ? v.error.code : 0])};"""
 
@@ -46,7 +47,7 @@ class Browser:
                      "--allow-file-access-from-files", "--autoplay-policy=no-user-gesture-required"):
             options.add_argument(flag)
         options.binary_location = CHROMIUM
-        options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+        options.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})  # performance: the DevTools network events
         self.driver = webdriver.Chrome(service=Service(DRIVER), options=options)
 
     def __enter__(self) -> "Browser":
@@ -54,6 +55,26 @@ class Browser:
 
     def __exit__(self, *exc) -> None:
         self.driver.quit()
+
+    def open(self, page: Path, fragment: str = "", timeout: float = 30.0) -> None:
+        """Load `page` (with a URL fragment: "#split=val") and wait until core/web/explorer.js has built its controls."""
+        self.driver.get("about:blank")  # a new load even when only the fragment differs from the page open now
+        self.driver.get(page.resolve().as_uri() + fragment)
+        deadline = time.monotonic() + timeout
+        while not self.driver.execute_script("return document.documentElement.getAttribute('data-explorer-ready') === '1'"):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{page}: the explorer script did not run within {timeout} s")
+            time.sleep(0.05)
+
+    def requests(self) -> list[str]:
+        """The URL of every request the browser sent since the last call (DevTools' Network.requestWillBeSent)."""
+        import json
+
+        events = (json.loads(entry["message"])["message"] for entry in self.driver.get_log("performance"))
+        return [e["params"]["request"]["url"] for e in events if e.get("method") == "Network.requestWillBeSent"]
+
+    def run(self, script: str, *args):
+        return self.driver.execute_script(script, *args)
 
     def check(self, page: Path, screenshot: Path | None = None, timeout: float = 30.0) -> PageReport:
         driver = self.driver

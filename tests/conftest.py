@@ -103,3 +103,24 @@ def converted_pack(tmp_path_factory):
     out = tmp_path_factory.mktemp("converted") / "humans"
     assert humans_cli.main(["--from", str(root), "--out", str(out), "--quiet"]) == 0
     return out
+
+
+@pytest.fixture(scope="session")
+def built(smoke_labelled, tmp_path_factory):
+    """(viewer index, eval media index, replay media index) for the labelled smoke version (with its card) and a short
+    eval and replay with media: the pages the browser tests open."""
+    import shutil
+
+    from datacards.card import write_card
+    from schemas.info import open_version
+    from training.evaluate import main as evaluate
+    from training.replay import main as replay
+
+    root = tmp_path_factory.mktemp("viewer")
+    version = root / smoke_labelled.name
+    shutil.copytree(smoke_labelled, version)
+    write_card(open_version(version))
+    assert evaluate(["--data", str(version), "--policies", "stay,oracle,parallax", "--episodes", "2", "--steps", "3",
+                     "--media", "1", "--workers", "1", "--out", str(root / "eval"), "--no-progress"]) == 0
+    assert replay(["--data", str(version), "--media", "1", "--out", str(root / "replay"), "--no-progress"]) == 0
+    return version / "viewer" / "index.html", root / "eval" / "media" / "index.html", root / "replay" / "media" / "index.html"

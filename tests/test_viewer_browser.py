@@ -11,24 +11,6 @@ from tests.browser import Browser, local_links
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def built(smoke_labelled, tmp_path_factory):
-    """(viewer index, eval media index, replay media index) for the labelled smoke version and a short eval."""
-    from datacards.card import write_card
-    from schemas.info import open_version
-    from training.evaluate import main as evaluate
-    from training.replay import main as replay
-
-    root = tmp_path_factory.mktemp("viewer")
-    version = root / smoke_labelled.name
-    shutil.copytree(smoke_labelled, version)
-    write_card(open_version(version))
-    assert evaluate(["--data", str(version), "--policies", "stay,oracle,parallax", "--episodes", "2", "--steps", "3",
-                     "--media", "1", "--workers", "1", "--out", str(root / "eval"), "--no-progress"]) == 0
-    assert replay(["--data", str(version), "--media", "1", "--out", str(root / "replay"), "--no-progress"]) == 0
-    return version / "viewer" / "index.html", root / "eval" / "media" / "index.html", root / "replay" / "media" / "index.html"
-
-
 def test_every_page_loads_whole_in_chromium(built):
     viewer, eval_media, replay_media = built
     pages = [*sorted(viewer.parent.glob("*.html")), *sorted(eval_media.parent.glob("*.html")), *sorted(replay_media.parent.glob("*.html"))]
@@ -40,8 +22,9 @@ def test_every_page_loads_whole_in_chromium(built):
         assert report.problems == [], report
         assert local_links(report.page) == [], report.page
     by_page = {r.page: r for r in reports}
-    assert by_page[episode].videos == 3 and by_page[episode].images == 1 + 3  # side by side + 3 filmstrips
-    assert by_page[scene].videos >= 5 and by_page[scene].images == 2 + by_page[scene].videos  # walks, side by side, strips
+    assert by_page[episode].videos == 3 and by_page[episode].images == 1 + 3 + 3 * 3  # side by side, 3 strips; scrubber: 3 x frame, face, depth
+    # walks, side by side, the strips; the scrubber's frame and crops of each policy (crops hidden where its start shows no face)
+    assert by_page[scene].videos >= 5 and 2 + 2 * by_page[scene].videos <= by_page[scene].images <= 2 + 4 * by_page[scene].videos
     assert by_page[replay_media].images == 1  # the walks, as a thumbnail
     assert all(by_page[p].images == 3 for p in viewer.parent.glob("scene-*.html"))  # grid, faces, depth
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 import shutil
 
 import pytest
@@ -25,7 +27,10 @@ def test_the_card_writes_a_page_per_scene_links_it_and_still_verifies(labelled_c
     pages = sorted(p.name for p in (labelled_copy / "viewer").glob("*.html"))
     assert pages == ["index.html", "scene-000000.html", "scene-000001.html", "scene-000002.html"]
     index = (labelled_copy / "viewer" / "index.html").read_text()
-    assert all(f'href="{p}"' in index for p in pages[1:]) and 'href="../README.md"' in index
+    table = json.loads(re.search(r'<div data-explorer="table" id="scenes"><script type="application/json">(.*?)</script>', index).group(1))
+    assert [r[0] for r in table["rows"]] == [0, 1, 2] and table["links"]["scene"] == pages[1:]  # every scene a row, linked to its page
+    assert {c["key"]: c["filter"] for c in table["columns"]}["split"] == "select" and 'href="../README.md"' in index
+    assert 'src="assets/explorer.js"' in index and (labelled_copy / "viewer" / "assets" / "explorer.css").is_file()
     scene = (labelled_copy / "viewer" / "scene-000002.html").read_text()
     assert all(f'src="scene-000002-{part}"' in scene for part in ("grid.png", "faces.jpg", "depth.jpg"))
     assert "(viewer/index.html)" in (labelled_copy / "README.md").read_text()
@@ -43,7 +48,7 @@ def test_scenes_per_split_bound_the_pages_and_a_rebuild_leaves_no_stale_page(lab
 def test_a_failed_build_keeps_the_old_viewer_and_leaves_no_scratch(labelled_copy, monkeypatch):
     version = open_version(labelled_copy)
     viewer.write_viewer(version)
-    before = {p.name: p.read_bytes() for p in (labelled_copy / "viewer").iterdir()}
+    before = {p.relative_to(labelled_copy): p.read_bytes() for p in (labelled_copy / "viewer").rglob("*") if p.is_file()}
 
     def broken(*args, **kwargs):
         raise OSError("disk full")
@@ -51,7 +56,7 @@ def test_a_failed_build_keeps_the_old_viewer_and_leaves_no_scratch(labelled_copy
     monkeypatch.setattr(viewer, "mosaics", broken)
     with pytest.raises(OSError):
         viewer.write_viewer(version)
-    assert {p.name: p.read_bytes() for p in (labelled_copy / "viewer").iterdir()} == before
+    assert {p.relative_to(labelled_copy): p.read_bytes() for p in (labelled_copy / "viewer").rglob("*") if p.is_file()} == before
     assert not (labelled_copy / ".viewer.tmp").exists()
 
 

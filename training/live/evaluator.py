@@ -21,7 +21,7 @@ from schemas.info import check_output, open_version
 from schemas.tables import EPISODES, write_table
 from training.live.episodes import EpisodePlan, EpisodeSetup, episode_seed, init_worker, run_episode, val_world
 from training.live.policies import POLICIES, is_policy_name, make_policy
-from training.live.report import final_scores, summarise, write_results
+from training.live.report import summarise, write_results
 from training.live.settings import EvalSettings
 from training.media.site import write_eval_site
 from training.net.checkpoint import load_checkpoint, load_policy_model
@@ -124,7 +124,7 @@ def evaluate(args: EvalSettings) -> int:
                "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table, args.seed)}
     if args.media:
         summary["media"] = {"episodes": args.media, "index": "media/index.html"}
-        write_eval_site(out, summary, final_scores(table))
+        write_eval_site(out, summary, table)
     write_text_atomic(out / "summary.json", json_text(summary))
     write_results(summary, out, f"closed loop, scenario {scenario}, start {args.start}, {meta['dataset']}")
     print((out / "results.md").read_text())

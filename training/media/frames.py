@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from core.explorer import move_words
 from schemas.samples import decode_face
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
@@ -31,14 +32,6 @@ class StepNote:
     true_score: float  # exp(-d) to the true identity, 0 when lost
     detected: bool
     move_label: str = "move"  # the env draws the move that led here: "last move"
-
-
-def move_words(move: tuple[int, int] | None) -> str:
-    if move is None:
-        return "end"
-    dh, dv = move
-    words = [w for w, on in (("right", dh > 0), ("left", dh < 0), ("up", dv > 0), ("down", dv < 0)) if on]
-    return "+".join(words) or "stay"
 
 
 def _arrow(image: np.ndarray, centre: tuple[int, int], move: tuple[int, int] | None, radius: int, colour) -> None:
@@ -101,6 +94,29 @@ def filmstrip(tiles: list[np.ndarray], gap: int = 4) -> np.ndarray:
     for i, tile in enumerate(tiles):
         strip[:, i * (width + gap):i * (width + gap) + width] = tile
     return strip
+
+
+STILL_WIDTH = 400  # the scrubber's frames, pixels wide
+STILL_QUALITY = 85
+
+
+def still(rgb: np.ndarray, width: int = STILL_WIDTH) -> np.ndarray:
+    """A camera frame at the scrubber's width (area-averaged; a narrower frame is kept as it is)."""
+    rgb = np.ascontiguousarray(rgb[..., :3], dtype=np.uint8)
+    height, wide = rgb.shape[:2]
+    if wide <= width:
+        return rgb
+    return cv2.resize(rgb, (width, max(1, round(height * width / wide))), interpolation=cv2.INTER_AREA)
+
+
+def write_jpeg(image: np.ndarray, path, quality: int = STILL_QUALITY):
+    """An RGB image as JPEG, atomically; returns the path."""
+    from core.files import write_bytes_atomic
+
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise ValueError(f"{path}: the image could not be encoded as JPEG")
+    return write_bytes_atomic(path, data.tobytes())
 
 
 def write_png(image: np.ndarray, path) -> None:

@@ -12,12 +12,23 @@ from pathlib import Path
 
 import numpy as np
 
-from schemas.samples import FACE
+from schemas.samples import DEPTH, FACE
 from training.media.episodes import EpisodeMedia, scene_folder
-from training.media.frames import decode_crop
+from training.media.frames import decode_crop, write_png
 from training.media.landscape import walks_figure
 
 FRAME = 320  # replay's video frame: the recorded crop, enlarged
+LANDSCAPE = "landscape.png"  # the scrubber's map: the score grid, one block of pixels a cell
+CELL_PIXELS = 12
+
+
+def landscape_image(score: np.ndarray, detected: np.ndarray) -> np.ndarray:
+    """A scene's true-score grid as RGB (viridis, 0-1; grey: no face), row 0 at the bottom, CELL_PIXELS a cell."""
+    from matplotlib import colormaps
+
+    rgb = (255 * colormaps["viridis"](np.clip(np.nan_to_num(score), 0, 1))[..., :3]).astype(np.uint8)
+    rgb[~detected.astype(bool)] = 170
+    return np.repeat(np.repeat(rgb[::-1], CELL_PIXELS, axis=0), CELL_PIXELS, axis=1)
 
 
 @dataclass(frozen=True)
@@ -26,7 +37,7 @@ class RecordedView:
 
     true_score: float
     detected: bool
-    crops: tuple[bytes] | None
+    crops: tuple[bytes, bytes] | None  # face.jpg, depth.png
 
 
 def chosen_starts(grids, start_cells: np.ndarray, count: int) -> list[int]:
@@ -54,9 +65,13 @@ def write_replay_media(version, grids, walks: dict[str, dict], start_cells: np.n
     shards = shard_index([str(p) for p in version.shard_files(grids.split)])
     labels = grids.table(label_moves(version, grids, column)) if column else None
 
-    def face(s: int, y: int, x: int) -> bytes | None:
+    def crops(s: int, y: int, x: int) -> tuple[bytes, bytes] | None:
         key = grids.keys[s, y, x]
-        return shards.read(key, (FACE,))[0] if key and grids.detected[s, y, x] else None
+        return tuple(shards.read(key, (FACE, DEPTH))) if key and grids.detected[s, y, x] else None
+
+    def face(s: int, y: int, x: int) -> bytes | None:
+        both = crops(s, y, x)
+        return both[0] if both else None
 
     written = []
     for i in chosen_starts(grids, start_cells, count):
@@ -67,12 +82,15 @@ def write_replay_media(version, grids, walks: dict[str, dict], start_cells: np.n
         walks_figure(grids.score[s], grids.detected[s], paths, folder / name / "walks.png",
                      labels=None if labels is None else (labels[0][s], labels[1][s]), column=column,
                      title=f"scene {scene_id}: {len(walks)} policies from the same start")
-        media = EpisodeMedia(folder, name, f"scene {scene_id}")
+        write_png(landscape_image(grids.score[s], grids.detected[s]), folder / name / LANDSCAPE)
+        rows, cols = grids.score[s].shape
+        media = EpisodeMedia(folder, name, f"scene {scene_id}", plane=lambda cell: (cell[2], cell[1]),
+                             landscape={"image": f"{name}/{LANDSCAPE}", "cols": cols, "rows": rows},
+                             axes=("column (+ = the drone's right)", "row (+ = up)"))
         for policy, (gx, gy) in paths.items():
             for step in range(len(gx)):
                 y, x = int(gy[step]), int(gx[step])
-                jpg = face(s, y, x)
-                view = RecordedView(float(grids.score[s, y, x]), bool(grids.detected[s, y, x]), (jpg,) if jpg else None)
+                view = RecordedView(float(grids.score[s, y, x]), bool(grids.detected[s, y, x]), crops(s, y, x))
                 move = None if step == len(gx) - 1 else (int(gx[step + 1]) - x, int(gy[step + 1]) - y)
                 media.add(policy, step, (s, y, x), view, move)
         media.write(lambda cell: decode_crop(face(*cell), FRAME))

@@ -3,6 +3,7 @@ once per cell, label arrows skip cells without a label, and media cost nothing w
 
 from __future__ import annotations
 
+import json
 from types import SimpleNamespace
 
 import av
@@ -119,7 +120,13 @@ def test_a_media_episode_writes_every_policy_s_video_and_strip_rendering_each_ce
     w, rendered = fake_worker(tmp_path, media_episodes=1)
     rows = w.run(EpisodePlan(0, 7))
     folder = tmp_path / "media" / "episode-0000"
-    assert sorted(p.name for p in folder.iterdir()) == ["right-filmstrip.png", "right.mp4", "side-by-side.png", "stay-filmstrip.png", "stay.mp4"]
+    assert sorted(p.name for p in folder.iterdir()) == ["right-filmstrip.png", "right.mp4", "side-by-side.png", "stay-filmstrip.png", "stay.mp4",
+                                                        "steps", "steps.json"]
+    assert sorted(p.name for p in (folder / "steps").glob("frame-*.jpg")) == ["frame-0_0.jpg", "frame-1_0.jpg", "frame-2_0.jpg"]  # a still a cell
+    steps = json.loads((folder / "steps.json").read_text())
+    right = next(p for p in steps["policies"] if p["name"] == "right")
+    assert steps["steps"] == 3 and right["pos"] == [[0, 0], [1, 0], [2, 0]] and right["moves"] == ["right", "right", ""]
+    assert right["frames"][2] == "episode-0000/steps/frame-2_0.jpg" and all((folder.parent / f).is_file() for f in right["frames"])
     assert len(decoded(folder / "stay.mp4")) == 3 and len(decoded(folder / "right.mp4")) == 3
     assert sorted(rendered) == [0.0, 0.02, 0.04]  # stay's cell is right's start: drawn once
     assert cv2.imread(str(folder / "right-filmstrip.png")).shape[1] == 3 * TILE + 2 * 4
