@@ -51,7 +51,7 @@ RESEARCH_ONLY ?=
 .PHONY: setup setup-dev assets dataset labels labels-check card verify versions diff publish train experiments trials eval replay policy rl test test-fast bench clean help
 
 help:
-	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA=] | trials [DATA= RUNS= STAGE=] | policy [OUT= RUNS= RECIPE=trial|memory|cpu|thesis] | rl [RL=memory|finetune|ppo DATA= RL_CHECKPOINT=] | test | test-fast | bench | clean"
+	@echo "make setup | setup-dev | assets | dataset [CONFIG= OUT= WORKERS=] | labels [METHOD=all|ds|ir|ss|ec|plan SPEC= DATA=] | labels-check | card | verify | versions | diff A= B= | publish [PUSH=org/name] | train [LABELS=ec EPOCHS= MAX_STEPS=] | experiments | eval [CHECKPOINT= EPISODES= STEPS= SCENARIO= MEDIA= RERUN=] | replay [DATA= REPLAY_CHECKPOINT= MEDIA= RERUN=] | trials [DATA= RUNS= STAGE=] | policy [OUT= RUNS= RECIPE=trial|memory|cpu|thesis] | rl [RL=memory|finetune|ppo DATA= RL_CHECKPOINT=] | test | test-fast | bench | clean"
 
 setup: $(SETUP_STAMP)
 
@@ -123,11 +123,11 @@ trials: setup
 	bash scripts/trials.sh PY=$(PY) DATA=$(DATA) RUNS=$(RUNS)/trials $(if $(STAGE),STAGE=$(STAGE))
 
 eval: setup
-	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS)) $(if $(MEDIA),--media $(MEDIA))
+	$(PY) -m training.evaluate --checkpoint $(CHECKPOINT) $(if $(EPISODES),--episodes $(EPISODES)) $(if $(STEPS),--steps $(STEPS)) $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(WORKERS),--workers $(WORKERS)) $(if $(MEDIA),--media $(MEDIA)) $(if $(RERUN),--rerun $(RERUN))
 
 # offline replay on the recorded val grids: baselines, label columns, parallax (+ model with CHECKPOINT=)
 replay: setup
-	$(PY) -m training.replay --data $(DATA) $(if $(STEPS),--steps $(STEPS)) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT)) $(if $(MEDIA),--media $(MEDIA))
+	$(PY) -m training.replay --data $(DATA) $(if $(STEPS),--steps $(STEPS)) $(if $(REPLAY_CHECKPOINT),--checkpoint $(REPLAY_CHECKPOINT)) $(if $(MEDIA),--media $(MEDIA)) $(if $(RERUN),--rerun $(RERUN))
 
 # sweep configs/policy.toml if missing -> trial net (RGB-D + cell features, exact moves; RECIPE=memory: then the memory actor on the grids; RECIPE=cpu|thesis: labels -> HydraNet) -> replay -> live eval, into $(RUNS)/policy
 policy: setup assets

@@ -5,6 +5,7 @@
     activeface-card versions --root data                   # every version, with card/verified status
     activeface-card diff data/default/vA data/default/vB
     activeface-card publish --data data/default/latest --dist dist [--push org/name]
+    activeface-card rerun --data data/default/latest       # <version>/scenes.rrd: score grids and label moves, for Rerun
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from typing import Callable
 from core.cli import ArgumentParser, run
 from core.registry import Registry
 from core.settings import add_options, from_namespace
-from datacards.commands import card, diff, publish, verify, versions
-from datacards.settings import CardSettings, DiffSettings, PublishSettings, VerifySettings, VersionsSettings
+from datacards.commands import card, diff, publish, rerun, verify, versions
+from datacards.settings import CardSettings, DiffSettings, PublishSettings, RerunSettings, VerifySettings, VersionsSettings
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -35,6 +36,7 @@ SUBCOMMANDS: Registry[tuple[type, Callable, str]] = Registry("card subcommand", 
     "versions": (VersionsSettings, versions, "list the versions under a root"),
     "diff": (DiffSettings, diff, "what changed between two versions"),
     "publish": (PublishSettings, publish, "write dist/<name>-<version>/ (hub layout); --push uploads it"),
+    "rerun": (RerunSettings, rerun, "a Rerun recording of the version's scenes: score grids and label moves (needs rerun-sdk)"),
 })
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from core.errors import ArgumentError
 from core.files import check_writable
-from datacards.settings import CardSettings, DiffSettings, PublishSettings, VerifySettings, VersionsSettings
-from schemas.info import IMAGES_DIR, check_output, open_version
+from datacards.settings import CardSettings, DiffSettings, PublishSettings, RerunSettings, VerifySettings, VersionsSettings
+from schemas.info import IMAGES_DIR, SCENES_RRD, check_output, open_version
 from schemas.tables import check_version_tables
 
 
@@ -77,4 +77,22 @@ def publish(args: PublishSettings) -> int:
     print(f"exported {folder}")
     if args.push:
         print(f"pushed: {push_folder(folder, args.push, token)}")
+    return 0
+
+
+def rerun(args: RerunSettings) -> int:
+    from core.recordings import rerun as rerun_sdk
+    from datacards.recording import write_scene_recording
+
+    if not 0 < args.scenes <= 100_000:
+        raise ArgumentError(f"--scenes {args.scenes} is out of range; must be between 1 and 100000")
+    rerun_sdk()  # refused before anything is read when rerun-sdk is missing
+    version = open_version(args.data)
+    check_version_tables(version)
+    out = Path(args.out) if args.out else version.path / SCENES_RRD
+    if out.suffix != ".rrd":
+        raise ArgumentError(f"--out {args.out!r} must name a .rrd file (e.g. scenes.rrd)")
+    if args.out:
+        check_output(out.parent, "--out")
+    print(f"wrote {write_scene_recording(version, out, args.scenes)}")
     return 0

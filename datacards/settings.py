@@ -44,3 +44,10 @@ class PublishSettings:
     dist: str = option("dist", "export root")
     push: str | None = option(None, "upload to this hub dataset repo (needs network and a token)", metavar="REPO_ID", show_default=False)
     research_only: bool = option(False, "push a version whose humans are research-only (the thesis pack) anyway")
+
+
+@dataclass(frozen=True)
+class RerunSettings:
+    data: str = option("data/default/latest", DATA_HELP)
+    out: str | None = option(None, "the .rrd to write (default: <version>/scenes.rrd beside the card)", show_default=False)
+    scenes: int = option(24, "scenes per split in the recording (the first in scene order)", metavar="N")

@@ -34,6 +34,7 @@ from schemas.info import (
     INFO_FILE,
     LABELS_FILE,
     SCENES_FILE,
+    SCENES_RRD,
     SCORES_DIR,
     SHARDS_DIR,
     VIEWER_DIR,
@@ -128,7 +129,7 @@ def _check_files(version: DatasetVersion, entries: dict, report: VerifyReport) -
                 rows = "unreadable"
             if rows != entry.rows:
                 report.problems.append(f"{rel}: {rows} rows where {INFO_FILE} records {entry.rows}")
-    owned = {INFO_FILE, CARD_FILE, STAMP_FILE}  # written by the sweep, `make card` and verify itself, beside the listed files
+    owned = {INFO_FILE, CARD_FILE, STAMP_FILE, SCENES_RRD}  # written by the sweep, `make card`, verify and `activeface-card rerun`
     for path in sorted(p for p in version.path.rglob("*") if p.is_file() or p.is_symlink()):
         rel = str(path.relative_to(version.path))
         if rel in entries or rel in owned or (rel.startswith(f"{FIGURES_DIR}/") and path.suffix == ".png") \

@@ -32,6 +32,7 @@ IMAGES_DIR = "images"
 IMAGES_FILE = "images/{split}-{part:05d}.parquet"  # Parquet mirror of the shards, for `datasets`
 FIGURES_DIR = "figures"
 VIEWER_DIR = "viewer"  # static HTML pages of the version (`make card`, datacards/viewer.py)
+SCENES_RRD = "scenes.rrd"  # a Rerun recording of the version's scenes (`activeface-card rerun`, datacards/recording.py)
 CARD_FILE = "README.md"  # the dataset card (`make card`)
 WORK_DIR = ".work"  # per-scene outputs of an unfinished sweep
 SPLITS = ("train", "val", "test")

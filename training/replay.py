@@ -42,6 +42,7 @@ from training.offline.settings import ReplaySettings
 from training.offline.walks import ReplayError
 
 SETTINGS = ReplaySettings
+REPLAY_RERUN_FILE = "walks.rrd"  # --rerun
 
 
 def get_args_parser() -> argparse.ArgumentParser:
@@ -54,8 +55,12 @@ def execute(args: argparse.Namespace | ReplaySettings) -> int:
     args = settings_of(ReplaySettings, args)
     if not 1 <= args.steps <= 1000 or not 0 <= args.workers <= 64 or args.seed < 0:
         raise ReplayError("--steps must be between 1 and 1000, --workers between 0 and 64 and --seed >= 0")
-    if not 0 <= args.media <= 1000:
-        raise ReplayError(f"--media {args.media} is out of range; must be between 0 and 1000 scenes")
+    if not 0 <= args.media <= 1000 or not 0 <= args.rerun <= 1000:
+        raise ReplayError(f"--media {args.media} / --rerun {args.rerun} is out of range; each must be between 0 and 1000 scenes")
+    if args.rerun:
+        from core.recordings import rerun
+
+        rerun()  # refused before any walk when rerun-sdk is missing
     if args.split not in SPLITS:
         raise ReplayError(f"--split {args.split!r}: choose one of {list(SPLITS)}")
     out = Path(args.out or f"runs/replay/{Path(args.checkpoint).parent.name if args.checkpoint else 'baselines'}")
@@ -74,14 +79,22 @@ def execute(args: argparse.Namespace | ReplaySettings) -> int:
     if not names:
         raise ReplayError(f"--policies {args.policies!r} names no policy; e.g. --policies stay,grid-oracle,parallax")
     draw = None
-    if args.media:
+    if args.media or args.rerun:
         column = media_column(version, args.media_labels, trained_column)
 
-        def draw(grids, walks, starts) -> dict:  # a few scenes' walks, drawn (training/media/replay.py)
+        def draw(grids, walks, starts) -> dict:  # a few scenes' walks, drawn (training/media/replay.py) and recorded
+            from training.media.recording import write_replay_recording
             from training.media.replay import write_replay_media
 
-            drawn = write_replay_media(version, grids, walks, starts, args.media, column, out / "media")
-            return {"labels": column, "scenes": [scene for scene, _ in drawn], "index": "media/index.html"}
+            shown = {"labels": column}
+            if args.media:
+                drawn = write_replay_media(version, grids, walks, starts, args.media, column, out / "media")
+                shown.update(scenes=[scene for scene, _ in drawn], index="media/index.html")
+            if args.rerun:
+                write_replay_recording(version, grids, walks, starts, args.rerun, column, out / REPLAY_RERUN_FILE,
+                                       f"{version.info.version}-replay-{args.split}")
+                shown["rerun"] = {"scenes": args.rerun, "file": REPLAY_RERUN_FILE}
+            return shown
     start = time.perf_counter()
     summary, table, meta = replay(version, names, args.steps, args.checkpoint, args.split, args.seed, args.workers,
                                   not args.no_progress, draw)
@@ -90,7 +103,7 @@ def execute(args: argparse.Namespace | ReplaySettings) -> int:
     write_table(table, out / "replay.parquet", REPLAY)
     write_text_atomic(out / "summary.json", json_text({**meta, "results": summary}))
     write_text_atomic(out / "results.md", results_markdown(summary, meta))
-    if "media" in meta:
+    if "index" in meta.get("media", {}):
         from training.media.episodes import scene_folder
         from training.media.site import write_replay_site
 

@@ -248,18 +248,20 @@
     var W = 360, H = 200, L = 40, B = 28;
     var curve = svg("svg", {width: W, height: H, "class": "curve", viewBox: "0 0 " + W + " " + H});
     var sx = function (s) { return L + (W - L - 10) * s / Math.max(last, 1); };
-    var sy = function (v) { return H - B - (H - B - 10) * v; };
-    curve.appendChild(svg("line", {x1: L, y1: sy(0), x2: W - 10, y2: sy(0), stroke: "#999"}));
-    curve.appendChild(svg("line", {x1: L, y1: sy(0), x2: L, y2: sy(1), stroke: "#999"}));
-    [0, 0.5, 1].forEach(function (v) {
+    var lowest = Math.min.apply(null, data.policies.map(function (p) { return Math.min.apply(null, p.score); }));
+    var floor = Math.max(0, Math.floor(10 * lowest - 0.5) / 10);  // the axis starts a little under the lowest score
+    var sy = function (v) { return H - B - (H - B - 10) * (v - floor) / (1 - floor || 1); };
+    curve.appendChild(svg("line", {x1: L, y1: sy(floor), x2: L, y2: sy(1), stroke: "#999"}));
+    curve.appendChild(svg("line", {x1: L, y1: sy(floor), x2: W - 10, y2: sy(floor), stroke: "#999"}));
+    [floor, (floor + 1) / 2, 1].forEach(function (v) {
       var t = svg("text", {x: L - 4, y: sy(v) + 4, "text-anchor": "end", "font-size": 10});
-      t.textContent = String(100 * v);
+      t.textContent = String(Math.round(100 * v));
       curve.appendChild(t);
     });
     var xl = svg("text", {x: (W + L) / 2, y: H - 6, "text-anchor": "middle", "font-size": 11});
     xl.textContent = "step; true-identity score (%)";
     curve.appendChild(xl);
-    var cursor = svg("line", {y1: sy(0), y2: sy(1), stroke: "#555", "stroke-dasharray": "3 3", "class": "cursor"});
+    var cursor = svg("line", {y1: sy(floor), y2: sy(1), stroke: "#555", "stroke-dasharray": "3 3", "class": "cursor"});
     curve.appendChild(cursor);
     // the camera on the score landscape (replay: the recorded grid; live: the visited cells, coloured by score)
     var S = 260, M = 30;

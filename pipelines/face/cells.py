@@ -55,9 +55,10 @@ class CellView:
 
 
 def observe_cell(observer: Observer, scene: Scene, human: Human, face: FaceSection, embed: bool = True,
-                 projected: bool = False) -> CellView:
+                 projected: bool = False, keep_frame: bool = False) -> CellView:
     """Render, detect and (with `embed`) embed the current view; crop a detected face, and with `projected`
-    an undetected one at its projected box. Chip and encode times go to the view's timings."""
+    an undetected one at its projected box. Chip and encode times go to the view's timings. The rendered
+    frame is dropped unless `keep_frame` (a Rerun recording logs it)."""
     view = observer.look(scene, human, embed=embed, depth_always=projected)
     chip = crops = None
     if view.detection is not None:
@@ -72,4 +73,4 @@ def observe_cell(observer: Observer, scene: Scene, human: Human, face: FaceSecti
         start = time.perf_counter()
         crops = projected_crops(observer, scene, human, view, face)
         view.timings["encode"] = view.timings.get("encode", 0.0) + time.perf_counter() - start
-    return CellView(replace(view, frame=None), crops, chip)
+    return CellView(view if keep_frame else replace(view, frame=None), crops, chip)

@@ -54,6 +54,9 @@ class EpisodeSetup:
     projected_crops: bool = False  # undetected views also get crops where the face projects (row['projected'])
     media_episodes: int = 0  # the first this many episodes also write media (training/media) ...
     media_dir: str | None = None  # ... into this folder
+    rerun_episodes: int = 0  # the first this many episodes are also logged to a Rerun recording (training/media/recording) ...
+    rerun_dir: str | None = None  # ... one part per episode in this folder ...
+    rerun_id: str = ""  # ... all of one recording
 
     @property
     def config(self) -> SweepConfig:
@@ -75,6 +78,7 @@ class LiveView:
     crops: tuple[bytes, bytes] | None  # face.jpg, depth.png of a detected face
     projected: tuple[bytes, bytes] | None = None  # undetected: the crops at the projected face box (when asked for)
     features: np.ndarray | None = None  # the face pipeline's outputs (training.trial.cache.FEATURES), as in the scores table
+    window: tuple[bytes, tuple[int, int], tuple[int, int]] | None = None  # recorded episodes: the rendered window (JPEG, origin, size)
 
     def table_row(self) -> dict:
         """The view's columns of schemas.tables.EPISODES."""
@@ -144,6 +148,17 @@ def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) ->
     return attempt, scene_seed, staged, view
 
 
+def window_jpeg(frame) -> tuple[bytes, tuple[int, int], tuple[int, int]]:
+    """The rendered window of a view's frame as JPEG, with its full-frame origin and its size (w, h)."""
+    import cv2
+
+    rgb = frame.rgb
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 85])
+    if not ok:
+        raise ValueError("the rendered window could not be encoded as JPEG")
+    return data.tobytes(), (int(frame.origin[0]), int(frame.origin[1])), (int(rgb.shape[1]), int(rgb.shape[0]))
+
+
 def lost_moves(lost: set, ih: int, iv: int) -> frozenset:
     """The moves of MOVES that go from cell (ih, iv) onto a cell of `lost` (where the face was not seen)."""
     return frozenset(m for m in MOVES if (ih + m[0], iv + m[1]) in lost)
@@ -153,6 +168,7 @@ class EpisodeWorker:
     def __init__(self, setup: EpisodeSetup):
         self.setup = setup
         self.stager, self.observer = camera_rig(setup.resolved, setup.pools)
+        self.recording = False  # this episode is logged to Rerun: views keep their rendered window
         self.policies = {name: make_policy(name, checkpoint=setup.checkpoint, soft=setup.soft, none_threshold=setup.none_threshold,
                                            acts_when_lost=setup.projected_crops) if name == "model" else make_policy(name)
                          for name in setup.policies}
@@ -170,14 +186,15 @@ class EpisodeWorker:
                 position, forward = camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim, off_h, off_v)
                 staged.scene.set_camera(position, forward)
                 cell = observe_cell(self.observer, staged.scene, staged.human, config.face, embed=True,
-                                    projected=setup.projected_crops).matched(setup.gallery, staged.human.human_id)
+                                    projected=setup.projected_crops, keep_frame=self.recording).matched(setup.gallery, staged.human.human_id)
                 match = cell.match
                 cache[(ih, iv)] = LiveView(
                     off_h, off_v, (float(position[0]), float(position[1]), float(position[2])), float(cell.view.occlusion),
                     match is not None, match.score if match else 0.0, match.true_score if match else 0.0,
                     match.correct if match else False, cell.crops if cell.detected else None,
                     None if cell.detected else cell.crops,
-                    feature_vector(match is not None, cell.pipeline_outputs(), config.camera.width, config.camera.height))
+                    feature_vector(match is not None, cell.pipeline_outputs(), config.camera.width, config.camera.height),
+                    window_jpeg(cell.view.frame) if self.recording else None)
             return cache[(ih, iv)]
 
         return staged, view
@@ -188,9 +205,17 @@ class EpisodeWorker:
 
     def run(self, plan: EpisodePlan) -> list[dict]:
         setup = self.setup
+        self.recording = plan.episode < setup.rerun_episodes
         attempt, seed, staged, view = self.first_view(plan.seed)
         rows = []
         media = EpisodeMedia(Path(setup.media_dir), episode_folder(plan.episode), f"episode {plan.episode}") if plan.episode < setup.media_episodes else None
+        root = episode_folder(plan.episode)
+        recording = None
+        if self.recording:
+            from training.media.recording import Recording, log_scene
+
+            recording = Recording(Path(setup.rerun_dir) / f"{root}.rrd", "activeface-eval", setup.rerun_id)
+            log_scene(recording, root, staged)
         for index, name in enumerate(setup.policies):
             policy = self.policies[name]
             policy_rng = np.random.default_rng([plan.seed, POLICY, index])
@@ -210,6 +235,8 @@ class EpisodeWorker:
                 if step == setup.steps:
                     if media:
                         media.add(name, step, (ih, iv), current, None)
+                    if recording:
+                        self.log_step(recording, root, name, step, staged, current, None)
                     break
                 ctx = Context(current.crops, last, policy_rng,
                               look=lambda dh, dv, ih=ih, iv=iv: view(ih + dh, iv + dv).true_score, projected=current.projected,
@@ -219,10 +246,22 @@ class EpisodeWorker:
                 last = policy.decide(ctx)
                 if media:
                     media.add(name, step, (ih, iv), current, tuple(int(m) for m in last))
+                if recording:
+                    self.log_step(recording, root, name, step, staged, current, tuple(int(m) for m in last))
                 ih, iv = ih + last[0], iv + last[1]
         if media:
             media.write(lambda cell: self.camera_frame(staged, view(*cell)))
+        if recording:
+            recording.close()
+        self.recording = False
         return rows
+
+    def log_step(self, recording, root: str, policy: str, step: int, staged, view: LiveView, move) -> None:
+        from training.media.recording import log_view
+
+        config = self.setup.config
+        _, forward = camera_pose(staged.human.face_center, config.grid.distance, config.grid.aim, view.offset_h, view.offset_v)
+        log_view(recording, root, policy, step, view, move, forward, config.camera)
 
     def camera_frame(self, staged, view: LiveView) -> np.ndarray:
         """The drone camera's whole RGB frame at `view` (cached views leave the camera where it last rendered)."""

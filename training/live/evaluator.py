@@ -47,6 +47,12 @@ def build_setup(args: EvalSettings) -> tuple[EpisodeSetup, dict]:
         check_output(args.out, "--out")
     if not 0 <= args.media <= min(args.episodes, 1000):
         raise ArgumentError(f"--media {args.media} is out of range; must be between 0 and --episodes ({args.episodes}), at most 1000")
+    if not 0 <= args.rerun <= min(args.episodes, 1000):
+        raise ArgumentError(f"--rerun {args.rerun} is out of range; must be between 0 and --episodes ({args.episodes}), at most 1000")
+    if args.rerun:
+        from core.recordings import rerun
+
+        rerun()  # rerun-sdk installed: refused here, before any episode, when it is not
     if not 0 <= args.redraws <= 1000:
         raise ArgumentError(f"--redraws {args.redraws} is out of range; must be between 0 and 1000")
     if "model" in policies and not args.checkpoint:
@@ -97,6 +103,10 @@ def transfer_source(state: dict, version):
     return trained
 
 
+RERUN_FILE = "episodes.rrd"  # --rerun: the evaluation's recording ...
+RERUN_PARTS = ".rerun-parts"  # ... merged from one part per episode, written by the workers
+
+
 def evaluate(args: EvalSettings) -> int:
     setup, meta = build_setup(args)
     scenario = setup.resolved.scenario.name
@@ -107,6 +117,8 @@ def evaluate(args: EvalSettings) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.media:
         setup = replace(setup, media_episodes=args.media, media_dir=str(out / "media"))
+    if args.rerun:
+        setup = replace(setup, rerun_episodes=args.rerun, rerun_dir=str(out / RERUN_PARTS), rerun_id=f"{meta['dataset']}-eval-seed{args.seed}")
     plans = [EpisodePlan(i, episode_seed(args.seed, i)) for i in range(args.episodes)]
     rows: list[dict] = []
     with tqdm(total=len(plans), unit="episode", desc=f"eval {scenario}", disable=args.no_progress) as bar:
@@ -122,6 +134,14 @@ def evaluate(args: EvalSettings) -> int:
     write_table(table, out / "episodes.parquet", EPISODES)
     summary = {**meta, "scenario": scenario, "start": args.start, "max_redraws": setup.max_redraws if args.start != "any" else 0,
                "step_size": setup.step_size, "seed": args.seed, "checkpoint": args.checkpoint, **summarise(table, args.seed)}
+    if args.rerun:
+        from core.recordings import merge_recordings
+        from training.media.episodes import episode_folder
+
+        parts = [out / RERUN_PARTS / f"{episode_folder(e)}.rrd" for e in range(args.rerun)]
+        merge_recordings(parts, out / RERUN_FILE, "activeface-eval", setup.rerun_id)
+        (out / RERUN_PARTS).rmdir()
+        summary["rerun"] = {"episodes": args.rerun, "file": RERUN_FILE}
     if args.media:
         summary["media"] = {"episodes": args.media, "index": "media/index.html"}
         write_eval_site(out, summary, table)

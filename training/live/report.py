@@ -107,6 +107,9 @@ def write_results(summary: dict, out: Path, title: str) -> list[Path]:
         text += ["", "## Media", "", f"The first {media['episodes']} episodes, every policy: [media/index.html]({media['index']}) "
                  "(camera videos, crop filmstrips, the policies side by side): " + ", ".join(
                      f"[episode {e}](media/episode-{e:04d}.html)" for e in range(media["episodes"])) + "."]
+    if "rerun" in summary:
+        text += ["", "## Rerun recording", "", f"The first {summary['rerun']['episodes']} episodes, every policy, the camera in 3D: "
+                 f"[{summary['rerun']['file']}]({summary['rerun']['file']}) (open it with `rerun {summary['rerun']['file']}`)."]
     paired = paired_markdown(summary.get("paired", {}), "episodes")
     if paired:
         text += ["", "## Paired differences (all episodes, unfiltered)", ""] + paired

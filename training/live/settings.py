@@ -36,5 +36,8 @@ class EvalSettings:
     engine: str = option("local", "local process pool, or Ray actors (local instance, or RAY_ADDRESS)", choices=tuple(ENGINES))
     media: int = option(0, "also write, for the first N episodes, every policy's camera video (MP4), crop filmstrip and a "
                         "side-by-side figure, and media/index.html to look at them (0: none)", metavar="N")
+    rerun: int = option(0, "also log the first N episodes to a Rerun recording, <out>/episodes.rrd: the camera in 3D with the "
+                        "face and occluders as boxes, its frames, the crops, score and detection per step (needs rerun-sdk; 0: none)",
+                        metavar="N")
     out: str | None = option(None, "output folder (default: runs/eval/<scenario>-<run>)", show_default=False)
     no_progress: bool = option(False, "no progress bars")

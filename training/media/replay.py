@@ -12,23 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
+from core.recordings import grid_image
 from schemas.samples import DEPTH, FACE
 from training.media.episodes import EpisodeMedia, scene_folder
 from training.media.frames import decode_crop, write_png
 from training.media.landscape import walks_figure
 
 FRAME = 320  # replay's video frame: the recorded crop, enlarged
-LANDSCAPE = "landscape.png"  # the scrubber's map: the score grid, one block of pixels a cell
-CELL_PIXELS = 12
-
-
-def landscape_image(score: np.ndarray, detected: np.ndarray) -> np.ndarray:
-    """A scene's true-score grid as RGB (viridis, 0-1; grey: no face), row 0 at the bottom, CELL_PIXELS a cell."""
-    from matplotlib import colormaps
-
-    rgb = (255 * colormaps["viridis"](np.clip(np.nan_to_num(score), 0, 1))[..., :3]).astype(np.uint8)
-    rgb[~detected.astype(bool)] = 170
-    return np.repeat(np.repeat(rgb[::-1], CELL_PIXELS, axis=0), CELL_PIXELS, axis=1)
+LANDSCAPE = "landscape.png"  # the scrubber's map: the score grid (core.recordings.grid_image)
 
 
 @dataclass(frozen=True)
@@ -82,7 +73,7 @@ def write_replay_media(version, grids, walks: dict[str, dict], start_cells: np.n
         walks_figure(grids.score[s], grids.detected[s], paths, folder / name / "walks.png",
                      labels=None if labels is None else (labels[0][s], labels[1][s]), column=column,
                      title=f"scene {scene_id}: {len(walks)} policies from the same start")
-        write_png(landscape_image(grids.score[s], grids.detected[s]), folder / name / LANDSCAPE)
+        write_png(grid_image(grids.score[s], grids.detected[s]), folder / name / LANDSCAPE)
         rows, cols = grids.score[s].shape
         media = EpisodeMedia(folder, name, f"scene {scene_id}", plane=lambda cell: (cell[2], cell[1]),
                              landscape={"image": f"{name}/{LANDSCAPE}", "cols": cols, "rows": rows},

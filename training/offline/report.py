@@ -104,7 +104,10 @@ def results_markdown(summary: dict, meta: dict) -> str:
             cells = [" / ".join("-" if a[axis] is None else f"{a[axis]:.3f}" for axis in ("h", "v")) for a in by_column.values()]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
-    if "media" in meta:
+    if "rerun" in meta.get("media", {}):
+        lines += ["## Rerun recording", "", f"The first {meta['media']['rerun']['scenes']} scenes' walks: "
+                  f"[{meta['media']['rerun']['file']}]({meta['media']['rerun']['file']}) (open it with `rerun {meta['media']['rerun']['file']}`).", ""]
+    if "index" in meta.get("media", {}):
         media = meta["media"]
         lines += ["## Media", "", f"Walks on the score landscape and the recorded crops along them, scenes "
                   f"{', '.join(str(s) for s in media['scenes'])}: [media/index.html]({media['index']}). Landscapes: "

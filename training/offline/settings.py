@@ -26,5 +26,8 @@ class ReplaySettings:
                         "it as video and filmstrip (0: none)", metavar="N")
     media_labels: str | None = option(None, "label column whose moves the landscape shows (default: the checkpoint's, else plan, "
                                       "else the first)", metavar="COLUMN", show_default=False)
+    rerun: int = option(0, "also log, for the first N scenes, every policy's walk from the same start to a Rerun recording, "
+                        "<out>/walks.rrd: the score grid as an image, the walks and the label moves as arrows, the recorded crops "
+                        "and score per step (needs rerun-sdk; 0: none)", metavar="N")
     out: str | None = option(None, "output folder (default: runs/replay/<checkpoint run or baselines>)", show_default=False)
     no_progress: bool = option(False, "no progress bars")

@@ -93,7 +93,7 @@ def fake_worker(tmp_path, media_episodes: int):
     """An EpisodeWorker over a 3-cell world; counts the camera frames it renders."""
     w = EpisodeWorker.__new__(EpisodeWorker)
     w.setup = SimpleNamespace(start="any", max_redraws=0, policies=("stay", "right"), steps=2, media_episodes=media_episodes,
-                              media_dir=str(tmp_path / "media"))
+                              media_dir=str(tmp_path / "media"), rerun_episodes=0)
 
     class Right:
         def decide(self, ctx):
