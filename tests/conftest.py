@@ -106,9 +106,10 @@ def converted_pack(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def built(smoke_labelled, tmp_path_factory):
+def built(request, tmp_path_factory):
     """(viewer index, eval media index, replay media index) for the labelled smoke version (with its card) and a short
-    eval and replay with media: the pages the browser tests open."""
+    eval and replay with media: the pages the browser tests open. ACTIVEFACE_BROWSER_VERSION=<a labelled version>
+    opens another one instead (the default version, as `make card` builds it for a user)."""
     import shutil
 
     from datacards.card import write_card
@@ -116,9 +117,10 @@ def built(smoke_labelled, tmp_path_factory):
     from training.evaluate import main as evaluate
     from training.replay import main as replay
 
+    source = Path(os.environ.get("ACTIVEFACE_BROWSER_VERSION") or request.getfixturevalue("smoke_labelled"))
     root = tmp_path_factory.mktemp("viewer")
-    version = root / smoke_labelled.name
-    shutil.copytree(smoke_labelled, version)
+    version = root / source.name
+    shutil.copytree(source, version)
     write_card(open_version(version))
     assert evaluate(["--data", str(version), "--policies", "stay,oracle,parallax", "--episodes", "2", "--steps", "3",
                      "--media", "1", "--workers", "1", "--out", str(root / "eval"), "--no-progress"]) == 0

@@ -41,7 +41,8 @@ def test_a_click_on_a_column_header_sorts_the_version_index_and_a_second_click_r
     with Browser() as browser:
         browser.open(viewer)
         scenes = numbers(browser.run(COLUMN, "scenes", "scene"))
-        assert scenes == sorted(scenes) and len(scenes) == 3  # the default order; every scene of the smoke version is a row
+        every = pq.read_table(viewer.parent.parent / "scenes.parquet").column("scene_id").to_pylist()
+        assert scenes == sorted(every)  # the default order; every scene of the version is a row
         header = browser.driver.find_element("css selector", '#scenes th[data-key="detected"]')
         header.click()
         up = numbers(browser.run(COLUMN, "scenes", "detected"))
