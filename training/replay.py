@@ -55,8 +55,9 @@ def execute(args: argparse.Namespace | ReplaySettings) -> int:
     args = settings_of(ReplaySettings, args)
     if not 1 <= args.steps <= 1000 or not 0 <= args.workers <= 64 or args.seed < 0:
         raise ReplayError("--steps must be between 1 and 1000, --workers between 0 and 64 and --seed >= 0")
-    if not 0 <= args.media <= 1000 or not 0 <= args.rerun <= 1000:
-        raise ReplayError(f"--media {args.media} / --rerun {args.rerun} is out of range; each must be between 0 and 1000 scenes")
+    for flag, value in (("--media", args.media), ("--rerun", args.rerun)):
+        if not 0 <= value <= 1000:
+            raise ReplayError(f"{flag} {value} is out of range; must be between 0 and 1000 scenes")
     if args.rerun:
         from core.recordings import rerun
 
