@@ -17,7 +17,7 @@ import pyarrow.compute as pc
 
 from core.recordings import CELL_PIXELS, Recording, arrows, grid_image
 from schemas.info import SCENES_FILE, DatasetVersion
-from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_vectors, read_table
+from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_steps, read_table
 
 
 def write_scene_recording(version: DatasetVersion, path: Path, scenes_per_split: int = 24) -> Path:
@@ -49,9 +49,7 @@ def write_scene_recording(version: DatasetVersion, path: Path, scenes_per_split:
         here = labels.filter(pc.equal(labels.column("scene_id"), scene_id))
         lx, ly = here.column("gx").to_numpy(), here.column("gy").to_numpy()
         for name in methods:
-            h, valid = label_vectors(here.column(name), "h")
-            v, _ = label_vectors(here.column(name), "v")
-            dh, dv = np.nan_to_num(h).argmax(1) - 1, np.nan_to_num(v).argmax(1) - 1
+            dh, dv, valid = label_steps(here.column(name))
             moving = valid & ((dh != 0) | (dv != 0))
             origins, vectors = arrows(lx[moving], ly[moving], dh[moving], dv[moving], rows, CELL_PIXELS)
             rec.log(f"{root}/grid/{name}", rr.Arrows2D(origins=origins, vectors=vectors), static=True)

@@ -28,7 +28,7 @@ from core.html import figure, link, table, write_page
 from labelers.figures import arrow_vectors
 from schemas.info import CARD_FILE, FIGURES_DIR, SCENES_FILE, VIEWER_DIR, DatasetVersion
 from schemas.samples import DEPTH, FACE, decode_depth, decode_face, encode_face, parse_key, scan_shard
-from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_vectors, read_table
+from schemas.tables import LABEL_KEYS, SCENES, SCORES, label_steps, read_table
 
 TILE = 48  # pixels per cell in the crop mosaics
 MOSAIC_QUALITY = 88  # JPEG quality of the mosaics
@@ -111,10 +111,8 @@ def scene_table(info, scenes: pa.Table, scores: pa.Table, labels: pa.Table | Non
     if methods:
         middle = labels.filter(pc.and_(pc.equal(labels.column("gy"), info.grid.rows // 2), pc.equal(labels.column("gx"), info.grid.cols // 2)))
         for name in methods:
-            h, valid = label_vectors(middle.column(name), "h")
-            v, _ = label_vectors(middle.column(name), "v")
-            words = [move_words((int(a) - 1, int(b) - 1)) if ok else None
-                     for a, b, ok in zip(np.nan_to_num(h).argmax(1), np.nan_to_num(v).argmax(1), valid)]
+            dh, dv, valid = label_steps(middle.column(name))
+            words = [move_words((int(a), int(b))) if ok else None for a, b, ok in zip(dh, dv, valid)]
             centre[name] = dict(zip(middle.column("scene_id").to_pylist(), words))
     source = info.assets.humans.source
     columns = [Column("scene", "scene", "number"), Column("split", "split", filter="select"),

@@ -240,6 +240,13 @@ def label_vectors(values: pa.ChunkedArray, axis: str) -> tuple[np.ndarray, np.nd
     return probs, valid
 
 
+def label_steps(values: pa.ChunkedArray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(dh, dv, valid) per row of a label column: each axis's most probable move, -1, 0 or +1 (0 on unlabelled rows)."""
+    h, valid = label_vectors(values, "h")
+    v, _ = label_vectors(values, "v")
+    return np.nan_to_num(h).argmax(1) - 1, np.nan_to_num(v).argmax(1) - 1, valid
+
+
 def _check_distributions(values: pa.ChunkedArray) -> str | None:
     """Each non-null label holds h and v, 3 probabilities in [0, 1] that sum to 1."""
     for axis in ("h", "v"):

@@ -150,13 +150,10 @@ def start_with_a_face(views: Callable[[int], tuple], seed: int, redraws: int) ->
 
 def window_jpeg(frame) -> tuple[bytes, tuple[int, int], tuple[int, int]]:
     """The rendered window of a view's frame as JPEG, with its full-frame origin and its size (w, h)."""
-    import cv2
+    from schemas.samples import encode_face
 
     rgb = frame.rgb
-    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 85])
-    if not ok:
-        raise ValueError("the rendered window could not be encoded as JPEG")
-    return data.tobytes(), (int(frame.origin[0]), int(frame.origin[1])), (int(rgb.shape[1]), int(rgb.shape[0]))
+    return encode_face(rgb, 85), (int(frame.origin[0]), int(frame.origin[1])), (int(rgb.shape[1]), int(rgb.shape[0]))
 
 
 def lost_moves(lost: set, ih: int, iv: int) -> frozenset:

@@ -112,11 +112,9 @@ def still(rgb: np.ndarray, width: int = STILL_WIDTH) -> np.ndarray:
 def write_jpeg(image: np.ndarray, path, quality: int = STILL_QUALITY):
     """An RGB image as JPEG, atomically; returns the path."""
     from core.files import write_bytes_atomic
+    from schemas.samples import encode_face
 
-    ok, data = cv2.imencode(".jpg", cv2.cvtColor(image, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
-    if not ok:
-        raise ValueError(f"{path}: the image could not be encoded as JPEG")
-    return write_bytes_atomic(path, data.tobytes())
+    return write_bytes_atomic(path, encode_face(image, quality))
 
 
 def write_png(image: np.ndarray, path) -> None:

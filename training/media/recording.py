@@ -77,6 +77,7 @@ def write_replay_recording(version, grids, walks: dict[str, dict], start_cells: 
     from schemas.samples import DEPTH, FACE
     from training.crops.reader import shard_index
     from training.media.episodes import scene_folder
+    from training.media.landscape import label_arrows
     from training.media.replay import chosen_starts
     from training.offline.walks import label_moves
 
@@ -90,9 +91,8 @@ def write_replay_recording(version, grids, walks: dict[str, dict], start_cells: 
         rows = grids.score.shape[1]
         rec.log(f"{root}/grid", rr.Image(grid_image(grids.score[s], grids.detected[s])), static=True)
         if labels is not None:
-            dh, dv = labels[0][s], labels[1][s]
-            ys, xs = np.nonzero((np.abs(dh) <= 1) & (np.abs(dv) <= 1) & ((dh != 0) | (dv != 0)))
-            origins, vectors = arrows(xs, ys, dh[ys, xs], dv[ys, xs], rows, CELL_PIXELS)
+            (xs, ys, dh, dv), _ = label_arrows(labels[0][s], labels[1][s])
+            origins, vectors = arrows(xs, ys, dh, dv, rows, CELL_PIXELS)
             rec.log(f"{root}/grid/labels", rr.Arrows2D(origins=origins, vectors=vectors, colors=[[255, 255, 255]]), static=True)
         for policy, walk in walks.items():
             gx, gy = np.asarray(walk["gx"][i]), np.asarray(walk["gy"][i])
